@@ -13,3 +13,5 @@ pub mod kinematics;
 pub mod model;
 /// Study files and the input boundary.
 pub mod spec;
+/// Commanded trajectories: joint splines from Cartesian primitives, CSV and ROS files.
+pub mod trajectory;

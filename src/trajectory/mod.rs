@@ -1,0 +1,1 @@
+//! Commanded trajectories (being written).
