@@ -7,10 +7,16 @@
 //! the paper prints V = Jᵀ Kp J⁻¹ in eqs. 16–17, which is not the inverse of S).
 #![warn(missing_docs)]
 
+/// Sensitivity analysis and certificates.
+pub mod analysis;
+/// Command-line interface.
+pub mod cli;
 /// Forward kinematics and Jacobians.
 pub mod kinematics;
 /// Robot models.
 pub mod model;
+/// Reports and output files.
+pub mod report;
 /// Study files and the input boundary.
 pub mod spec;
 /// Commanded trajectories: joint splines from Cartesian primitives, CSV and ROS files.

@@ -1,1 +1,18 @@
-fn main(){}
+//! The `gaincert` binary: parses arguments, runs the library, maps the outcome to the exit
+//! code (0 pass, 1 certificate/check failed, 2 bad input or error).
+
+use clap::Parser;
+use gaincert::cli::{Cli, Outcome, run};
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(Outcome::Pass) => ExitCode::SUCCESS,
+        Ok(Outcome::Fail) => ExitCode::from(1),
+        Err(e) => {
+            eprintln!("gaincert: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,55 @@
+//! `gaincert certify`.
+
+use super::{CertifyArgs, Outcome};
+use crate::analysis::certificate::certify_study;
+use crate::report::{atomic_write, summary};
+use crate::spec::{InputError, Study};
+use anyhow::Context;
+use std::fmt::Write;
+use std::path::PathBuf;
+
+pub(super) fn run(a: CertifyArgs) -> anyhow::Result<Outcome> {
+    let mut study = Study::load(&a.study)?;
+    if let Some((first, rest)) = a.h0.split_first() {
+        for &h in &a.h0 {
+            if !(h.is_finite() && h >= 0.0) {
+                return Err(InputError::new("--h0", None, format!("expected a compensator gain H0 ≥ 0 in m/N, got {h}")).into());
+            }
+        }
+        study.compensator.proposed_h0_m_per_n = *first;
+        study.compensator.compare_h0_m_per_n = rest.to_vec();
+    }
+    let (pc, cert) = certify_study(&study);
+    let out = a.out.unwrap_or_else(|| PathBuf::from("out").join(&study.name));
+    let json = serde_json::to_string_pretty(&cert)? + "\n";
+    atomic_write(&out.join("certificate.json"), json.as_bytes())
+        .with_context(|| format!("cannot write {}", out.join("certificate.json").display()))?;
+    let mut csv = String::from("t_s");
+    for j in &study.chain.joints {
+        let _ = write!(csv, ",{}", j.name);
+    }
+    csv.push_str(",x_m,y_m,z_m,sigma_min_s,sigma_max_s,sigma_min_j,manipulability,structured_gain_n_per_m\n");
+    let mut q = vec![0.0; study.chain.dof()];
+    for s in &pc.samples {
+        study.trajectory.trajectory.position(s.t_s, &mut q);
+        let _ = write!(csv, "{}", s.t_s);
+        for v in &q {
+            let _ = write!(csv, ",{v}");
+        }
+        let m = &s.m;
+        let _ = writeln!(
+            csv,
+            ",{},{},{},{},{},{},{},{}",
+            m.world_tip_m[0], m.world_tip_m[1], m.world_tip_m[2], m.sigma_min_s, m.sigma_max_s, m.sigma_min_j, m.manipulability, m.structured_gain_n_per_m
+        );
+    }
+    atomic_write(&out.join("samples.csv"), csv.as_bytes())
+        .with_context(|| format!("cannot write {}", out.join("samples.csv").display()))?;
+    if a.json {
+        print!("{json}");
+    } else {
+        print!("{}", summary::certificate_text(&cert));
+        println!("\nwrote {}", out.join("certificate.json").display());
+    }
+    Ok(if cert.verdict.proposed_certified { Outcome::Pass } else { Outcome::Fail })
+}

@@ -1,0 +1,135 @@
+//! Command-line interface: argument types (clap) and the commands, which call the library and
+//! report an [`Outcome`]. `main.rs` maps it to the exit code: 0 pass, 1 certificate or check
+//! failed, 2 bad input or error.
+
+mod certify;
+mod scan;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+/// Result of a command that ran to completion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// Everything certified / every check passed (exit 0).
+    Pass,
+    /// A certificate or check failed (exit 1).
+    Fail,
+}
+
+/// gaincert: certify the stability of robot compliant-motion gains (Kazerouni & Kim, Part II).
+#[derive(Debug, Parser)]
+#[command(name = "gaincert", version, about, long_about = None)]
+pub struct Cli {
+    /// The command.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Commands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Certify a study's gains over its trajectory (eq. 19 and the structured bound).
+    Certify(CertifyArgs),
+    /// Sensitivity metrics over configurations, a joint box grid or random sample, or a
+    /// branch-and-bound lower bound over a box.
+    Scan(ScanArgs),
+}
+
+/// `gaincert certify STUDY.json [--h0 H ...] [--json] [--out DIR]`.
+#[derive(Debug, clap::Args)]
+pub struct CertifyArgs {
+    /// The study file.
+    pub study: PathBuf,
+    /// H0 values (m/N) replacing the study's: the first is the proposed one (decides the exit
+    /// code), the others are compared.
+    #[arg(long = "h0", num_args = 1.., value_name = "H")]
+    pub h0: Vec<f64>,
+    /// Print the certificate JSON on stdout instead of the summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Output folder for certificate.json and samples.csv (default: out/<study name>).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+/// `gaincert scan`.
+#[derive(Debug, clap::Args)]
+pub struct ScanArgs {
+    /// Robot file: gaincert robot JSON or URDF.
+    #[arg(long, value_name = "FILE")]
+    pub robot: PathBuf,
+    /// URDF base link.
+    #[arg(long, value_name = "LINK")]
+    pub base: Option<String>,
+    /// URDF tip link.
+    #[arg(long, value_name = "LINK")]
+    pub tip: Option<String>,
+    /// URDF tip point in the tip link frame, m: `x,y,z`.
+    #[arg(long, value_name = "X,Y,Z", value_delimiter = ',', num_args = 3)]
+    pub tip_offset_m: Option<Vec<f64>>,
+    /// Gains file (gaincert JSON).
+    #[arg(long, value_name = "FILE")]
+    pub gains: PathBuf,
+    /// Task space.
+    #[arg(long, value_enum, default_value_t = TaskArg::Translation)]
+    pub task: TaskArg,
+    /// Characteristic length for `--task full` (m).
+    #[arg(long, value_name = "M")]
+    pub characteristic_length_m: Option<f64>,
+    /// Configurations to evaluate: CSV with a header of joint names.
+    #[arg(long, value_name = "FILE.csv", conflicts_with = "joint_box")]
+    pub configs: Option<PathBuf>,
+    /// Sample the box of the joint limits (with --grid, --random or --bound).
+    #[arg(long = "box")]
+    pub joint_box: bool,
+    /// Grid with N points per joint.
+    #[arg(long, value_name = "N", requires = "joint_box")]
+    pub grid: Option<u64>,
+    /// N uniform random configurations (with --seed).
+    #[arg(long, value_name = "N", requires = "joint_box", requires = "seed")]
+    pub random: Option<u64>,
+    /// Seed of --random.
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// Branch and bound: a guaranteed lower bound of σmin(S) over the box.
+    #[arg(long, requires = "joint_box")]
+    pub bound: bool,
+    /// Relative tolerance of --bound.
+    #[arg(long, default_value_t = 1e-3)]
+    pub tolerance: f64,
+    /// Box budget of --bound.
+    #[arg(long, default_value_t = 2_000_000)]
+    pub max_boxes: usize,
+    /// Per-configuration rows: `.csv` or `.jsonl`.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Task space on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TaskArg {
+    /// World x, y.
+    #[value(name = "planar_xy")]
+    PlanarXy,
+    /// World translation.
+    Translation,
+    /// Translation and rotation (needs --characteristic-length-m).
+    Full,
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
+    match cli.command {
+        Command::Certify(a) => certify::run(a),
+        Command::Scan(a) => scan::run(a),
+    }
+}
+
+/// Whether an error is bad input (exit 2 either way; kept for messages).
+pub fn is_input_error(e: &anyhow::Error) -> bool {
+    e.downcast_ref::<crate::spec::InputError>().is_some()
+}

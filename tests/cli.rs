@@ -1,0 +1,382 @@
+//! CLI tests through the real binary: the UMN acceptance run, exit codes, and bad input
+//! (exit 2 with a message naming the file and field).
+
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_gaincert"))
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("the binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A copy of the UMN study in a temporary folder, with edits to its JSON files.
+struct Case {
+    dir: tempfile::TempDir,
+}
+
+impl Case {
+    fn new() -> Self {
+        let dir = tempfile::tempdir().unwrap();
+        for f in ["study.json", "robot.json", "gains.json"] {
+            std::fs::copy(Path::new("specs/umn").join(f), dir.path().join(f)).unwrap();
+        }
+        Self { dir }
+    }
+    fn path(&self, f: &str) -> PathBuf {
+        self.dir.path().join(f)
+    }
+    fn edit(&self, f: &str, edit: impl FnOnce(&mut Value)) -> &Self {
+        let p = self.path(f);
+        let mut v: Value = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+        edit(&mut v);
+        std::fs::write(&p, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+        self
+    }
+    fn write(&self, f: &str, text: &str) -> &Self {
+        std::fs::write(self.path(f), text).unwrap();
+        self
+    }
+    fn certify(&self, extra: &[&str]) -> Output {
+        let study = self.path("study.json");
+        let out = self.path("out");
+        let mut args = vec!["certify", study.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        run(&args)
+    }
+}
+
+/// Asserts exit code 2 and that the message names each of `needles`.
+fn bad(o: &Output, needles: &[&str]) {
+    let e = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "expected exit 2, stderr: {e}\nstdout: {}", String::from_utf8_lossy(&o.stdout));
+    for n in needles {
+        assert!(e.contains(n), "stderr does not name {n:?}: {e}");
+    }
+    assert!(!e.contains("panicked"), "{e}");
+}
+
+#[test]
+fn umn_default_certifies_the_papers_stable_gains_only() {
+    let c = Case::new();
+    let o = c.certify(&["--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let cert: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(cert["schema"], "gaincert.certificate.v1");
+    let lb = cert["sensitivity"]["inf_sigma_min_s_lower_bound"].as_f64().unwrap();
+    let smin = cert["sensitivity"]["inf_sigma_min_s"].as_f64().unwrap();
+    let smax = cert["sensitivity"]["sup_sigma_max_s"].as_f64().unwrap();
+    // The paper's band for σ(S) along the path: about 0.00032 to 0.0021 m/N.
+    assert!((0.00028..0.00036).contains(&smin), "inf σmin(S) = {smin}");
+    assert!((0.0018..0.0024).contains(&smax), "sup σmax(S) = {smax}");
+    assert!(lb <= smin && lb >= smin * (1.0 - 1e-3));
+    let req = cert["h0"]["requested"].as_array().unwrap();
+    let verdict = |h: f64| req.iter().find(|r| r["h0_m_per_n"].as_f64() == Some(h)).unwrap()["certified"].as_bool().unwrap();
+    assert!(verdict(0.0) && verdict(0.0003), "the paper's H0 = 0 and 0.0003 are certified by eq. 19");
+    assert!(!verdict(0.0005) && !verdict(0.0015), "0.0005 and 0.0015 are not");
+    assert!(cert["h0"]["max_certified_structured"].as_f64().unwrap() >= cert["h0"]["max_certified"].as_f64().unwrap());
+    // V = S⁻¹: sup σmax(V) is the reciprocal of inf σmin(S).
+    let v = cert["v"]["sup_sigma_max_v"].as_f64().unwrap();
+    assert!((v * smin - 1.0).abs() < 1e-12);
+    assert_eq!(cert["inputs"].as_array().unwrap().len(), 3);
+    assert_eq!(cert["inputs_sha256"].as_str().unwrap().len(), 64);
+    // The certificate file equals what was printed.
+    let written = std::fs::read(c.path("out/certificate.json")).unwrap();
+    assert_eq!(written, o.stdout);
+}
+
+#[test]
+fn proposed_h0_not_certified_exits_1() {
+    let c = Case::new();
+    let o = c.certify(&["--h0", "0.0005", "0.0"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("NOT CERTIFIED"));
+}
+
+#[test]
+fn output_is_identical_for_one_and_two_threads() {
+    let c = Case::new();
+    let a = bin().env("RAYON_NUM_THREADS", "1").args(["certify", c.path("study.json").to_str().unwrap(), "--json", "--out", c.path("o1").to_str().unwrap()]).output().unwrap();
+    let b = bin().env("RAYON_NUM_THREADS", "2").args(["certify", c.path("study.json").to_str().unwrap(), "--json", "--out", c.path("o2").to_str().unwrap()]).output().unwrap();
+    assert_eq!(a.stdout, b.stdout);
+    assert_eq!(std::fs::read(c.path("o1/samples.csv")).unwrap(), std::fs::read(c.path("o2/samples.csv")).unwrap());
+}
+
+#[test]
+fn bad_study_json_syntax() {
+    let c = Case::new();
+    c.write("study.json", "{\n  \"schema\": \"gaincert.study.v1\",\n  \"name\": \n}");
+    bad(&c.certify(&[]), &["study.json:4:"]);
+}
+
+#[test]
+fn bad_unknown_study_key() {
+    let c = Case::new();
+    c.edit("study.json", |v| v["colour"] = json!("red"));
+    bad(&c.certify(&[]), &["study.json", "unknown field `colour`"]);
+}
+
+#[test]
+fn bad_missing_study_file() {
+    bad(&run(&["certify", "no/such/study.json"]), &["no/such/study.json", "cannot read"]);
+}
+
+#[test]
+fn bad_schema() {
+    let c = Case::new();
+    c.edit("study.json", |v| v["schema"] = json!("gaincert.study.v0"));
+    bad(&c.certify(&[]), &["study.json", "schema"]);
+}
+
+#[test]
+fn bad_robot_json_syntax() {
+    let c = Case::new();
+    c.write("robot.json", "{ \"schema\": ");
+    bad(&c.certify(&[]), &["robot.json:1:"]);
+}
+
+#[test]
+fn bad_robot_unknown_key() {
+    let c = Case::new();
+    c.edit("robot.json", |v| v["joints"][1]["damping"] = json!(0.1));
+    bad(&c.certify(&[]), &["robot.json", "joints[1]", "damping"]);
+}
+
+#[test]
+fn bad_robot_zero_axis() {
+    let c = Case::new();
+    c.edit("robot.json", |v| v["joints"][0]["axis"] = json!([0.0, 0.0, 0.0]));
+    bad(&c.certify(&[]), &["robot.json", "joints[0].axis", "zero-length"]);
+}
+
+#[test]
+fn bad_urdf_malformed() {
+    let c = Case::new();
+    c.write("arm.urdf", "<robot name=\"x\"><link name=\"a\"></robot>");
+    c.edit("study.json", |v| v["robot"] = json!({"file": "arm.urdf", "base_link": "a", "tip_link": "b"}));
+    bad(&c.certify(&[]), &["arm.urdf", "URDF"]);
+}
+
+#[test]
+fn bad_urdf_missing_tip_link() {
+    let c = Case::new();
+    std::fs::copy("specs/panda/panda.urdf", c.path("panda.urdf")).unwrap();
+    c.edit("study.json", |v| v["robot"] = json!({"file": "panda.urdf", "base_link": "panda_link0", "tip_link": "panda_link99"}));
+    bad(&c.certify(&[]), &["panda.urdf", "panda_link99"]);
+}
+
+#[test]
+fn bad_gains_unknown_joint() {
+    let c = Case::new();
+    c.edit("gains.json", |v| v["kp"]["joint2"] = json!(100.0));
+    bad(&c.certify(&[]), &["gains.json", "kp.joint2", "not a joint"]);
+}
+
+#[test]
+fn bad_gains_missing() {
+    let c = Case::new();
+    c.edit("gains.json", |v| {
+        v["kv"].as_object_mut().unwrap().remove("joint3");
+    });
+    bad(&c.certify(&[]), &["gains.json", "kv.joint3", "no gain"]);
+}
+
+#[test]
+fn bad_gains_negative() {
+    let c = Case::new();
+    c.edit("gains.json", |v| v["kp"]["joint1"] = json!(-315.0));
+    bad(&c.certify(&[]), &["gains.json", "kp.joint1", "> 0"]);
+}
+
+#[test]
+fn bad_gains_zero() {
+    let c = Case::new();
+    c.edit("gains.json", |v| v["kv"]["joint1"] = json!(0.0));
+    bad(&c.certify(&[]), &["gains.json", "kv.joint1", "> 0"]);
+}
+
+#[test]
+fn bad_gains_nan_and_infinity() {
+    let c = Case::new();
+    c.edit("gains.json", |v| v["kp"]["joint1"] = json!("NaN"));
+    bad(&c.certify(&[]), &["gains.json", "kp.joint1"]);
+    c.write("gains.json", "{\"kp\": {\"joint1\": 1e400, \"joint3\": 111}, \"kv\": {\"joint1\": 35, \"joint3\": 13.1}}");
+    bad(&c.certify(&[]), &["gains.json:1:", "kp.joint1"]);
+}
+
+#[test]
+fn bad_gains_unknown_key() {
+    let c = Case::new();
+    c.edit("gains.json", |v| v["ki"] = json!({}));
+    bad(&c.certify(&[]), &["gains.json", "unknown field `ki`"]);
+}
+
+#[test]
+fn bad_trajectory_empty_csv() {
+    let c = Case::new();
+    c.write("traj.csv", "t,joint1,joint3\n");
+    c.edit("study.json", |v| v["trajectory"] = json!({"kind": "joint_csv", "path": "traj.csv"}));
+    bad(&c.certify(&[]), &["traj.csv"]);
+}
+
+#[test]
+fn bad_trajectory_non_monotonic_time() {
+    let c = Case::new();
+    c.write("traj.csv", "t,joint1,joint3\n0,0.1,-1\n0.5,0.2,-1\n0.4,0.3,-1\n");
+    c.edit("study.json", |v| v["trajectory"] = json!({"kind": "joint_csv", "path": "traj.csv"}));
+    bad(&c.certify(&[]), &["traj.csv:4"]);
+}
+
+#[test]
+fn bad_trajectory_unknown_joint_column() {
+    let c = Case::new();
+    c.write("traj.csv", "t,joint1,joint7\n0,0.1,-1\n0.5,0.2,-1\n");
+    c.edit("study.json", |v| v["trajectory"] = json!({"kind": "joint_csv", "path": "traj.csv"}));
+    bad(&c.certify(&[]), &["traj.csv", "joint7"]);
+}
+
+#[test]
+fn bad_unreachable_arc() {
+    let c = Case::new();
+    c.edit("study.json", |v| v["trajectory"]["radius_m"] = json!(2.0));
+    bad(&c.certify(&[]), &["study.json", "trajectory", "reach"]);
+}
+
+#[test]
+fn bad_wrong_task_dimension_of_directions() {
+    let c = Case::new();
+    c.edit("study.json", |v| v["compensator"]["directions"] = json!([[1.0, 0.0, 0.0]]));
+    bad(&c.certify(&[]), &["study.json", "compensator.directions[0]", "2 components"]);
+}
+
+#[test]
+fn bad_wrong_task_dimension_of_arc_centre() {
+    let c = Case::new();
+    c.edit("study.json", |v| v["trajectory"]["center_m"] = json!([0.0, 0.0, 0.0]));
+    bad(&c.certify(&[]), &["study.json", "trajectory.center_m"]);
+}
+
+#[test]
+fn bad_zero_tau_h() {
+    let c = Case::new();
+    c.edit("study.json", |v| v["compensator"]["tau_h_s"] = json!(0.0));
+    bad(&c.certify(&[]), &["study.json", "compensator.tau_h_s"]);
+}
+
+#[test]
+fn bad_h0_flag() {
+    let c = Case::new();
+    bad(&c.certify(&["--h0", "nan"]), &["--h0"]);
+}
+
+#[test]
+fn bad_negative_proposed_h0() {
+    let c = Case::new();
+    c.edit("study.json", |v| v["compensator"]["proposed_h0_m_per_n"] = json!(-0.001));
+    bad(&c.certify(&[]), &["compensator.proposed_h0_m_per_n"]);
+}
+
+#[test]
+fn bad_tolerance() {
+    let c = Case::new();
+    c.edit("study.json", |v| v["certificate"]["tolerance"] = json!(1.5));
+    bad(&c.certify(&[]), &["certificate.tolerance"]);
+}
+
+#[test]
+fn bad_ros_yaml_syntax() {
+    let c = Case::new();
+    c.write("traj.yaml", "joint_names: [joint1, joint3]\npoints:\n  - positions: [0.1, -1.0\n    time_from_start: {sec: 0, nanosec: 0}\n");
+    c.edit("study.json", |v| v["trajectory"] = json!({"kind": "ros", "path": "traj.yaml"}));
+    bad(&c.certify(&[]), &["traj.yaml:"]);
+}
+
+#[test]
+fn bad_base_link_for_json_robot() {
+    let c = Case::new();
+    c.edit("study.json", |v| v["robot"]["base_link"] = json!("base"));
+    bad(&c.certify(&[]), &["robot.base_link"]);
+}
+
+#[test]
+fn bad_unknown_trajectory_kind() {
+    let c = Case::new();
+    c.edit("study.json", |v| v["trajectory"]["kind"] = json!("spiral"));
+    bad(&c.certify(&[]), &["study.json", "spiral"]);
+}
+
+#[test]
+fn bad_flag_is_a_usage_error() {
+    let o = run(&["certify", "--frobnicate"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn scan_configs_csv_rows_and_bad_header() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("q.csv");
+    std::fs::write(&cfg, "joint3,joint1\n-1.5,0.2\n-0.5,0.0\n").unwrap();
+    let out = dir.path().join("rows.csv");
+    let o = run(&[
+        "scan", "--robot", "specs/umn/robot.json", "--gains", "specs/umn/gains.json", "--task", "planar_xy", "--configs",
+        cfg.to_str().unwrap(), "--out", out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&out).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], "joint1,joint3,x,y,z,sigma_min_s,sigma_max_s,sigma_min_j,manipulability");
+    assert_eq!(lines.len(), 3);
+    // Row 1 is q = (0.2, −1.5): columns in chain order; the tip x = l1 cos q1 + l2 cos(q1+q2).
+    let f: Vec<f64> = lines[1].split(',').map(|x| x.parse().unwrap()).collect();
+    assert_eq!((f[0], f[1]), (0.2, -1.5));
+    let x = 0.388 * 0.2f64.cos() + 0.398 * (0.2f64 - 1.5).cos();
+    assert!((f[2] - x).abs() < 1e-12);
+    // Closed form for the planar 2R: det J = l1 l2 sin q2, manipulability = |det J|.
+    assert!((f[8] - 0.388 * 0.398 * 1.5f64.sin()).abs() < 1e-12);
+
+    std::fs::write(&cfg, "joint1,elbow\n0.1,0.2\n").unwrap();
+    let o = run(&["scan", "--robot", "specs/umn/robot.json", "--gains", "specs/umn/gains.json", "--configs", cfg.to_str().unwrap()]);
+    bad(&o, &["q.csv:1:2", "elbow"]);
+}
+
+#[test]
+fn scan_box_bound_is_below_grid_minimum() {
+    let args = ["scan", "--robot", "specs/umn/robot.json", "--gains", "specs/umn/gains.json", "--task", "planar_xy", "--box"];
+    let o = run(&[&args[..], &["--grid", "201", "--json"]].concat());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let grid: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let o = run(&[&args[..], &["--bound", "--tolerance", "0.05", "--json"]].concat());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let b: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let lb = b["lower_bound"].as_f64().unwrap();
+    assert!(lb <= grid["min_sigma_min_s"].as_f64().unwrap());
+    // The box includes q3 = 0 (stretched arm): the infimum is 0 there.
+    assert!(lb < 1e-6, "{lb}");
+}
+
+#[test]
+fn scan_random_is_seeded_and_thread_independent() {
+    let dir = tempfile::tempdir().unwrap();
+    let go = |threads: &str, name: &str| {
+        let out = dir.path().join(name);
+        let o = bin()
+            .env("RAYON_NUM_THREADS", threads)
+            .args(["scan", "--robot", "specs/panda/panda.urdf", "--base", "panda_link0", "--tip", "panda_hand_tcp"])
+            .args(["--gains", "specs/panda/gains.json", "--box", "--random", "70000", "--seed", "7", "--out", out.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        std::fs::read(out).unwrap()
+    };
+    let a = go("1", "a.jsonl");
+    let b = go("2", "b.jsonl");
+    assert_eq!(a, b);
+    assert_eq!(a.iter().filter(|&&c| c == b'\n').count(), 70000);
+}
