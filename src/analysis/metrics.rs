@@ -96,11 +96,18 @@ pub fn metrics_from_jacobian<const M: usize>(
     projector: &SMatrix<f64, M, M>,
     jac: &Jacobian,
 ) -> PointMetrics {
-    let s = sensitivity::<M>(&prob.task, &prob.compliance, jac);
+    // S = J W Jᵀ and J Jᵀ from the same task columns, in one pass.
+    let mut s = SMatrix::<f64, M, M>::zeros();
+    let mut g = SMatrix::<f64, M, M>::zeros();
+    for i in 0..jac.n {
+        let c = prob.task.column::<M>(&jac.lin[i], &jac.ang[i]);
+        let cc = c * c.transpose();
+        s += cc * prob.compliance[i];
+        g += cc;
+    }
     let (lo, hi) = sym_extremes(&s);
-    let g = jjt::<M>(&prob.task, jac);
     let (glo, _) = sym_extremes(&g);
-    let structured = structured_gain(&s, projector);
+    let structured = if prob.directions.is_empty() { 0.0 } else { structured_gain(&s, projector) };
     PointMetrics {
         sigma_min_s: lo.max(0.0),
         sigma_max_s: hi,
