@@ -53,23 +53,28 @@ impl Default for Jacobian {
 pub fn jacobian(chain: &Chain, q: &[f64], out: &mut Jacobian) {
     let n = chain.dof();
     debug_assert_eq!(q.len(), n);
+    // Recursion in axis-aligned frames (see `FastJoint`): each joint turns about its local z, so
+    // its world axis is the third column of the frame and the rotation touches two columns.
     let mut r = Matrix3::identity();
     let mut p = Vector3::zeros();
     for (i, (fj, &qi)) in chain.fast.iter().zip(q).enumerate() {
-        p += r * fj.p0;
-        let a = r * fj.axis_parent;
+        p += r * fj.aligned_p0;
+        r *= fj.aligned_r0;
+        let a = r.column(2).into_owned();
         out.world_joint_pos_m[i] = p;
         out.world_axis[i] = a;
         out.prismatic[i] = fj.prismatic;
         if fj.prismatic {
-            r *= fj.r0;
             p += a * qi;
         } else {
             let (s, c) = qi.sin_cos();
-            r *= fj.k + fj.c * c + fj.s * s;
+            let (c0, c1) = (r.column(0).into_owned(), r.column(1).into_owned());
+            r.set_column(0, &(c0 * c + c1 * s));
+            r.set_column(1, &(c1 * c - c0 * s));
         }
     }
-    let tip = p + r * chain.tip_in_last_m;
+    let tip = p + r * chain.tip_aligned_m;
+    let r = r * chain.last_alignment.transpose();
     for i in 0..n {
         let a = out.world_axis[i];
         if out.prismatic[i] {

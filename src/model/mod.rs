@@ -120,6 +120,10 @@ pub struct Chain {
     pub base_body: Inertial,
     /// Per-joint constants of the forward-kinematics recursion, derived once at construction.
     pub(crate) fast: Vec<FastJoint>,
+    /// B_n of the last joint (its axis-aligned frame in its joint frame).
+    pub(crate) last_alignment: Matrix3<f64>,
+    /// The tip point in the last joint's axis-aligned frame, B_nᵀ·tip.
+    pub(crate) tip_aligned_m: Vector3<f64>,
 }
 
 /// Constants of one joint's step in the forward-kinematics recursion: the joint's rotation
@@ -140,10 +144,25 @@ pub(crate) struct FastJoint {
     pub axis_parent: Vector3<f64>,
     /// Whether the joint is prismatic.
     pub prismatic: bool,
+    /// Origin rotation in axis-aligned frames: B_{i−1}ᵀ R0 B_i, where B_i turns e_z onto the
+    /// joint's axis. In these frames every joint turns (or slides) about its local z, which
+    /// makes a forward-kinematics step a 3×3 product and a 2-column rotation.
+    pub aligned_r0: Matrix3<f64>,
+    /// Origin translation in the parent's axis-aligned frame: B_{i−1}ᵀ p0.
+    pub aligned_p0: Vector3<f64>,
+}
+
+/// A rotation B with B e_z = a (a unit).
+fn align_z_to(a: &Vector3<f64>) -> Matrix3<f64> {
+    match Rotation3::rotation_between(&Vector3::z(), a) {
+        Some(r) => *r.matrix(),
+        // a = −e_z: a half turn about x.
+        None => Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0),
+    }
 }
 
 impl FastJoint {
-    fn new(j: &Joint) -> Self {
+    fn new(j: &Joint, b_parent: &Matrix3<f64>, b: &Matrix3<f64>) -> Self {
         let r0 = *j.origin.rotation.to_rotation_matrix().matrix();
         let a = j.axis;
         let aat = a * a.transpose();
@@ -155,6 +174,8 @@ impl FastJoint {
             s: r0 * a.cross_matrix(),
             axis_parent: r0 * a,
             prismatic: j.kind == JointKind::Prismatic,
+            aligned_r0: b_parent.transpose() * r0 * b,
+            aligned_p0: b_parent.transpose() * j.origin.translation.vector,
         }
     }
 }
@@ -208,8 +229,16 @@ impl Chain {
                 return Err(ModelError::PrismaticWithoutLimits(j.name.clone()));
             }
         }
-        let fast = joints.iter().map(FastJoint::new).collect();
-        Ok(Self { name, base_link, tip_link, joints, tip_in_last_m, base_body, fast })
+        let mut fast = Vec::with_capacity(joints.len());
+        let mut b_parent = Matrix3::identity();
+        for j in &joints {
+            let b = align_z_to(&j.axis);
+            fast.push(FastJoint::new(j, &b_parent, &b));
+            b_parent = b;
+        }
+        let last_alignment = b_parent;
+        let tip_aligned_m = last_alignment.transpose() * tip_in_last_m;
+        Ok(Self { name, base_link, tip_link, joints, tip_in_last_m, base_body, fast, last_alignment, tip_aligned_m })
     }
 
     /// Number of moving joints.

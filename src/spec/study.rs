@@ -117,7 +117,8 @@ pub struct CertificateDto {
     #[serde(default)]
     pub initial_samples: Option<usize>,
     /// Flag the path when its guaranteed joint-space distance to a singularity is below this
-    /// (rad, ℓ∞ norm; default 0.1).
+    /// (rad, ℓ∞ norm; default 0.01). The distance is a guaranteed lower bound from global Lipschitz
+    /// constants, so it is conservative: the flag means "not guaranteed this far from a singularity".
     #[serde(default)]
     pub singular_distance_rad: Option<f64>,
 }
@@ -202,7 +203,7 @@ impl Study {
         }
         let initial_samples = c.initial_samples.unwrap_or(d.initial_samples).max(1);
         let singular_distance_rad =
-            positive(path, "certificate.singular_distance_rad", c.singular_distance_rad.unwrap_or(0.1))?;
+            positive(path, "certificate.singular_distance_rad", c.singular_distance_rad.unwrap_or(0.01))?;
         let trajectory = trajectory::build(&dto.trajectory, &dir, &chain, &task, &mut log)
             .map_err(|e| if e.file.as_os_str().is_empty() { InputError { file: path.to_path_buf(), ..e } } else { e })?;
         Ok(Self {
