@@ -17,9 +17,26 @@ use urdf_rs::JointType;
 /// Loads the chain `base_link → tip_link` of a URDF text; `tip_offset_m` is the tip point in
 /// the tip link's frame.
 pub fn load(path: &Path, text: &str, base_link: &str, tip_link: &str, tip_offset_m: [f64; 3]) -> Result<Chain, InputError> {
-    let robot = urdf_rs::read_from_string(text)
-        .map_err(|e| InputError::new(path, None, format!("malformed URDF: {}", one_line(&e.to_string()))))?;
+    let robot = urdf_rs::read_from_string(text).map_err(|e| xml_error(path, text, &e.to_string()))?;
     let err = |field: String, msg: String| InputError::new(path, Some(&field), msg);
+    // urdf-rs parses "nan"/"inf" as floats and does not check them.
+    for j in &robot.joints {
+        if !(super::finite3(j.origin.xyz.0) && super::finite3(j.origin.rpy.0)) {
+            return Err(err(
+                format!("joint[{}].origin", j.name),
+                format!("joint `{}` has a non-finite origin: expected finite numbers", j.name),
+            ));
+        }
+    }
+    for l in &robot.links {
+        let o = &l.inertial.origin;
+        if !(super::finite3(o.xyz.0) && super::finite3(o.rpy.0)) {
+            return Err(err(
+                format!("link[{}].inertial.origin", l.name),
+                format!("link `{}` has a non-finite inertial origin: expected finite numbers", l.name),
+            ));
+        }
+    }
 
     let links: HashMap<&str, &urdf_rs::Link> = robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
     for name in [base_link, tip_link] {
@@ -175,4 +192,22 @@ pub fn load(path: &Path, text: &str, base_link: &str, tip_link: &str, tip_offset
 
 fn one_line(s: &str) -> String {
     s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// urdf-rs reports XML syntax errors without a position; xml-rs (already a dependency of
+/// urdf-rs) finds the first one with its line and column.
+fn xml_error(path: &Path, text: &str, urdf_msg: &str) -> InputError {
+    use xml::common::Position;
+    for ev in xml::reader::EventReader::from_str(text) {
+        match ev {
+            Err(x) => {
+                let p = x.position();
+                return InputError::new(path, None, format!("malformed URDF: {}", one_line(x.msg())))
+                    .at(p.row as usize + 1, p.column as usize + 1);
+            }
+            Ok(xml::reader::XmlEvent::EndDocument) => break,
+            Ok(_) => {}
+        }
+    }
+    InputError::new(path, None, format!("malformed URDF: {}", one_line(urdf_msg)))
 }
