@@ -4,6 +4,7 @@
 
 use super::certify::{PathCertificate, certify_path};
 use crate::spec::Study;
+use crate::trajectory::BuiltTrajectory;
 use crate::spec::input::InputFile;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -205,14 +206,14 @@ fn fin(x: f64) -> Option<f64> {
     x.is_finite().then_some(x)
 }
 
-/// Builds the certificate of a study from its path certificate.
-pub fn build(study: &Study, pc: &PathCertificate) -> Certificate {
+/// Builds the certificate of a study's trajectory `traj` from its path certificate.
+pub fn build(study: &Study, traj: &BuiltTrajectory, pc: &PathCertificate) -> Certificate {
     let chain = &study.chain;
     let names: Vec<String> = chain.joints.iter().map(|j| j.name.clone()).collect();
     let point = |idx: usize| -> PathPoint {
         let s = &pc.samples[idx];
         let mut q = vec![0.0; chain.dof()];
-        study.trajectory.trajectory.position(s.t_s, &mut q);
+        traj.trajectory.position(s.t_s, &mut q);
         PathPoint { t: s.t_s, q: names.iter().cloned().zip(q).collect(), world_tip_m: s.m.world_tip_m }
     };
     let (imin, smin) = pc.argmin_sigma_min_s();
@@ -256,8 +257,8 @@ pub fn build(study: &Study, pc: &PathCertificate) -> Certificate {
     } else {
         format!("NOT CERTIFIED: H0 = {proposed} m/N ≥ {lb:.6e} m/N (certified inf σmin(S), eq. 19)")
     };
-    let cart = study.trajectory.cartesian.as_ref();
-    let tr = &study.trajectory.trajectory;
+    let cart = traj.cartesian.as_ref();
+    let tr = &traj.trajectory;
     Certificate {
         schema: SCHEMA,
         tool_version: env!("CARGO_PKG_VERSION"),
@@ -317,9 +318,14 @@ pub fn build(study: &Study, pc: &PathCertificate) -> Certificate {
     }
 }
 
-/// Certifies a study: refinement over its trajectory, then the certificate document.
+/// Certifies a study: refinement over its main trajectory, then the certificate document.
 pub fn certify_study(study: &Study) -> (PathCertificate, Certificate) {
-    let pc = certify_path(&study.chain, &study.problem(), &study.trajectory.trajectory, &study.settings);
-    let cert = build(study, &pc);
+    certify_trajectory(study, &study.trajectory)
+}
+
+/// Certifies one of a study's trajectories with the study's robot, gains and compensator.
+pub fn certify_trajectory(study: &Study, traj: &BuiltTrajectory) -> (PathCertificate, Certificate) {
+    let pc = certify_path(&study.chain, &study.problem(), &traj.trajectory, &study.settings);
+    let cert = build(study, traj, &pc);
     (pc, cert)
 }

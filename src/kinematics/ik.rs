@@ -120,7 +120,13 @@ impl Planar2R {
         if a[0].hypot(a[1]) < 1e-12 || b[0].hypot(b[1]) < 1e-12 {
             return None;
         }
-        Some(Self { origin_xy_m: [o.x, o.y], a_m: a, b_m: b, s1: s[0], s2: s[1] })
+        Some(Self {
+            origin_xy_m: [o.x, o.y],
+            a_m: a,
+            b_m: b,
+            s1: s[0],
+            s2: s[1],
+        })
     }
 
     /// Relative link angle ρ (rad, in (−π, π]) at joint-2 angle `q2_rad`.
@@ -136,12 +142,19 @@ impl Planar2R {
         let (a, b) = (self.a_m, self.b_m);
         let la = a[0].hypot(a[1]);
         let lb = b[0].hypot(b[1]);
-        let d = [target_xy_m[0] - self.origin_xy_m[0], target_xy_m[1] - self.origin_xy_m[1]];
+        let d = [
+            target_xy_m[0] - self.origin_xy_m[0],
+            target_xy_m[1] - self.origin_xy_m[1],
+        ];
         let ld = d[0].hypot(d[1]);
         let c = (ld * ld - la * la - lb * lb) / (2.0 * la * lb);
         // Rounding at the workspace boundary may give |c| slightly above 1.
-        if !(c.abs() <= 1.0 + 1e-12) {
-            return Err(IkError::OutOfReach2R { distance_m: ld, min_m: (la - lb).abs(), max_m: la + lb });
+        if c.is_nan() || c.abs() > 1.0 + 1e-12 {
+            return Err(IkError::OutOfReach2R {
+                distance_m: ld,
+                min_m: (la - lb).abs(),
+                max_m: la + lb,
+            });
         }
         let e = match elbow {
             Elbow::Positive => 1.0,
@@ -179,7 +192,12 @@ fn rows<const M: usize>(v: &Vector3<f64>) -> SVector<f64, M> {
 /// is accepted only if it reduces ‖e‖. Each step is the minimum-norm joint update for its
 /// damping, so solving knot to knot from the previous solution follows the minimal-motion
 /// branch of a redundant arm. Joint limits are not enforced here (callers check them).
-pub fn solve_dls(chain: &Chain, task: &TaskSpace, target_world_m: &Vector3<f64>, q: &mut [f64]) -> Result<f64, IkError> {
+pub fn solve_dls(
+    chain: &Chain,
+    task: &TaskSpace,
+    target_world_m: &Vector3<f64>,
+    q: &mut [f64],
+) -> Result<f64, IkError> {
     if position_rows(task) == 2 {
         dls::<2>(chain, &rows::<2>(target_world_m), q)
     } else {
@@ -231,12 +249,24 @@ fn dls<const M: usize>(chain: &Chain, target: &SVector<f64, M>, q: &mut [f64]) -
             }
         }
     }
-    if err <= DLS_ACCEPT_M { Ok(err) } else { Err(IkError::NotConverged { residual_m: err, iterations }) }
+    if err <= DLS_ACCEPT_M {
+        Ok(err)
+    } else {
+        Err(IkError::NotConverged {
+            residual_m: err,
+            iterations,
+        })
+    }
 }
 
 /// q̇ = J⁺ ẋ with J the task's position rows at `jac` and J⁺ = Jᵀ (J Jᵀ)⁻¹ (minimum-norm
 /// joint velocity); `None` at a singular configuration.
-pub fn pseudo_inverse_velocity(jac: &Jacobian, task: &TaskSpace, tip_velocity_m_per_s: &Vector3<f64>, qd: &mut [f64]) -> Option<()> {
+pub fn pseudo_inverse_velocity(
+    jac: &Jacobian,
+    task: &TaskSpace,
+    tip_velocity_m_per_s: &Vector3<f64>,
+    qd: &mut [f64],
+) -> Option<()> {
     fn go<const M: usize>(jac: &Jacobian, xd: &SVector<f64, M>, qd: &mut [f64]) -> Option<()> {
         let mut a = SMatrix::<f64, M, M>::zeros();
         for i in 0..jac.n {
@@ -246,12 +276,12 @@ pub fn pseudo_inverse_velocity(jac: &Jacobian, task: &TaskSpace, tip_velocity_m_
         // Reject (near-)singular J Jᵀ: det / trace^M ≤ λmin/λmax (eigenvalues ≥ 0, λmax ≤ trace).
         let ch = a.cholesky()?;
         let det: f64 = ch.l_dirty().diagonal().iter().map(|d| d * d).product();
-        if !(det > 1e-12 * a.trace().powi(M as i32)) {
+        if det.is_nan() || det <= 1e-12 * a.trace().powi(M as i32) {
             return None;
         }
         let y = ch.solve(xd);
-        for i in 0..jac.n {
-            qd[i] = rows::<M>(&jac.lin[i]).dot(&y);
+        for (qdi, lin) in qd.iter_mut().zip(&jac.lin[..jac.n]) {
+            *qdi = rows::<M>(lin).dot(&y);
         }
         Some(())
     }
@@ -286,8 +316,15 @@ mod tests {
             revolute("j1", [0.1, -0.2, 0.3], [0.0, 0.0, 0.4], [0.0, 0.0, 1.0]),
             revolute("j2", [0.5, 0.12, 0.05], [PI, 0.0, 0.2], [0.0, 0.0, 1.0]),
         ];
-        Chain::new("offset".into(), "base".into(), "tip".into(), joints, Vector3::new(0.3, 0.07, 0.0), Inertial::zero())
-            .unwrap()
+        Chain::new(
+            "offset".into(),
+            "base".into(),
+            "tip".into(),
+            joints,
+            Vector3::new(0.3, 0.07, 0.0),
+            Inertial::zero(),
+        )
+        .unwrap()
     }
 
     #[test]
@@ -300,9 +337,16 @@ mod tests {
             let rho = arm.relative_link_angle_rad(q2);
             let elbow = if rho > 0.0 { Elbow::Positive } else { Elbow::Negative };
             let q = arm.solve([p.x, p.y], elbow).unwrap();
-            assert!((wrap(q[0] - q1)).abs() < 1e-12 && (wrap(q[1] - q2)).abs() < 1e-12, "{q:?} vs {q1} {q2}");
+            assert!(
+                (wrap(q[0] - q1)).abs() < 1e-12 && (wrap(q[1] - q2)).abs() < 1e-12,
+                "{q:?} vs {q1} {q2}"
+            );
             // The other branch reaches the same point.
-            let other = if elbow == Elbow::Positive { Elbow::Negative } else { Elbow::Positive };
+            let other = if elbow == Elbow::Positive {
+                Elbow::Negative
+            } else {
+                Elbow::Positive
+            };
             let qo = arm.solve([p.x, p.y], other).unwrap();
             let po = tip_position(&chain, &qo);
             assert!((po.xy() - p.xy()).norm() < 1e-12);
@@ -329,7 +373,10 @@ mod tests {
         assert!((tip_position(&chain, &q).xy() - target.xy()).norm() <= DLS_ACCEPT_M);
         let mut q = [0.5, 1.0];
         let e = solve_dls(&chain, &TaskSpace::PlanarXy, &Vector3::new(5.0, 0.0, 0.0), &mut q).unwrap_err();
-        assert!(matches!(e, IkError::NotConverged { residual_m, .. } if residual_m > 1.0), "{e}");
+        assert!(
+            matches!(e, IkError::NotConverged { residual_m, .. } if residual_m > 1.0),
+            "{e}"
+        );
     }
 
     #[test]

@@ -40,6 +40,10 @@ pub struct StudyDto {
     pub task_space: TaskSpaceDto,
     /// The commanded trajectory.
     pub trajectory: TrajectorySpec,
+    /// Further trajectories to certify with the same robot and gains (checked in parallel by
+    /// `check`; `certify` reports the main `trajectory`).
+    #[serde(default)]
+    pub additional_trajectories: Vec<NamedTrajectoryDto>,
     /// The force compensator.
     pub compensator: CompensatorDto,
     /// Certificate settings.
@@ -51,6 +55,16 @@ pub struct StudyDto {
     /// Simulation and controller options (used by simulation).
     #[serde(default)]
     pub simulation: Option<serde_json::Value>,
+}
+
+/// A named trajectory.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NamedTrajectoryDto {
+    /// Name (unique within the study; `trajectory` is the main one's).
+    pub name: String,
+    /// The trajectory.
+    pub trajectory: TrajectorySpec,
 }
 
 /// Where the robot model comes from.
@@ -151,6 +165,8 @@ pub struct Study {
     pub task: TaskSpace,
     /// The commanded trajectory.
     pub trajectory: BuiltTrajectory,
+    /// Further named trajectories.
+    pub additional_trajectories: Vec<(String, BuiltTrajectory)>,
     /// The compensator.
     pub compensator: Compensator,
     /// Refinement settings.
@@ -206,6 +222,21 @@ impl Study {
             positive(path, "certificate.singular_distance_rad", c.singular_distance_rad.unwrap_or(0.01))?;
         let trajectory = trajectory::build(&dto.trajectory, &dir, &chain, &task, &mut log)
             .map_err(|e| if e.file.as_os_str().is_empty() { InputError { file: path.to_path_buf(), ..e } } else { e })?;
+        let mut additional_trajectories = Vec::with_capacity(dto.additional_trajectories.len());
+        for (i, t) in dto.additional_trajectories.iter().enumerate() {
+            if t.name == "trajectory" || dto.additional_trajectories[..i].iter().any(|o| o.name == t.name) {
+                return Err(InputError::new(
+                    path,
+                    Some(&format!("additional_trajectories[{i}].name")),
+                    format!("trajectory name {:?} is used twice", t.name),
+                ));
+            }
+            let built = trajectory::build(&t.trajectory, &dir, &chain, &task, &mut log).map_err(|e| {
+                let e = if e.file.as_os_str().is_empty() { InputError { file: path.to_path_buf(), ..e } } else { e };
+                if e.file == path { rename_trajectory_field(e, &format!("additional_trajectories[{i}].trajectory")) } else { e }
+            })?;
+            additional_trajectories.push((t.name.clone(), built));
+        }
         Ok(Self {
             path: path.to_path_buf(),
             name: dto.name,
@@ -213,6 +244,7 @@ impl Study {
             gains,
             task,
             trajectory,
+            additional_trajectories,
             compensator,
             settings: CertifySettings { tolerance, max_samples, initial_samples },
             singular_distance_rad,
@@ -220,6 +252,27 @@ impl Study {
             simulation: dto.simulation,
             inputs: log,
         })
+    }
+}
+
+/// The trajectory builder names fields `trajectory.…`; for an additional trajectory the field
+/// lives elsewhere in the study.
+fn rename_trajectory_field(mut e: InputError, prefix: &str) -> InputError {
+    if let Some(f) = e.field.take() {
+        e.field = Some(match f.strip_prefix("trajectory") {
+            Some(rest) => format!("{prefix}{rest}"),
+            None => format!("{prefix}.{f}"),
+        });
+    }
+    e
+}
+
+impl Study {
+    /// All trajectories with their names: the main one (named `trajectory`) first.
+    pub fn trajectories(&self) -> Vec<(&str, &BuiltTrajectory)> {
+        std::iter::once(("trajectory", &self.trajectory))
+            .chain(self.additional_trajectories.iter().map(|(n, t)| (n.as_str(), t)))
+            .collect()
     }
 }
 

@@ -127,14 +127,31 @@ pub struct BuiltTrajectory {
 
 /// A validated primitive: point(s) and unit tangent at arc length s.
 enum Primitive {
-    Arc { c: Vector3<f64>, u: Vector3<f64>, v: Vector3<f64>, r: f64, phi0_rad: f64, dir: f64 },
-    Line { p0: Vector3<f64>, unit: Vector3<f64> },
+    Arc {
+        c: Vector3<f64>,
+        u: Vector3<f64>,
+        v: Vector3<f64>,
+        r: f64,
+        phi0_rad: f64,
+        dir: f64,
+    },
+    Line {
+        p0: Vector3<f64>,
+        unit: Vector3<f64>,
+    },
 }
 
 impl Primitive {
     fn point(&self, s: f64) -> Vector3<f64> {
         match self {
-            Primitive::Arc { c, u, v, r, phi0_rad, dir } => {
+            Primitive::Arc {
+                c,
+                u,
+                v,
+                r,
+                phi0_rad,
+                dir,
+            } => {
                 let (sn, cs) = (phi0_rad + dir * s / r).sin_cos();
                 c + (u * cs + v * sn) * *r
             }
@@ -144,7 +161,9 @@ impl Primitive {
 
     fn tangent(&self, s: f64) -> Vector3<f64> {
         match self {
-            Primitive::Arc { u, v, r, phi0_rad, dir, .. } => {
+            Primitive::Arc {
+                u, v, r, phi0_rad, dir, ..
+            } => {
                 let (sn, cs) = (phi0_rad + dir * s / r).sin_cos();
                 (v * cs - u * sn) * *dir
             }
@@ -189,14 +208,28 @@ fn build_inner(
     log: &mut InputLog,
 ) -> Result<BuiltTrajectory, InputError> {
     let err = |field: &str, msg: String| {
-        let field = if field.is_empty() { "trajectory".to_owned() } else { format!("trajectory.{field}") };
+        let field = if field.is_empty() {
+            "trajectory".to_owned()
+        } else {
+            format!("trajectory.{field}")
+        };
         InputError::new(file, Some(&field), msg)
     };
     let planar = *task == TaskSpace::PlanarXy;
     let dim = if planar { 2 } else { 3 };
-    let finite = |field: &str, v: f64| if v.is_finite() { Ok(v) } else { Err(err(field, format!("expected a finite number, got {v}"))) };
+    let finite = |field: &str, v: f64| {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(err(field, format!("expected a finite number, got {v}")))
+        }
+    };
     let positive = |field: &str, v: f64, unit: &str| {
-        if v.is_finite() && v > 0.0 { Ok(v) } else { Err(err(field, format!("expected a finite number > 0 ({unit}), got {v}"))) }
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(err(field, format!("expected a finite number > 0 ({unit}), got {v}")))
+        }
     };
     let point = |field: &str, v: &[f64]| -> Result<Vector3<f64>, InputError> {
         if v.len() != dim {
@@ -218,19 +251,35 @@ fn build_inner(
     let (prim, length_m, speed, elbow, seed, spacing, what) = match spec {
         TrajectorySpec::JointCsv { path, .. } | TrajectorySpec::Ros { path, .. } => {
             let csv = matches!(spec, TrajectorySpec::JointCsv { .. });
-            let ext = Path::new(path).extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+            let ext = Path::new(path)
+                .extension()
+                .and_then(|e| e.to_str())
+                .map(str::to_ascii_lowercase);
             let ok = match ext.as_deref() {
                 Some("csv") => csv,
                 Some("yaml" | "yml" | "json") => !csv,
                 _ => false,
             };
             if !ok {
-                let expected = if csv { "a `.csv` file" } else { "a `.yaml`, `.yml` or `.json` file" };
-                return Err(err("path", format!("`{path}`: a `{}` trajectory expects {expected}", if csv { "joint_csv" } else { "ros" })));
+                let expected = if csv {
+                    "a `.csv` file"
+                } else {
+                    "a `.yaml`, `.yml` or `.json` file"
+                };
+                return Err(err(
+                    "path",
+                    format!(
+                        "`{path}`: a `{}` trajectory expects {expected}",
+                        if csv { "joint_csv" } else { "ros" }
+                    ),
+                ));
             }
             let full: PathBuf = base_dir.join(path);
             let trajectory = load_file(&full, chain, log)?;
-            return Ok(BuiltTrajectory { trajectory, cartesian: None });
+            return Ok(BuiltTrajectory {
+                trajectory,
+                cartesian: None,
+            });
         }
         TrajectorySpec::Arc {
             center_m,
@@ -250,12 +299,18 @@ fn build_inner(
             let a0 = finite("start_angle_deg", *start_angle_deg)?;
             let a1 = finite("end_angle_deg", *end_angle_deg)?;
             if a0 == a1 {
-                return Err(err("end_angle_deg", format!("equals start_angle_deg ({a0}°): the arc has no length")));
+                return Err(err(
+                    "end_angle_deg",
+                    format!("equals start_angle_deg ({a0}°): the arc has no length"),
+                ));
             }
             let (u, v) = if planar {
                 for (name, p) in [("plane_u", plane_u), ("plane_v", plane_v)] {
                     if p.is_some() {
-                        return Err(err(name, "not allowed for the planar_xy task: the arc lies in the world xy plane".into()));
+                        return Err(err(
+                            name,
+                            "not allowed for the planar_xy task: the arc lies in the world xy plane".into(),
+                        ));
                     }
                 }
                 (Vector3::x(), Vector3::y())
@@ -264,35 +319,84 @@ fn build_inner(
                     let Some(p) = p else {
                         return Err(err(
                             name,
-                            format!("required for the `{}` task: the arc's plane is spanned by unit vectors plane_u, plane_v", task.name()),
+                            format!(
+                                "required for the `{}` task: the arc's plane is spanned by unit vectors plane_u, plane_v",
+                                task.name()
+                            ),
                         ));
                     };
                     let w = Vector3::from(*p);
                     if !w.iter().all(|x| x.is_finite()) || (w.norm() - 1.0).abs() > PLANE_TOL {
-                        return Err(err(name, format!("expected a unit vector (|v| = 1 within {PLANE_TOL:e}), got {p:?} of length {}", w.norm())));
+                        return Err(err(
+                            name,
+                            format!(
+                                "expected a unit vector (|v| = 1 within {PLANE_TOL:e}), got {p:?} of length {}",
+                                w.norm()
+                            ),
+                        ));
                     }
                     Ok(w)
                 };
                 let (u, v) = (get("plane_u", plane_u)?, get("plane_v", plane_v)?);
                 if u.dot(&v).abs() > PLANE_TOL {
-                    return Err(err("plane_v", format!("must be orthogonal to plane_u (|u·v| ≤ {PLANE_TOL:e}), got u·v = {}", u.dot(&v))));
+                    return Err(err(
+                        "plane_v",
+                        format!(
+                            "must be orthogonal to plane_u (|u·v| ≤ {PLANE_TOL:e}), got u·v = {}",
+                            u.dot(&v)
+                        ),
+                    ));
                 }
                 (u, v)
             };
             let sweep_rad = (a1 - a0).to_radians();
-            let prim = Primitive::Arc { c, u, v, r, phi0_rad: a0.to_radians(), dir: sweep_rad.signum() };
+            let prim = Primitive::Arc {
+                c,
+                u,
+                v,
+                r,
+                phi0_rad: a0.to_radians(),
+                dir: sweep_rad.signum(),
+            };
             let len = r * sweep_rad.abs();
-            (prim, len, speed_m_per_s, elbow, ik_seed_rad, knot_spacing_m, format!("arc of radius {r} m over {a0}°..{a1}°"))
+            (
+                prim,
+                len,
+                speed_m_per_s,
+                elbow,
+                ik_seed_rad,
+                knot_spacing_m,
+                format!("arc of radius {r} m over {a0}°..{a1}°"),
+            )
         }
-        TrajectorySpec::Line { start_m, end_m, speed_m_per_s, elbow, ik_seed_rad, knot_spacing_m, .. } => {
+        TrajectorySpec::Line {
+            start_m,
+            end_m,
+            speed_m_per_s,
+            elbow,
+            ik_seed_rad,
+            knot_spacing_m,
+            ..
+        } => {
             let p0 = point("start_m", start_m)?;
             let p1 = point("end_m", end_m)?;
             let len = (p1 - p0).norm();
-            if !(len > 0.0) {
+            if !(len.is_finite() && len > 0.0) {
                 return Err(err("end_m", "equals start_m: the line has no length".into()));
             }
-            let prim = Primitive::Line { p0, unit: (p1 - p0) / len };
-            (prim, len, speed_m_per_s, elbow, ik_seed_rad, knot_spacing_m, "line".to_owned())
+            let prim = Primitive::Line {
+                p0,
+                unit: (p1 - p0) / len,
+            };
+            (
+                prim,
+                len,
+                speed_m_per_s,
+                elbow,
+                ik_seed_rad,
+                knot_spacing_m,
+                "line".to_owned(),
+            )
         }
     };
     let speed = positive("speed_m_per_s", *speed, "m/s")?;
@@ -301,7 +405,7 @@ fn build_inner(
         None => DEFAULT_KNOT_SPACING_M,
     };
     let segments_f = (length_m / spacing).ceil().max(1.0);
-    if !(segments_f < MAX_KNOTS as f64) {
+    if segments_f.is_nan() || segments_f >= MAX_KNOTS as f64 {
         return Err(err(
             "knot_spacing_m",
             format!("{spacing} m over a {length_m} m path gives more than {MAX_KNOTS} IK knots: increase the spacing"),
@@ -322,7 +426,10 @@ fn build_inner(
             ));
         }
         (Some(_), Some(_), Some(_)) => {
-            return Err(err("ik_seed_rad", "not used for a planar 2R arm (closed-form IK): remove it and choose the branch with `elbow`".into()));
+            return Err(err(
+                "ik_seed_rad",
+                "not used for a planar 2R arm (closed-form IK): remove it and choose the branch with `elbow`".into(),
+            ));
         }
         (Some(_), Some(e), None) => format!("closed-form planar 2R IK, elbow {}", e.name()),
         (None, Some(_), _) => {
@@ -343,19 +450,32 @@ fn build_inner(
         (None, None, Some(seed)) => {
             for (name, &v) in seed {
                 let Some(j) = chain.joint_index(name) else {
-                    return Err(err(&format!("ik_seed_rad.{name}"), format!("unknown joint `{name}`; the chain's joints are {}", chain.joint_names().join(", "))));
+                    return Err(err(
+                        &format!("ik_seed_rad.{name}"),
+                        format!(
+                            "unknown joint `{name}`; the chain's joints are {}",
+                            chain.joint_names().join(", ")
+                        ),
+                    ));
                 };
                 q[j] = finite(&format!("ik_seed_rad.{name}"), v)?;
             }
             if let Some(j) = chain.joints.iter().find(|j| !seed.contains_key(&j.name)) {
-                return Err(err("ik_seed_rad", format!("missing joint `{}`: give a seed value for every joint", j.name)));
+                return Err(err(
+                    "ik_seed_rad",
+                    format!("missing joint `{}`: give a seed value for every joint", j.name),
+                ));
             }
             "damped-least-squares IK continued knot to knot from ik_seed_rad (minimal-motion branch)".to_owned()
         }
     };
 
     let fmt_point = |p: &Vector3<f64>| {
-        if planar { format!("[{:.6}, {:.6}]", p.x, p.y) } else { format!("[{:.6}, {:.6}, {:.6}]", p.x, p.y, p.z) }
+        if planar {
+            format!("[{:.6}, {:.6}]", p.x, p.y)
+        } else {
+            format!("[{:.6}, {:.6}, {:.6}]", p.x, p.y, p.z)
+        }
     };
     let names: Vec<String> = chain.joints.iter().map(|j| j.name.clone()).collect();
     let mut times = Vec::with_capacity(segments + 1);
@@ -364,7 +484,15 @@ fn build_inner(
         let frac = i as f64 / segments as f64;
         let (s, t) = (length_m * frac, duration_s * frac);
         let target = prim.point(s);
-        let fail = |msg: String| err("", format!("IK fails at t = {t:.6} s for the target point {} m: {msg}", fmt_point(&target)));
+        let fail = |msg: String| {
+            err(
+                "",
+                format!(
+                    "IK fails at t = {t:.6} s for the target point {} m: {msg}",
+                    fmt_point(&target)
+                ),
+            )
+        };
         if let (Some(arm), Some(e)) = (&arm, elbow) {
             let sol = arm.solve([target.x, target.y], *e).map_err(|e| fail(e.to_string()))?;
             for j in 0..2 {
@@ -423,9 +551,13 @@ fn build_inner(
         if planar {
             d.z = 0.0;
         }
-        max_dev = max_dev.max(d.norm());
+        // NaN-propagating maximum: a NaN deviation must fail the check below.
+        let dn = d.norm();
+        if dn.is_nan() || dn > max_dev {
+            max_dev = dn;
+        }
     }
-    if !(max_dev <= MAX_TIP_DEVIATION_M) {
+    if max_dev.is_nan() || max_dev > MAX_TIP_DEVIATION_M {
         return Err(err(
             "knot_spacing_m",
             format!(
@@ -440,7 +572,12 @@ fn build_inner(
     );
     Ok(BuiltTrajectory {
         trajectory: tr.with_scheme(scheme),
-        cartesian: Some(CartesianInfo { length_m, duration_s, knots: n_knots, max_tip_deviation_m: max_dev }),
+        cartesian: Some(CartesianInfo {
+            length_m,
+            duration_s,
+            knots: n_knots,
+            max_tip_deviation_m: max_dev,
+        }),
     })
 }
 
@@ -450,7 +587,7 @@ fn first_representative(chain: &Chain, j: usize, q: f64) -> f64 {
     let Some(l) = chain.joints[j].limits else { return q };
     let k_lo = ((l.lower - q) / (2.0 * PI)).ceil();
     let k_hi = ((l.upper - q) / (2.0 * PI)).floor();
-    if !(k_lo <= k_hi) {
+    if k_lo.is_nan() || k_hi.is_nan() || k_lo > k_hi {
         return q;
     }
     // k nearest −q/2π within [k_lo, k_hi].

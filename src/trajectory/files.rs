@@ -112,17 +112,27 @@ pub fn parse_csv(path: &Path, text: &str, chain: &Chain) -> Result<JointTrajecto
             return Err(at_header(
                 c,
                 Some(name),
-                format!("unknown joint `{name}` in the header; the chain's joints are {expected_header}"),
+                format!(
+                    "unknown joint `{name}` in the header; expected the header {expected_header} (joints in any order)"
+                ),
             ));
         };
         if col_of[j] != usize::MAX {
-            return Err(at_header(c, Some(name), format!("joint `{name}` appears twice in the header")));
+            return Err(at_header(
+                c,
+                Some(name),
+                format!("joint `{name}` appears twice in the header"),
+            ));
         }
         col_of[j] = c;
     }
     if let Some(j) = col_of.iter().position(|&c| c == usize::MAX) {
         let name = &chain.joints[j].name;
-        return Err(at_header(0, None, format!("missing column for joint `{name}`; expected the header {expected_header}")));
+        return Err(at_header(
+            0,
+            None,
+            format!("missing column for joint `{name}`; expected the header {expected_header}"),
+        ));
     }
 
     let mut times = Vec::new();
@@ -130,14 +140,18 @@ pub fn parse_csv(path: &Path, text: &str, chain: &Chain) -> Result<JointTrajecto
     let mut last_line = header_line;
     for rec in rdr.records() {
         let rec = rec.map_err(csv_err)?;
-        let (line, byte) = rec.position().map_or((last_line + 1, 0), |p| (p.line() as usize, p.byte()));
+        let (line, byte) = rec
+            .position()
+            .map_or((last_line + 1, 0), |p| (p.line() as usize, p.byte()));
         last_line = line;
         let cell = |c: usize| -> Result<f64, InputError> {
             let name = &header[c];
             let s = &rec[c];
             let at = |msg: String| InputError::new(path, Some(name), msg).at(line, csv_column(text, byte, c));
             let unit = if c == 0 { "s" } else { "rad or m" };
-            let v: f64 = s.parse().map_err(|_| at(format!("`{s}` is not a number (expected {unit})")))?;
+            let v: f64 = s
+                .parse()
+                .map_err(|_| at(format!("`{s}` is not a number (expected {unit})")))?;
             if !v.is_finite() {
                 return Err(at(format!("{v} is not a finite number (expected {unit})")));
             }
@@ -165,7 +179,10 @@ pub fn parse_csv(path: &Path, text: &str, chain: &Chain) -> Result<JointTrajecto
         return Err(InputError::new(
             path,
             None,
-            format!("a joint-space CSV trajectory needs at least 2 data rows after the header, got {}", rows.len()),
+            format!(
+                "a joint-space CSV trajectory needs at least 2 data rows after the header, got {}",
+                rows.len()
+            ),
         )
         .at(last_line, 1));
     }
@@ -240,7 +257,7 @@ pub fn parse_yaml<T: DeserializeOwned>(path: &Path, text: &str) -> Result<T, Inp
             msg.truncate(i);
         }
         let field = (field != "." && !field.is_empty()).then_some(field);
-        let err = InputError::new(path, field.as_deref(), format!("malformed YAML: {msg}"));
+        let err = InputError::new(path, field.as_deref(), msg);
         match loc {
             Some(l) if l.line() > 0 => err.at(l.line() as usize, l.column() as usize),
             _ => err,
@@ -271,22 +288,34 @@ pub fn from_ros(path: &Path, dto: RosTrajectoryDto, chain: &Chain) -> Result<Joi
     let mut perm = Vec::with_capacity(dto.joint_names.len());
     for (k, name) in dto.joint_names.iter().enumerate() {
         let Some(j) = chain.joint_index(name) else {
-            return Err(err(format!("joint_names[{k}]"), format!("unknown joint `{name}`; the chain's joints are {expected}")));
+            return Err(err(
+                format!("joint_names[{k}]"),
+                format!("unknown joint `{name}`; the chain's joints are {expected}"),
+            ));
         };
         if perm.contains(&j) {
-            return Err(err(format!("joint_names[{k}]"), format!("joint `{name}` appears twice")));
+            return Err(err(
+                format!("joint_names[{k}]"),
+                format!("joint `{name}` appears twice"),
+            ));
         }
         perm.push(j);
     }
     if let Some(j) = (0..chain.dof()).find(|j| !perm.contains(j)) {
         return Err(err(
             "joint_names".into(),
-            format!("missing joint `{}`; every chain joint must be listed: {expected}", chain.joints[j].name),
+            format!(
+                "missing joint `{}`; every chain joint must be listed: {expected}",
+                chain.joints[j].name
+            ),
         ));
     }
     let n = dto.points.len();
     if n < 2 {
-        return Err(err("points".into(), format!("a trajectory needs at least 2 points, got {n}")));
+        return Err(err(
+            "points".into(),
+            format!("a trajectory needs at least 2 points, got {n}"),
+        ));
     }
     let present = |v: &Option<Vec<f64>>| v.as_ref().is_some_and(|v| !v.is_empty());
     let has_vel = present(&dto.points[0].velocities);
@@ -294,7 +323,8 @@ pub fn from_ros(path: &Path, dto: RosTrajectoryDto, chain: &Chain) -> Result<Joi
     if has_acc && !has_vel {
         return Err(err(
             "points[0].accelerations".into(),
-            "accelerations without velocities: give velocities too (quintic interpolation) or drop accelerations".into(),
+            "accelerations without velocities: give velocities too (quintic interpolation) or drop accelerations"
+                .into(),
         ));
     }
     let dof = chain.dof();
@@ -305,7 +335,10 @@ pub fn from_ros(path: &Path, dto: RosTrajectoryDto, chain: &Chain) -> Result<Joi
         if d.sec < 0 || d.nanosec >= 1_000_000_000 {
             return Err(err(
                 format!("points[{i}].time_from_start"),
-                format!("expected sec ≥ 0 and 0 ≤ nanosec < 1000000000, got sec {}, nanosec {}", d.sec, d.nanosec),
+                format!(
+                    "expected sec ≥ 0 and 0 ≤ nanosec < 1000000000, got sec {}, nanosec {}",
+                    d.sec, d.nanosec
+                ),
             ));
         }
         let t = d.sec as f64 + d.nanosec as f64 * 1e-9;
@@ -342,7 +375,10 @@ pub fn from_ros(path: &Path, dto: RosTrajectoryDto, chain: &Chain) -> Result<Joi
                     let mut row = vec![0.0; dof];
                     for (k, (&x, &j)) in v.iter().zip(&perm).enumerate() {
                         if !x.is_finite() {
-                            return Err(err(format!("{field}[{k}]"), format!("expected a finite number, got {x}")));
+                            return Err(err(
+                                format!("{field}[{k}]"),
+                                format!("expected a finite number, got {x}"),
+                            ));
                         }
                         row[j] = x;
                     }
@@ -367,5 +403,7 @@ pub fn from_ros(path: &Path, dto: RosTrajectoryDto, chain: &Chain) -> Result<Joi
         (true, false) => "cubic Hermite (positions and velocities)",
         (true, true) => "quintic Hermite (positions, velocities and accelerations)",
     };
-    Ok(tr.with_scheme(format!("{scheme} through {n} ROS JointTrajectory points, as ros2_control interpolates")))
+    Ok(tr.with_scheme(format!(
+        "{scheme} through {n} ROS JointTrajectory points, as ros2_control interpolates"
+    )))
 }

@@ -1,13 +1,19 @@
 //! Commanded trajectories.
 //!
-//! Every commanded trajectory is a [`JointTrajectory`]: per joint a piecewise polynomial of
-//! degree ≤ 5 in time. Sources:
+//! Every commanded trajectory is a [`JointTrajectory`][jt]: per joint a piecewise polynomial
+//! of degree ≤ 5 in time. Sources:
 //! - Cartesian primitives (arc, line) of a study's `trajectory` object, through inverse
-//!   kinematics and a clamped cubic spline ([`build`], [`TrajectorySpec`]);
-//! - joint-space CSV files, interpolated by a natural cubic spline ([`parse_csv`]);
+//!   kinematics and a clamped cubic spline ([`build`][b], [`TrajectorySpec`][ts]);
+//! - joint-space CSV files, interpolated by a natural cubic spline ([`parse_csv`][csv]);
 //! - ROS `trajectory_msgs/JointTrajectory` messages in YAML or JSON, interpolated as
-//!   ros2_control's joint_trajectory_controller does: linear, cubic or quintic by the fields
-//!   present ([`from_ros`]).
+//!   ros2_control's joint_trajectory_controller does: linear, cubic or quintic Hermite by the
+//!   fields present ([`from_ros`][ros]).
+//!
+//! [jt]: crate::trajectory::JointTrajectory
+//! [b]: crate::trajectory::build
+//! [ts]: crate::trajectory::TrajectorySpec
+//! [csv]: crate::trajectory::parse_csv
+//! [ros]: crate::trajectory::from_ros
 
 mod cartesian;
 mod files;

@@ -39,7 +39,9 @@ pub enum TrajectoryError {
         value: f64,
     },
     /// Times are not strictly increasing.
-    #[error("time of point {index} is {t_s} s, not after the previous point's {prev_s} s: times must be strictly increasing")]
+    #[error(
+        "time of point {index} is {t_s} s, not after the previous point's {prev_s} s: times must be strictly increasing"
+    )]
     NonIncreasingTime {
         /// Point index (0-based).
         index: usize,
@@ -75,11 +77,7 @@ pub struct JointTrajectory {
 }
 
 /// Validated input shared by every constructor: times and per-point rows.
-fn validate(
-    names: &[String],
-    times_s: &[f64],
-    rows: &[(&'static str, &[Vec<f64>])],
-) -> Result<(), TrajectoryError> {
+fn validate(names: &[String], times_s: &[f64], rows: &[(&'static str, &[Vec<f64>])]) -> Result<(), TrajectoryError> {
     if names.is_empty() {
         return Err(TrajectoryError::NoJoints);
     }
@@ -91,7 +89,11 @@ fn validate(
             return Err(TrajectoryError::NonFiniteTime { index: i, value: t });
         }
         if i > 0 && t <= times_s[i - 1] {
-            return Err(TrajectoryError::NonIncreasingTime { index: i, prev_s: times_s[i - 1], t_s: t });
+            return Err(TrajectoryError::NonIncreasingTime {
+                index: i,
+                prev_s: times_s[i - 1],
+                t_s: t,
+            });
         }
     }
     let dof = names.len();
@@ -112,10 +114,20 @@ fn validate(
 fn check_rows(names: &[String], what: &'static str, data: &[Vec<f64>], dof: usize) -> Result<(), TrajectoryError> {
     for (i, row) in data.iter().enumerate() {
         if row.len() != dof {
-            return Err(TrajectoryError::WrongLength { what, index: i, expected: dof, got: row.len() });
+            return Err(TrajectoryError::WrongLength {
+                what,
+                index: i,
+                expected: dof,
+                got: row.len(),
+            });
         }
         if let Some((j, &v)) = row.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(TrajectoryError::NonFiniteValue { what, index: i, joint: names[j].clone(), value: v });
+            return Err(TrajectoryError::NonFiniteValue {
+                what,
+                index: i,
+                joint: names[j].clone(),
+                value: v,
+            });
         }
     }
     Ok(())
@@ -162,7 +174,12 @@ fn binom(n: usize, k: usize) -> f64 {
 impl JointTrajectory {
     fn from_segments(names: Vec<String>, knots_s: Vec<f64>, coeffs: Vec<[f64; NC]>, scheme: String) -> Self {
         debug_assert_eq!(coeffs.len(), (knots_s.len() - 1) * names.len());
-        Self { names, knots_s, coeffs, scheme }
+        Self {
+            names,
+            knots_s,
+            coeffs,
+            scheme,
+        }
     }
 
     fn cubic_spline(
@@ -174,18 +191,24 @@ impl JointTrajectory {
         validate(&names, times_s, &[("positions", positions)])?;
         let dof = names.len();
         if let CubicEnd::Clamped(v0, v1) = end {
-            let last = times_s.len() - 1;
-            let rows = [vec![v0.to_vec()], vec![v1.to_vec()]];
-            for (r, index) in rows.iter().zip([0, last]) {
-                if r[0].len() != dof {
-                    return Err(TrajectoryError::WrongLength { what: "end velocities", index, expected: dof, got: r[0].len() });
+            for (v, index) in [(v0, 0), (v1, times_s.len() - 1)] {
+                if v.len() != dof {
+                    return Err(TrajectoryError::WrongLength {
+                        what: "end velocities",
+                        index,
+                        expected: dof,
+                        got: v.len(),
+                    });
                 }
-                check_rows(&names, "end velocities", r, dof).map_err(|e| match e {
-                    TrajectoryError::NonFiniteValue { what, joint, value, .. } => {
-                        TrajectoryError::NonFiniteValue { what, index, joint, value }
-                    }
-                    other => other,
-                })?;
+                if let Some((j, &value)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+                    let joint = names[j].clone();
+                    return Err(TrajectoryError::NonFiniteValue {
+                        what: "end velocities",
+                        index,
+                        joint,
+                        value,
+                    });
+                }
             }
         }
         let n = times_s.len();
@@ -248,19 +271,28 @@ impl JointTrajectory {
         start_velocity: &[f64],
         end_velocity: &[f64],
     ) -> Result<Self, TrajectoryError> {
-        Self::cubic_spline(names, times_s, positions, CubicEnd::Clamped(start_velocity, end_velocity))
+        Self::cubic_spline(
+            names,
+            times_s,
+            positions,
+            CubicEnd::Clamped(start_velocity, end_velocity),
+        )
     }
 
     /// Piecewise linear interpolation of the points (C⁰).
-    pub fn piecewise_linear(names: Vec<String>, times_s: &[f64], positions: &[Vec<f64>]) -> Result<Self, TrajectoryError> {
+    pub fn piecewise_linear(
+        names: Vec<String>,
+        times_s: &[f64],
+        positions: &[Vec<f64>],
+    ) -> Result<Self, TrajectoryError> {
         validate(&names, times_s, &[("positions", positions)])?;
         let dof = names.len();
         let n = times_s.len();
         let mut coeffs = Vec::with_capacity((n - 1) * dof);
         for i in 0..n - 1 {
             let h = times_s[i + 1] - times_s[i];
-            for j in 0..dof {
-                coeffs.push([positions[i][j], (positions[i + 1][j] - positions[i][j]) / h, 0.0, 0.0, 0.0, 0.0]);
+            for (&a, &b) in positions[i].iter().zip(&positions[i + 1]) {
+                coeffs.push([a, (b - a) / h, 0.0, 0.0, 0.0, 0.0]);
             }
         }
         let scheme = format!("piecewise linear through {n} points");
@@ -281,9 +313,21 @@ impl JointTrajectory {
         for i in 0..n - 1 {
             let h = times_s[i + 1] - times_s[i];
             for j in 0..dof {
-                let (q0, q1, v0, v1) = (positions[i][j], positions[i + 1][j], velocities[i][j], velocities[i + 1][j]);
+                let (q0, q1, v0, v1) = (
+                    positions[i][j],
+                    positions[i + 1][j],
+                    velocities[i][j],
+                    velocities[i + 1][j],
+                );
                 let d = q1 - q0;
-                coeffs.push([q0, v0, (3.0 * d / h - 2.0 * v0 - v1) / h, (-2.0 * d / h + v0 + v1) / (h * h), 0.0, 0.0]);
+                coeffs.push([
+                    q0,
+                    v0,
+                    (3.0 * d / h - 2.0 * v0 - v1) / h,
+                    (-2.0 * d / h + v0 + v1) / (h * h),
+                    0.0,
+                    0.0,
+                ]);
             }
         }
         let scheme = format!("cubic Hermite through {n} points (positions and velocities)");
@@ -301,7 +345,11 @@ impl JointTrajectory {
         validate(
             &names,
             times_s,
-            &[("positions", positions), ("velocities", velocities), ("accelerations", accelerations)],
+            &[
+                ("positions", positions),
+                ("velocities", velocities),
+                ("accelerations", accelerations),
+            ],
         )?;
         let dof = names.len();
         let n = times_s.len();
@@ -409,11 +457,14 @@ impl JointTrajectory {
     /// The interval is clamped to [t_start, t_end] (as [`eval`](Self::eval) clamps t). On each
     /// polynomial piece touching [ta, tb], the derivative (degree ≤ 4) is re-expressed on the
     /// sub-interval in the degree-4 Bernstein basis; by the convex-hull property its values lie
-    /// between the smallest and largest Bernstein coefficient, so max |b_i| bounds |q̇|. Each
-    /// coefficient is enlarged by 64 ε times the same computation done in absolute values, which
-    /// dominates the floating-point rounding of the computation and of `eval`'s Horner scheme,
-    /// so the bound never underestimates. Pieces that only touch [ta, tb] at a knot are included
-    /// (q̇ may jump there for C⁰ trajectories). Allocation-free.
+    /// between the smallest and largest Bernstein coefficient, so max |b_i| bounds |q̇|.
+    ///
+    /// Floating point: the sub-interval is widened by a few ulps of t (the rounding of the local
+    /// time τ = t − t_k in `eval`), and 64 ε times the same computation done in absolute values
+    /// is added. That term dominates the rounding of this computation and of `eval`'s Horner
+    /// scheme (whose error is at most 8 ε Σ|d_j||τ|^j), so the bound never underestimates what
+    /// `eval` returns. Pieces that only touch [ta, tb] at a knot are included (q̇ may jump there
+    /// for C⁰ trajectories). Allocation-free.
     pub fn velocity_bound(&self, ta: f64, tb: f64, out: &mut [f64]) {
         let dof = self.dof();
         let (ta, tb) = if ta <= tb { (ta, tb) } else { (tb, ta) };
@@ -427,8 +478,9 @@ impl JointTrajectory {
         }
         while seg < k_segments && self.knots_s[seg] <= tb {
             let t0 = self.knots_s[seg];
-            let lo = ta.max(t0) - t0;
-            let hi = tb.min(self.knots_s[seg + 1]) - t0;
+            let pad = 4.0 * f64::EPSILON * (t0.abs() + ta.abs().max(tb.abs()));
+            let lo = ta.max(t0) - t0 - pad;
+            let hi = tb.min(self.knots_s[seg + 1]) - t0 + pad;
             let w = (hi - lo).max(0.0);
             for (j, c) in self.coeffs[seg * dof..(seg + 1) * dof].iter().enumerate() {
                 let b = bernstein_abs_max_of_derivative(c, lo, w);
@@ -441,8 +493,10 @@ impl JointTrajectory {
     }
 }
 
-/// max_i (|b_i| + 64 ε B_i) for the derivative of Σ c_j τ^j on τ ∈ [lo, lo + w], where b_i
-/// are its degree-4 Bernstein coefficients and B_i the same computed from absolute values.
+/// Upper bound on |p'| over τ ∈ [lo, lo + w] for p = Σ c_j τ^j: max_i |b_i| + 64 ε B_4, where
+/// b_i are the degree-4 Bernstein coefficients of p' on the interval and B_i the same computed
+/// from absolute values (B_i is non-decreasing in i, and B_4 = Σ_j |d_j| (|lo| + w)^j bounds
+/// the absolute sums of every rounding error involved).
 #[inline]
 fn bernstein_abs_max_of_derivative(c: &[f64; NC], lo: f64, w: f64) -> f64 {
     // Derivative coefficients d_j = (j+1) c_{j+1}, degree 4; and their absolute values.
@@ -452,9 +506,9 @@ fn bernstein_abs_max_of_derivative(c: &[f64; NC], lo: f64, w: f64) -> f64 {
         d[j] = (j + 1) as f64 * c[j + 1];
         da[j] = d[j].abs();
     }
-    // Taylor shift to lo (repeated synthetic division): coefficients of p(lo + s).
+    // Taylor shift to lo (repeated synthetic division): coefficients of p'(lo + s).
     let lo_abs = lo.abs();
-    for i in 0..5 {
+    for i in 0..4 {
         for k in (i..4).rev() {
             d[k] += lo * d[k + 1];
             da[k] += lo_abs * da[k + 1];
@@ -469,6 +523,7 @@ fn bernstein_abs_max_of_derivative(c: &[f64; NC], lo: f64, w: f64) -> f64 {
     }
     // Power → Bernstein (degree 4): b_i = Σ_{k≤i} C(i,k)/C(4,k) a_k.
     let mut best: f64 = 0.0;
+    let mut abs_sum: f64 = 0.0;
     for i in 0..5 {
         let (mut b, mut ba) = (0.0, 0.0);
         for k in 0..=i {
@@ -476,9 +531,10 @@ fn bernstein_abs_max_of_derivative(c: &[f64; NC], lo: f64, w: f64) -> f64 {
             b += f * d[k];
             ba += f * da[k];
         }
-        best = best.max(b.abs() + 64.0 * f64::EPSILON * ba);
+        best = best.max(b.abs());
+        abs_sum = abs_sum.max(ba);
     }
-    best
+    best + 64.0 * f64::EPSILON * abs_sum
 }
 
 #[cfg(test)]
@@ -511,16 +567,21 @@ mod tests {
         let t = [0.0, 0.3, 0.5, 1.2, 1.25, 2.0];
         let pos: Vec<Vec<f64>> = t.iter().map(|&x: &f64| vec![x.sin() * 3.0, x * x - 2.0 * x]).collect();
         let tr = JointTrajectory::natural_cubic(names(2), &t, &pos).unwrap();
-        for j in 0..2 {
-            for k in 1..t.len() - 1 {
+        for k in 1..t.len() - 1 {
+            for (j, &want) in pos[k].iter().enumerate() {
                 let left = seg_eval(&tr, k - 1, j, t[k] - t[k - 1]);
                 let right = seg_eval(&tr, k, j, 0.0);
                 for d in 0..3 {
                     let scale = 1.0 + left[d].abs();
-                    assert!((left[d] - right[d]).abs() < 1e-12 * scale, "joint {j} knot {k} derivative {d}: {left:?} vs {right:?}");
+                    assert!(
+                        (left[d] - right[d]).abs() < 1e-12 * scale,
+                        "joint {j} knot {k} derivative {d}: {left:?} vs {right:?}"
+                    );
                 }
-                assert!((right[0] - pos[k][j]).abs() < 1e-15 * (1.0 + pos[k][j].abs()));
+                assert!((right[0] - want).abs() < 1e-15 * (1.0 + want.abs()));
             }
+        }
+        for j in 0..tr.dof() {
             assert!(seg_eval(&tr, 0, j, 0.0)[2].abs() < 1e-12);
             assert!(seg_eval(&tr, t.len() - 2, j, t[t.len() - 1] - t[t.len() - 2])[2].abs() < 1e-12);
         }
@@ -535,7 +596,10 @@ mod tests {
             let left = seg_eval(&tr, k - 1, 0, t[k] - t[k - 1]);
             let right = seg_eval(&tr, k, 0, 0.0);
             for d in 0..3 {
-                assert!((left[d] - right[d]).abs() < 1e-11 * (1.0 + left[d].abs()), "knot {k} derivative {d}");
+                assert!(
+                    (left[d] - right[d]).abs() < 1e-11 * (1.0 + left[d].abs()),
+                    "knot {k} derivative {d}"
+                );
             }
         }
         assert!((seg_eval(&tr, 0, 0, 0.0)[1] - 0.7).abs() < 1e-13);
@@ -546,13 +610,14 @@ mod tests {
     fn bernstein_bound_of_a_constant_derivative_is_exact_up_to_the_rounding_margin() {
         let c = [1.0, -2.0, 0.0, 0.0, 0.0, 0.0];
         let b = bernstein_abs_max_of_derivative(&c, 0.3, 0.2);
-        assert!(b >= 2.0 && b < 2.0 * (1.0 + 1e-13), "{b}");
+        assert!((2.0..2.0 * (1.0 + 1e-13)).contains(&b), "{b}");
     }
 
     #[test]
     fn velocity_bound_includes_the_piece_ending_at_ta() {
         // Piecewise linear with slopes 1 then 5: at the knot t = 1 both slopes count.
-        let tr = JointTrajectory::piecewise_linear(names(1), &[0.0, 1.0, 2.0], &[vec![0.0], vec![1.0], vec![6.0]]).unwrap();
+        let tr =
+            JointTrajectory::piecewise_linear(names(1), &[0.0, 1.0, 2.0], &[vec![0.0], vec![1.0], vec![6.0]]).unwrap();
         let mut out = [0.0];
         tr.velocity_bound(0.5, 1.0, &mut out);
         assert!(out[0] >= 5.0, "{out:?}");
@@ -572,7 +637,15 @@ mod tests {
             .unwrap_err();
         assert!(matches!(e, TrajectoryError::NonFiniteValue { index: 1, ref joint, .. } if joint == "j0"));
         let e = JointTrajectory::piecewise_linear(names(2), &[0.0, 1.0], &[vec![0.0, 1.0], vec![0.0]]).unwrap_err();
-        assert!(matches!(e, TrajectoryError::WrongLength { index: 1, expected: 2, got: 1, .. }));
+        assert!(matches!(
+            e,
+            TrajectoryError::WrongLength {
+                index: 1,
+                expected: 2,
+                got: 1,
+                ..
+            }
+        ));
         let e = JointTrajectory::clamped_cubic(names(1), &[0.0, 1.0], &[vec![0.0], vec![1.0]], &[0.0], &[f64::NAN])
             .unwrap_err();
         assert!(matches!(e, TrajectoryError::NonFiniteValue { index: 1, .. }), "{e:?}");

@@ -1,0 +1,1 @@
+//! Batch trajectory audits (being written).

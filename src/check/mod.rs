@@ -1,0 +1,1 @@
+//! The CI gate on proposed gain files (being written).
