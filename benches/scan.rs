@@ -11,14 +11,28 @@ use std::path::Path;
 
 fn bench(c: &mut Criterion) {
     let p = Path::new("specs/panda/panda.urdf");
-    let panda = urdf::load(p, &std::fs::read_to_string(p).unwrap(), "panda_link0", "panda_hand_tcp", [0.0; 3]).unwrap();
+    let panda = urdf::load(
+        p,
+        &std::fs::read_to_string(p).unwrap(),
+        "panda_link0",
+        "panda_hand_tcp",
+        [0.0; 3],
+    )
+    .unwrap();
     let p = Path::new("specs/umn/robot.json");
     let umn = robot_json::load(p, &std::fs::read_to_string(p).unwrap()).unwrap();
     const N: u64 = 4096;
     let mut g = c.benchmark_group("scan");
     g.throughput(Throughput::Elements(N));
-    for (name, chain, task) in [("panda_translation", &panda, TaskSpace::Translation), ("umn_planar_xy", &umn, TaskSpace::PlanarXy)] {
-        let prob = SensitivityProblem { task, compliance: vec![1.0 / 300.0; chain.dof()], directions: Vec::new() };
+    for (name, chain, task) in [
+        ("panda_translation", &panda, TaskSpace::Translation),
+        ("umn_planar_xy", &umn, TaskSpace::PlanarXy),
+    ] {
+        let prob = SensitivityProblem {
+            task,
+            compliance: vec![1.0 / 300.0; chain.dof()],
+            directions: Vec::new(),
+        };
         let bx = JointBox::from_limits(chain);
         let n = chain.dof();
         let qs: Vec<Vec<f64>> = (0..N)

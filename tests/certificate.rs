@@ -16,7 +16,14 @@ fn umn() -> Chain {
 
 fn panda() -> Chain {
     let p = Path::new("specs/panda/panda.urdf");
-    urdf::load(p, &std::fs::read_to_string(p).unwrap(), "panda_link0", "panda_hand_tcp", [0.0; 3]).unwrap()
+    urdf::load(
+        p,
+        &std::fs::read_to_string(p).unwrap(),
+        "panda_link0",
+        "panda_hand_tcp",
+        [0.0; 3],
+    )
+    .unwrap()
 }
 
 /// q(t) = a + b t + c t² per joint on [0, 1]: |q̇| on [ta, tb] is at most max(|q̇(ta)|, |q̇(tb)|)
@@ -59,7 +66,11 @@ fn problem(chain: &Chain, task: TaskSpace, kp: &[f64]) -> SensitivityProblem {
     let mut n = vec![0.0; dim];
     n[0] = 1.0;
     assert_eq!(kp.len(), chain.dof());
-    SensitivityProblem { task, compliance: kp.iter().map(|k| 1.0 / k).collect(), directions: vec![n] }
+    SensitivityProblem {
+        task,
+        compliance: kp.iter().map(|k| 1.0 / k).collect(),
+        directions: vec![n],
+    }
 }
 
 fn dense_min(chain: &Chain, prob: &SensitivityProblem, path: &dyn JointPath, n: usize) -> (f64, f64) {
@@ -93,16 +104,29 @@ fn sharp_minimum_between_samples_is_bounded_and_resolved() {
         knots: vec![0.0, 1.0],
     };
     let prob = problem(&chain, TaskSpace::PlanarXy, &[315.0, 111.0]);
-    let settings = CertifySettings { tolerance: 1e-3, max_samples: 1 << 20, initial_samples: 8 };
+    let settings = CertifySettings {
+        tolerance: 1e-3,
+        max_samples: 1 << 20,
+        initial_samples: 8,
+    };
     let pc = certify_path(&chain, &prob, &path, &settings);
     let (truth, gtruth) = dense_min(&chain, &prob, &path, 2_000_000);
     let lb = pc.lower_bound_sigma_min_s();
     assert!(pc.converged);
-    assert!(lb <= truth, "certified bound {lb} above the dense-sampled infimum {truth}");
+    assert!(
+        lb <= truth,
+        "certified bound {lb} above the dense-sampled infimum {truth}"
+    );
     // Tightness: the bound is within the tolerance of the best sample, which is ≥ the truth.
-    assert!(lb >= truth * (1.0 - 1.5e-3), "bound {lb} not within tolerance of {truth}");
+    assert!(
+        lb >= truth * (1.0 - 1.5e-3),
+        "bound {lb} not within tolerance of {truth}"
+    );
     let gub = pc.upper_bound_structured();
-    assert!(gub >= gtruth, "structured upper bound {gub} below the dense maximum {gtruth}");
+    assert!(
+        gub >= gtruth,
+        "structured upper bound {gub} below the dense maximum {gtruth}"
+    );
     assert!(gub <= gtruth * (1.0 + 2e-3));
     // The dip is where it should be.
     let (i, _) = pc.argmin_sigma_min_s();
@@ -113,9 +137,22 @@ fn sharp_minimum_between_samples_is_bounded_and_resolved() {
 fn exact_singularity_gives_zero_bound() {
     // q2 crosses 0 (arm stretched out: J singular) exactly at t = 0.5.
     let chain = umn();
-    let path = Quadratic { a: vec![0.1, -0.4], b: vec![0.2, 0.8], c: vec![0.0, 0.0], knots: vec![0.0, 1.0] };
+    let path = Quadratic {
+        a: vec![0.1, -0.4],
+        b: vec![0.2, 0.8],
+        c: vec![0.0, 0.0],
+        knots: vec![0.0, 1.0],
+    };
     let prob = problem(&chain, TaskSpace::PlanarXy, &[315.0, 111.0]);
-    let pc = certify_path(&chain, &prob, &path, &CertifySettings { initial_samples: 64, ..Default::default() });
+    let pc = certify_path(
+        &chain,
+        &prob,
+        &path,
+        &CertifySettings {
+            initial_samples: 64,
+            ..Default::default()
+        },
+    );
     let lb = pc.lower_bound_sigma_min_s();
     assert_eq!(lb, 0.0, "a path through a singularity must not certify any H0");
     assert!(pc.upper_bound_structured().is_infinite());
@@ -128,9 +165,23 @@ fn exact_singularity_gives_zero_bound() {
 fn near_singularity_not_sampled_exactly_still_bounded() {
     // Crosses q2 = 0 at t = 1/3, which no dyadic refinement sample hits exactly.
     let chain = umn();
-    let path = Quadratic { a: vec![0.1, -0.4], b: vec![0.2, 1.2], c: vec![0.0, 0.0], knots: vec![0.0, 1.0] };
+    let path = Quadratic {
+        a: vec![0.1, -0.4],
+        b: vec![0.2, 1.2],
+        c: vec![0.0, 0.0],
+        knots: vec![0.0, 1.0],
+    };
     let prob = problem(&chain, TaskSpace::PlanarXy, &[315.0, 111.0]);
-    let pc = certify_path(&chain, &prob, &path, &CertifySettings { initial_samples: 16, max_samples: 20_000, tolerance: 1e-3 });
+    let pc = certify_path(
+        &chain,
+        &prob,
+        &path,
+        &CertifySettings {
+            initial_samples: 16,
+            max_samples: 20_000,
+            tolerance: 1e-3,
+        },
+    );
     let lb = pc.lower_bound_sigma_min_s();
     let (_, smin) = pc.argmin_sigma_min_s();
     assert!(lb <= 1e-9 && lb <= smin, "bound {lb}, best sample {smin}");
@@ -146,7 +197,11 @@ fn panda_translation_bound_below_dense_minimum() {
         c: vec![-0.3, 0.2, 0.4, -0.5, 0.1, 0.3, -0.2],
         knots: vec![0.0, 0.5, 1.0],
     };
-    let prob = problem(&chain, TaskSpace::Translation, &[600.0, 600.0, 500.0, 450.0, 120.0, 100.0, 50.0]);
+    let prob = problem(
+        &chain,
+        TaskSpace::Translation,
+        &[600.0, 600.0, 500.0, 450.0, 120.0, 100.0, 50.0],
+    );
     let pc = certify_path(&chain, &prob, &path, &CertifySettings::default());
     let (truth, _) = dense_min(&chain, &prob, &path, 400_000);
     let lb = pc.lower_bound_sigma_min_s();
@@ -164,15 +219,27 @@ fn certificate_is_identical_across_thread_counts() {
         c: vec![0.0; 7],
         knots: vec![0.0, 1.0],
     };
-    let prob = problem(&chain, TaskSpace::Translation, &[600.0, 600.0, 500.0, 450.0, 120.0, 100.0, 50.0]);
+    let prob = problem(
+        &chain,
+        TaskSpace::Translation,
+        &[600.0, 600.0, 500.0, 450.0, 120.0, 100.0, 50.0],
+    );
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| certify_path(&chain, &prob, &path, &CertifySettings::default()))
     };
     let (a, b) = (run(1), run(3));
     assert_eq!(a.samples.len(), b.samples.len());
-    assert!(a.samples.iter().zip(&b.samples).all(|(x, y)| x.t_s.to_bits() == y.t_s.to_bits() && x.m == y.m));
-    assert_eq!(a.lower_bound_sigma_min_s().to_bits(), b.lower_bound_sigma_min_s().to_bits());
+    assert!(
+        a.samples
+            .iter()
+            .zip(&b.samples)
+            .all(|(x, y)| x.t_s.to_bits() == y.t_s.to_bits() && x.m == y.m)
+    );
+    assert_eq!(
+        a.lower_bound_sigma_min_s().to_bits(),
+        b.lower_bound_sigma_min_s().to_bits()
+    );
 }
 
 fn sigma_at<const M: usize>(chain: &Chain, prob: &SensitivityProblem, q: &[f64]) -> (f64, f64) {

@@ -56,7 +56,12 @@ impl Case {
 /// Asserts exit code 2 and that the message names each of `needles`.
 fn bad(o: &Output, needles: &[&str]) {
     let e = stderr(o);
-    assert_eq!(o.status.code(), Some(2), "expected exit 2, stderr: {e}\nstdout: {}", String::from_utf8_lossy(&o.stdout));
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "expected exit 2, stderr: {e}\nstdout: {}",
+        String::from_utf8_lossy(&o.stdout)
+    );
     for n in needles {
         assert!(e.contains(n), "stderr does not name {n:?}: {e}");
     }
@@ -78,8 +83,15 @@ fn umn_default_certifies_the_papers_stable_gains_only() {
     assert!((0.0018..0.0024).contains(&smax), "sup σmax(S) = {smax}");
     assert!(lb <= smin && lb >= smin * (1.0 - 1e-3));
     let req = cert["h0"]["requested"].as_array().unwrap();
-    let verdict = |h: f64| req.iter().find(|r| r["h0_m_per_n"].as_f64() == Some(h)).unwrap()["certified"].as_bool().unwrap();
-    assert!(verdict(0.0) && verdict(0.0003), "the paper's H0 = 0 and 0.0003 are certified by eq. 19");
+    let verdict = |h: f64| {
+        req.iter().find(|r| r["h0_m_per_n"].as_f64() == Some(h)).unwrap()["certified"]
+            .as_bool()
+            .unwrap()
+    };
+    assert!(
+        verdict(0.0) && verdict(0.0003),
+        "the paper's H0 = 0 and 0.0003 are certified by eq. 19"
+    );
     assert!(!verdict(0.0005) && !verdict(0.0015), "0.0005 and 0.0015 are not");
     assert!(cert["h0"]["max_certified_structured"].as_f64().unwrap() >= cert["h0"]["max_certified"].as_f64().unwrap());
     // V = S⁻¹: sup σmax(V) is the reciprocal of inf σmin(S).
@@ -103,10 +115,33 @@ fn proposed_h0_not_certified_exits_1() {
 #[test]
 fn output_is_identical_for_one_and_two_threads() {
     let c = Case::new();
-    let a = bin().env("RAYON_NUM_THREADS", "1").args(["certify", c.path("study.json").to_str().unwrap(), "--json", "--out", c.path("o1").to_str().unwrap()]).output().unwrap();
-    let b = bin().env("RAYON_NUM_THREADS", "2").args(["certify", c.path("study.json").to_str().unwrap(), "--json", "--out", c.path("o2").to_str().unwrap()]).output().unwrap();
+    let a = bin()
+        .env("RAYON_NUM_THREADS", "1")
+        .args([
+            "certify",
+            c.path("study.json").to_str().unwrap(),
+            "--json",
+            "--out",
+            c.path("o1").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let b = bin()
+        .env("RAYON_NUM_THREADS", "2")
+        .args([
+            "certify",
+            c.path("study.json").to_str().unwrap(),
+            "--json",
+            "--out",
+            c.path("o2").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
     assert_eq!(a.stdout, b.stdout);
-    assert_eq!(std::fs::read(c.path("o1/samples.csv")).unwrap(), std::fs::read(c.path("o2/samples.csv")).unwrap());
+    assert_eq!(
+        std::fs::read(c.path("o1/samples.csv")).unwrap(),
+        std::fs::read(c.path("o2/samples.csv")).unwrap()
+    );
 }
 
 #[test]
@@ -125,7 +160,10 @@ fn bad_unknown_study_key() {
 
 #[test]
 fn bad_missing_study_file() {
-    bad(&run(&["certify", "no/such/study.json"]), &["no/such/study.json", "cannot read"]);
+    bad(
+        &run(&["certify", "no/such/study.json"]),
+        &["no/such/study.json", "cannot read"],
+    );
 }
 
 #[test]
@@ -160,7 +198,9 @@ fn bad_robot_zero_axis() {
 fn bad_urdf_malformed() {
     let c = Case::new();
     c.write("arm.urdf", "<robot name=\"x\"><link name=\"a\"></robot>");
-    c.edit("study.json", |v| v["robot"] = json!({"file": "arm.urdf", "base_link": "a", "tip_link": "b"}));
+    c.edit("study.json", |v| {
+        v["robot"] = json!({"file": "arm.urdf", "base_link": "a", "tip_link": "b"})
+    });
     bad(&c.certify(&[]), &["arm.urdf", "URDF"]);
 }
 
@@ -168,7 +208,10 @@ fn bad_urdf_malformed() {
 fn bad_urdf_missing_tip_link() {
     let c = Case::new();
     std::fs::copy("specs/panda/panda.urdf", c.path("panda.urdf")).unwrap();
-    c.edit("study.json", |v| v["robot"] = json!({"file": "panda.urdf", "base_link": "panda_link0", "tip_link": "panda_link99"}));
+    c.edit(
+        "study.json",
+        |v| v["robot"] = json!({"file": "panda.urdf", "base_link": "panda_link0", "tip_link": "panda_link99"}),
+    );
     bad(&c.certify(&[]), &["panda.urdf", "panda_link99"]);
 }
 
@@ -207,7 +250,10 @@ fn bad_gains_nan_and_infinity() {
     let c = Case::new();
     c.edit("gains.json", |v| v["kp"]["joint1"] = json!("NaN"));
     bad(&c.certify(&[]), &["gains.json", "kp.joint1"]);
-    c.write("gains.json", "{\"kp\": {\"joint1\": 1e400, \"joint3\": 111}, \"kv\": {\"joint1\": 35, \"joint3\": 13.1}}");
+    c.write(
+        "gains.json",
+        "{\"kp\": {\"joint1\": 1e400, \"joint3\": 111}, \"kv\": {\"joint1\": 35, \"joint3\": 13.1}}",
+    );
     bad(&c.certify(&[]), &["gains.json:1:", "kp.joint1"]);
 }
 
@@ -222,7 +268,9 @@ fn bad_gains_unknown_key() {
 fn bad_trajectory_empty_csv() {
     let c = Case::new();
     c.write("traj.csv", "t,joint1,joint3\n");
-    c.edit("study.json", |v| v["trajectory"] = json!({"kind": "joint_csv", "path": "traj.csv"}));
+    c.edit("study.json", |v| {
+        v["trajectory"] = json!({"kind": "joint_csv", "path": "traj.csv"})
+    });
     bad(&c.certify(&[]), &["traj.csv"]);
 }
 
@@ -230,7 +278,9 @@ fn bad_trajectory_empty_csv() {
 fn bad_trajectory_non_monotonic_time() {
     let c = Case::new();
     c.write("traj.csv", "t,joint1,joint3\n0,0.1,-1\n0.5,0.2,-1\n0.4,0.3,-1\n");
-    c.edit("study.json", |v| v["trajectory"] = json!({"kind": "joint_csv", "path": "traj.csv"}));
+    c.edit("study.json", |v| {
+        v["trajectory"] = json!({"kind": "joint_csv", "path": "traj.csv"})
+    });
     bad(&c.certify(&[]), &["traj.csv:4"]);
 }
 
@@ -238,7 +288,9 @@ fn bad_trajectory_non_monotonic_time() {
 fn bad_trajectory_unknown_joint_column() {
     let c = Case::new();
     c.write("traj.csv", "t,joint1,joint7\n0,0.1,-1\n0.5,0.2,-1\n");
-    c.edit("study.json", |v| v["trajectory"] = json!({"kind": "joint_csv", "path": "traj.csv"}));
+    c.edit("study.json", |v| {
+        v["trajectory"] = json!({"kind": "joint_csv", "path": "traj.csv"})
+    });
     bad(&c.certify(&[]), &["traj.csv", "joint7"]);
 }
 
@@ -252,8 +304,13 @@ fn bad_unreachable_arc() {
 #[test]
 fn bad_wrong_task_dimension_of_directions() {
     let c = Case::new();
-    c.edit("study.json", |v| v["compensator"]["directions"] = json!([[1.0, 0.0, 0.0]]));
-    bad(&c.certify(&[]), &["study.json", "compensator.directions[0]", "2 components"]);
+    c.edit("study.json", |v| {
+        v["compensator"]["directions"] = json!([[1.0, 0.0, 0.0]])
+    });
+    bad(
+        &c.certify(&[]),
+        &["study.json", "compensator.directions[0]", "2 components"],
+    );
 }
 
 #[test]
@@ -279,7 +336,9 @@ fn bad_h0_flag() {
 #[test]
 fn bad_negative_proposed_h0() {
     let c = Case::new();
-    c.edit("study.json", |v| v["compensator"]["proposed_h0_m_per_n"] = json!(-0.001));
+    c.edit("study.json", |v| {
+        v["compensator"]["proposed_h0_m_per_n"] = json!(-0.001)
+    });
     bad(&c.certify(&[]), &["compensator.proposed_h0_m_per_n"]);
 }
 
@@ -294,7 +353,9 @@ fn bad_tolerance() {
 fn bad_ros_yaml_syntax() {
     let c = Case::new();
     c.write("traj.yaml", "joint_names: [joint1, joint3]\npoints:\n  - positions: [0.1, -1.0\n    time_from_start: {sec: 0, nanosec: 0}\n");
-    c.edit("study.json", |v| v["trajectory"] = json!({"kind": "ros", "path": "traj.yaml"}));
+    c.edit("study.json", |v| {
+        v["trajectory"] = json!({"kind": "ros", "path": "traj.yaml"})
+    });
     bad(&c.certify(&[]), &["traj.yaml:"]);
 }
 
@@ -325,13 +386,25 @@ fn scan_configs_csv_rows_and_bad_header() {
     std::fs::write(&cfg, "joint3,joint1\n-1.5,0.2\n-0.5,0.0\n").unwrap();
     let out = dir.path().join("rows.csv");
     let o = run(&[
-        "scan", "--robot", "specs/umn/robot.json", "--gains", "specs/umn/gains.json", "--task", "planar_xy", "--configs",
-        cfg.to_str().unwrap(), "--out", out.to_str().unwrap(),
+        "scan",
+        "--robot",
+        "specs/umn/robot.json",
+        "--gains",
+        "specs/umn/gains.json",
+        "--task",
+        "planar_xy",
+        "--configs",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let text = std::fs::read_to_string(&out).unwrap();
     let lines: Vec<&str> = text.lines().collect();
-    assert_eq!(lines[0], "joint1,joint3,x,y,z,sigma_min_s,sigma_max_s,sigma_min_j,manipulability");
+    assert_eq!(
+        lines[0],
+        "joint1,joint3,x,y,z,sigma_min_s,sigma_max_s,sigma_min_j,manipulability"
+    );
     assert_eq!(lines.len(), 3);
     // Row 1 is q = (0.2, −1.5): columns in chain order; the tip x = l1 cos q1 + l2 cos(q1+q2).
     let f: Vec<f64> = lines[1].split(',').map(|x| x.parse().unwrap()).collect();
@@ -342,13 +415,30 @@ fn scan_configs_csv_rows_and_bad_header() {
     assert!((f[8] - 0.388 * 0.398 * 1.5f64.sin()).abs() < 1e-12);
 
     std::fs::write(&cfg, "joint1,elbow\n0.1,0.2\n").unwrap();
-    let o = run(&["scan", "--robot", "specs/umn/robot.json", "--gains", "specs/umn/gains.json", "--configs", cfg.to_str().unwrap()]);
+    let o = run(&[
+        "scan",
+        "--robot",
+        "specs/umn/robot.json",
+        "--gains",
+        "specs/umn/gains.json",
+        "--configs",
+        cfg.to_str().unwrap(),
+    ]);
     bad(&o, &["q.csv:1:2", "elbow"]);
 }
 
 #[test]
 fn scan_box_bound_is_below_grid_minimum() {
-    let args = ["scan", "--robot", "specs/umn/robot.json", "--gains", "specs/umn/gains.json", "--task", "planar_xy", "--box"];
+    let args = [
+        "scan",
+        "--robot",
+        "specs/umn/robot.json",
+        "--gains",
+        "specs/umn/gains.json",
+        "--task",
+        "planar_xy",
+        "--box",
+    ];
     let o = run(&[&args[..], &["--grid", "201", "--json"]].concat());
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let grid: Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -368,8 +458,26 @@ fn scan_random_is_seeded_and_thread_independent() {
         let out = dir.path().join(name);
         let o = bin()
             .env("RAYON_NUM_THREADS", threads)
-            .args(["scan", "--robot", "specs/panda/panda.urdf", "--base", "panda_link0", "--tip", "panda_hand_tcp"])
-            .args(["--gains", "specs/panda/gains.json", "--box", "--random", "70000", "--seed", "7", "--out", out.to_str().unwrap()])
+            .args([
+                "scan",
+                "--robot",
+                "specs/panda/panda.urdf",
+                "--base",
+                "panda_link0",
+                "--tip",
+                "panda_hand_tcp",
+            ])
+            .args([
+                "--gains",
+                "specs/panda/gains.json",
+                "--box",
+                "--random",
+                "70000",
+                "--seed",
+                "7",
+                "--out",
+                out.to_str().unwrap(),
+            ])
             .output()
             .unwrap();
         assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));

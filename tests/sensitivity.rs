@@ -16,7 +16,14 @@ fn umn() -> Chain {
 
 fn panda() -> Chain {
     let p = Path::new("specs/panda/panda.urdf");
-    urdf::load(p, &std::fs::read_to_string(p).unwrap(), "panda_link0", "panda_hand_tcp", [0.0; 3]).unwrap()
+    urdf::load(
+        p,
+        &std::fs::read_to_string(p).unwrap(),
+        "panda_link0",
+        "panda_hand_tcp",
+        [0.0; 3],
+    )
+    .unwrap()
 }
 
 /// The task Jacobian as a dynamic matrix (rows = task dim), for independent nalgebra checks.

@@ -65,7 +65,9 @@ pub fn lipschitz(chain: &Chain, task: &TaskSpace, w: &[f64]) -> Lipschitz {
     let n = chain.dof();
     let r = reach_bounds(chain);
     let l = match task {
-        TaskSpace::Full { characteristic_length_m } => *characteristic_length_m,
+        TaskSpace::Full {
+            characteristic_length_m,
+        } => *characteristic_length_m,
         _ => 0.0,
     };
     let rev = |i: usize| chain.joints[i].kind == JointKind::Revolute;
@@ -87,7 +89,11 @@ pub fn lipschitz(chain: &Chain, task: &TaskSpace, w: &[f64]) -> Lipschitz {
             r[k] // a_i × lin_k
         }
     };
-    let mut out = Lipschitz { n, s: [0.0; MAX_JOINTS], j: [0.0; MAX_JOINTS] };
+    let mut out = Lipschitz {
+        n,
+        s: [0.0; MAX_JOINTS],
+        j: [0.0; MAX_JOINTS],
+    };
     for k in 0..n {
         let mut cs = 0.0;
         let mut cj2 = 0.0;

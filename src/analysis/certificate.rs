@@ -4,8 +4,8 @@
 
 use super::certify::{PathCertificate, certify_path};
 use crate::spec::Study;
-use crate::trajectory::BuiltTrajectory;
 use crate::spec::input::InputFile;
+use crate::trajectory::BuiltTrajectory;
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -214,7 +214,11 @@ pub fn build(study: &Study, traj: &BuiltTrajectory, pc: &PathCertificate) -> Cer
         let s = &pc.samples[idx];
         let mut q = vec![0.0; chain.dof()];
         traj.trajectory.position(s.t_s, &mut q);
-        PathPoint { t: s.t_s, q: names.iter().cloned().zip(q).collect(), world_tip_m: s.m.world_tip_m }
+        PathPoint {
+            t: s.t_s,
+            q: names.iter().cloned().zip(q).collect(),
+            world_tip_m: s.m.world_tip_m,
+        }
     };
     let (imin, smin) = pc.argmin_sigma_min_s();
     let lb = pc.lower_bound_sigma_min_s();
@@ -236,7 +240,11 @@ pub fn build(study: &Study, traj: &BuiltTrajectory, pc: &PathCertificate) -> Cer
             margin_m_per_n: lb - h,
             certified_structured: h * gub < 1.0,
             margin_structured_m_per_n: max_struct - h,
-            radius_rad: if certified && l_inf > 0.0 { (lb - h) / l_inf } else { 0.0 },
+            radius_rad: if certified && l_inf > 0.0 {
+                (lb - h) / l_inf
+            } else {
+                0.0
+            },
         });
     }
     let (ij, jmin) = pc.argmin_sigma_min_j();
@@ -296,7 +304,12 @@ pub fn build(study: &Study, traj: &BuiltTrajectory, pc: &PathCertificate) -> Cer
             sup_gain_n_per_m: if gmax.is_finite() { gmax } else { f64::MAX },
             sup_gain_n_per_m_upper_bound: fin(gub),
         },
-        h0: H0Section { max_certified: lb, max_certified_structured: max_struct, proposed, requested },
+        h0: H0Section {
+            max_certified: lb,
+            max_certified_structured: max_struct,
+            proposed,
+            requested,
+        },
         singularity: Singularity {
             min_sigma_min_j: jmin,
             min_sigma_min_j_lower_bound: lbj,
@@ -312,9 +325,16 @@ pub fn build(study: &Study, traj: &BuiltTrajectory, pc: &PathCertificate) -> Cer
             rounds: pc.rounds,
             tolerance: study.settings.tolerance,
             converged: pc.converged,
-            lipschitz_sigma_s: names.iter().cloned().zip(pc.lipschitz.s[..chain.dof()].iter().copied()).collect(),
+            lipschitz_sigma_s: names
+                .iter()
+                .cloned()
+                .zip(pc.lipschitz.s[..chain.dof()].iter().copied())
+                .collect(),
         },
-        verdict: Verdict { proposed_certified, message },
+        verdict: Verdict {
+            proposed_certified,
+            message,
+        },
     }
 }
 

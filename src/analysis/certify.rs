@@ -51,7 +51,11 @@ pub struct CertifySettings {
 
 impl Default for CertifySettings {
     fn default() -> Self {
-        Self { tolerance: 1e-3, max_samples: 1 << 20, initial_samples: 256 }
+        Self {
+            tolerance: 1e-3,
+            max_samples: 1 << 20,
+            initial_samples: 256,
+        }
     }
 }
 
@@ -111,7 +115,11 @@ impl PathCertificate {
 
     /// Certified lower bound of inf σmin(S) over the path (m/N), ≥ 0.
     pub fn lower_bound_sigma_min_s(&self) -> f64 {
-        self.segments.iter().map(|s| s.lb_sigma_min_s).fold(f64::INFINITY, f64::min).max(0.0)
+        self.segments
+            .iter()
+            .map(|s| s.lb_sigma_min_s)
+            .fold(f64::INFINITY, f64::min)
+            .max(0.0)
     }
 
     /// Largest sampled σmax(S) and its index.
@@ -141,7 +149,11 @@ impl PathCertificate {
 
     /// Certified lower bound of σmin(J) over the path (m/rad), ≥ 0.
     pub fn lower_bound_sigma_min_j(&self) -> f64 {
-        self.segments.iter().map(|s| s.lb_sigma_min_j).fold(f64::INFINITY, f64::min).max(0.0)
+        self.segments
+            .iter()
+            .map(|s| s.lb_sigma_min_j)
+            .fold(f64::INFINITY, f64::min)
+            .max(0.0)
     }
 
     /// Smallest sampled manipulability and its index.
@@ -152,7 +164,11 @@ impl PathCertificate {
     /// Relative gap between the sample minimum and the certified bound of σmin(S).
     pub fn gap_relative(&self) -> f64 {
         let (_, best) = self.argmin_sigma_min_s();
-        if best > 0.0 { (best - self.lower_bound_sigma_min_s()) / best } else { 0.0 }
+        if best > 0.0 {
+            (best - self.lower_bound_sigma_min_s()) / best
+        } else {
+            0.0
+        }
     }
 }
 
@@ -168,7 +184,11 @@ pub fn structured_upper(g_a: f64, g_b: f64, d: f64, lb: f64) -> f64 {
     if lb <= 0.0 || !g_a.is_finite() || !g_b.is_finite() {
         return f64::INFINITY;
     }
-    let x = if g_a + g_b > 0.0 { ((lb * (g_b - g_a) + g_b * d) / (g_a + g_b)).clamp(0.0, d) } else { 0.0 };
+    let x = if g_a + g_b > 0.0 {
+        ((lb * (g_b - g_a) + g_b * d) / (g_a + g_b)).clamp(0.0, d)
+    } else {
+        0.0
+    };
     (g_a * (1.0 + x / lb)).max(g_a).max(g_b)
 }
 
@@ -186,15 +206,28 @@ pub fn segment_bounds(path: &dyn JointPath, lip: &Lipschitz, a: &Sample, b: &Sam
     }
     let (ma, mb) = (&a.m, &b.m);
     let eps = rounding(ma.sigma_max_s.max(mb.sigma_max_s));
-    let lb = (0.5 * (ma.sigma_min_s + mb.sigma_min_s - ds)).min(ma.sigma_min_s).min(mb.sigma_min_s) - eps;
-    let ub = (0.5 * (ma.sigma_max_s + mb.sigma_max_s + ds)).max(ma.sigma_max_s).max(mb.sigma_max_s) + eps;
+    let lb = (0.5 * (ma.sigma_min_s + mb.sigma_min_s - ds))
+        .min(ma.sigma_min_s)
+        .min(mb.sigma_min_s)
+        - eps;
+    let ub = (0.5 * (ma.sigma_max_s + mb.sigma_max_s + ds))
+        .max(ma.sigma_max_s)
+        .max(mb.sigma_max_s)
+        + eps;
     let mut g = structured_upper(ma.structured_gain_n_per_m, mb.structured_gain_n_per_m, ds, lb);
     if g.is_finite() {
         // Cholesky-solve rounding, relative κ ε with κ ≤ ub/lb.
         g *= 1.0 + 64.0 * f64::EPSILON * (ub / lb);
     }
-    let lbj = (0.5 * (ma.sigma_min_j + mb.sigma_min_j - dj)).min(ma.sigma_min_j).min(mb.sigma_min_j);
-    SegmentBounds { lb_sigma_min_s: lb, ub_sigma_max_s: ub, ub_structured: g, lb_sigma_min_j: lbj }
+    let lbj = (0.5 * (ma.sigma_min_j + mb.sigma_min_j - dj))
+        .min(ma.sigma_min_j)
+        .min(mb.sigma_min_j);
+    SegmentBounds {
+        lb_sigma_min_s: lb,
+        ub_sigma_max_s: ub,
+        ub_structured: g,
+        lb_sigma_min_j: lbj,
+    }
 }
 
 /// Evaluates the metrics at times `ts` in parallel (order preserved; deterministic).
@@ -257,7 +290,10 @@ pub fn certify_path(
         if samples.len() + split.len() > settings.max_samples {
             break false;
         }
-        let mids: Vec<f64> = split.iter().map(|&i| 0.5 * (samples[i].t_s + samples[i + 1].t_s)).collect();
+        let mids: Vec<f64> = split
+            .iter()
+            .map(|&i| 0.5 * (samples[i].t_s + samples[i + 1].t_s))
+            .collect();
         let new = sample_path(chain, prob, path, &mids);
         // Merge: sample i, then (if split) its midpoint.
         let mut merged = Vec::with_capacity(samples.len() + new.len());
@@ -294,7 +330,13 @@ pub fn certify_path(
             .collect();
         samples = merged;
     };
-    PathCertificate { samples, segments, lipschitz: lip, converged, rounds }
+    PathCertificate {
+        samples,
+        segments,
+        lipschitz: lip,
+        converged,
+        rounds,
+    }
 }
 
 impl JointPath for crate::trajectory::JointTrajectory {

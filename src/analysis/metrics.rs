@@ -107,7 +107,11 @@ pub fn metrics_from_jacobian<const M: usize>(
     }
     let (lo, hi) = sym_extremes(&s);
     let (glo, _) = sym_extremes(&g);
-    let structured = if prob.directions.is_empty() { 0.0 } else { structured_gain(&s, projector) };
+    let structured = if prob.directions.is_empty() {
+        0.0
+    } else {
+        structured_gain(&s, projector)
+    };
     PointMetrics {
         sigma_min_s: lo.max(0.0),
         sigma_max_s: hi,

@@ -24,7 +24,11 @@ impl JointBox {
         let (lower, upper) = chain
             .joints
             .iter()
-            .map(|j| j.limits.map(|l| (l.lower, l.upper)).unwrap_or((-std::f64::consts::PI, std::f64::consts::PI)))
+            .map(|j| {
+                j.limits
+                    .map(|l| (l.lower, l.upper))
+                    .unwrap_or((-std::f64::consts::PI, std::f64::consts::PI))
+            })
             .unzip();
         Self { lower, upper }
     }
@@ -53,7 +57,11 @@ pub fn grid_config(b: &JointBox, per_joint: usize, mut i: u64, q: &mut [f64]) {
     for k in (0..q.len()).rev() {
         let idx = (i % per_joint as u64) as f64;
         i /= per_joint as u64;
-        let f = if per_joint > 1 { idx / (per_joint - 1) as f64 } else { 0.5 };
+        let f = if per_joint > 1 {
+            idx / (per_joint - 1) as f64
+        } else {
+            0.5
+        };
         q[k] = b.lower[k] + f * (b.upper[k] - b.lower[k]);
     }
 }
@@ -70,7 +78,13 @@ pub type ScanRow = ([f64; MAX_JOINTS], PointMetrics);
 
 /// Evaluates `count` configurations produced by `make_q(i, q)` in parallel, calling `sink` with
 /// the first index and the rows of each chunk in index order (bounded memory, deterministic).
-pub fn scan_indexed<G, S, E>(chain: &Chain, prob: &SensitivityProblem, count: u64, make_q: G, mut sink: S) -> Result<(), E>
+pub fn scan_indexed<G, S, E>(
+    chain: &Chain,
+    prob: &SensitivityProblem,
+    count: u64,
+    make_q: G,
+    mut sink: S,
+) -> Result<(), E>
 where
     G: Fn(u64, &mut [f64]) + Sync,
     S: FnMut(u64, &[ScanRow]) -> Result<(), E>,

@@ -13,7 +13,12 @@ pub(super) fn run(a: CertifyArgs) -> anyhow::Result<Outcome> {
     if let Some((first, rest)) = a.h0.split_first() {
         for &h in &a.h0 {
             if !(h.is_finite() && h >= 0.0) {
-                return Err(InputError::new("--h0", None, format!("expected a compensator gain H0 ≥ 0 in m/N, got {h}")).into());
+                return Err(InputError::new(
+                    "--h0",
+                    None,
+                    format!("expected a compensator gain H0 ≥ 0 in m/N, got {h}"),
+                )
+                .into());
             }
         }
         study.compensator.proposed_h0_m_per_n = *first;
@@ -40,7 +45,14 @@ pub(super) fn run(a: CertifyArgs) -> anyhow::Result<Outcome> {
         let _ = writeln!(
             csv,
             ",{},{},{},{},{},{},{},{}",
-            m.world_tip_m[0], m.world_tip_m[1], m.world_tip_m[2], m.sigma_min_s, m.sigma_max_s, m.sigma_min_j, m.manipulability, m.structured_gain_n_per_m
+            m.world_tip_m[0],
+            m.world_tip_m[1],
+            m.world_tip_m[2],
+            m.sigma_min_s,
+            m.sigma_max_s,
+            m.sigma_min_j,
+            m.manipulability,
+            m.structured_gain_n_per_m
         );
     }
     atomic_write(&out.join("samples.csv"), csv.as_bytes())
@@ -51,5 +63,9 @@ pub(super) fn run(a: CertifyArgs) -> anyhow::Result<Outcome> {
         print!("{}", summary::certificate_text(&cert));
         println!("\nwrote {}", out.join("certificate.json").display());
     }
-    Ok(if cert.verdict.proposed_certified { Outcome::Pass } else { Outcome::Fail })
+    Ok(if cert.verdict.proposed_certified {
+        Outcome::Pass
+    } else {
+        Outcome::Fail
+    })
 }

@@ -2,13 +2,15 @@
 
 use super::{Outcome, ScanArgs, TaskArg};
 use crate::analysis::SensitivityProblem;
-use crate::analysis::scan::{JointBox, ScanRow, ScanSummary, branch_and_bound, grid_config, random_config, scan_indexed};
+use crate::analysis::scan::{
+    JointBox, ScanRow, ScanSummary, branch_and_bound, grid_config, random_config, scan_indexed,
+};
 use crate::kinematics::TaskSpace;
 use crate::model::Chain;
 use crate::report::AtomicFile;
+use crate::spec::InputError;
 use crate::spec::input::InputLog;
 use crate::spec::study::{RobotRefDto, load_gains, load_robot};
-use crate::spec::InputError;
 use anyhow::{Context, bail};
 use rayon::prelude::*;
 use std::fmt::Write as _;
@@ -37,10 +39,16 @@ pub(super) fn run(a: ScanArgs) -> anyhow::Result<Outcome> {
             let l = a
                 .characteristic_length_m
                 .ok_or_else(|| InputError::new("--characteristic-length-m", None, "required with --task full"))?;
-            TaskSpace::Full { characteristic_length_m: crate::spec::input::positive(Path::new("--characteristic-length-m"), "", l)? }
+            TaskSpace::Full {
+                characteristic_length_m: crate::spec::input::positive(Path::new("--characteristic-length-m"), "", l)?,
+            }
         }
     };
-    let prob = SensitivityProblem { task, compliance: gains.compliance(), directions: Vec::new() };
+    let prob = SensitivityProblem {
+        task,
+        compliance: gains.compliance(),
+        directions: Vec::new(),
+    };
     let bx = JointBox::from_limits(&chain);
     let n = chain.dof();
 
@@ -63,7 +71,11 @@ pub(super) fn run(a: ScanArgs) -> anyhow::Result<Outcome> {
             println!(
                 "  {} boxes; {}",
                 b.boxes,
-                if b.converged { format!("gap within {} relative", a.tolerance) } else { "box budget spent before the gap closed (bound is loose)".into() }
+                if b.converged {
+                    format!("gap within {} relative", a.tolerance)
+                } else {
+                    "box budget spent before the gap closed (bound is loose)".into()
+                }
             );
         }
         return Ok(Outcome::Pass);
@@ -80,13 +92,23 @@ pub(super) fn run(a: ScanArgs) -> anyhow::Result<Outcome> {
         if g == 0 {
             return Err(InputError::new("--grid", None, "expected at least 1 point per joint").into());
         }
-        g.checked_pow(n as u32).filter(|&c| c <= 1 << 40).ok_or_else(|| InputError::new("--grid", None, format!("{g}^{n} configurations is too many")))?
+        g.checked_pow(n as u32)
+            .filter(|&c| c <= 1 << 40)
+            .ok_or_else(|| InputError::new("--grid", None, format!("{g}^{n} configurations is too many")))?
     } else if let Some(r) = a.random {
         r
     } else if a.joint_box {
-        bail!(InputError::new("--box", None, "give one of --grid N, --random N --seed S or --bound"));
+        bail!(InputError::new(
+            "--box",
+            None,
+            "give one of --grid N, --random N --seed S or --bound"
+        ));
     } else {
-        bail!(InputError::new("scan", None, "give --configs FILE.csv or --box with --grid, --random or --bound"));
+        bail!(InputError::new(
+            "scan",
+            None,
+            "give --configs FILE.csv or --box with --grid, --random or --bound"
+        ));
     };
     let seed = a.seed.unwrap_or(0);
     let make_q = |i: u64, q: &mut [f64]| {
@@ -110,23 +132,35 @@ pub(super) fn run(a: ScanArgs) -> anyhow::Result<Outcome> {
     };
     let names: Vec<String> = chain.joints.iter().map(|j| j.name.clone()).collect();
     if let (Some(f), RowFormat::Csv) = (file.as_mut(), format) {
-        let header = format!("{},x,y,z,sigma_min_s,sigma_max_s,sigma_min_j,manipulability\n", names.join(","));
+        let header = format!(
+            "{},x,y,z,sigma_min_s,sigma_max_s,sigma_min_j,manipulability\n",
+            names.join(",")
+        );
         f.write_all(header.as_bytes())?;
     }
     let mut summary = ScanSummary::new();
-    scan_indexed(&chain, &prob, count, make_q, |_, rows: &[ScanRow]| -> anyhow::Result<()> {
-        for (q, m) in rows {
-            summary.add(&q[..n], m);
-        }
-        if let Some(f) = file.as_mut() {
-            // Format in parallel, write in order.
-            let parts: Vec<String> = rows.par_chunks(4096).map(|c| format_rows(c, n, &names, format)).collect();
-            for p in parts {
-                f.write_all(p.as_bytes())?;
+    scan_indexed(
+        &chain,
+        &prob,
+        count,
+        make_q,
+        |_, rows: &[ScanRow]| -> anyhow::Result<()> {
+            for (q, m) in rows {
+                summary.add(&q[..n], m);
             }
-        }
-        Ok(())
-    })?;
+            if let Some(f) = file.as_mut() {
+                // Format in parallel, write in order.
+                let parts: Vec<String> = rows
+                    .par_chunks(4096)
+                    .map(|c| format_rows(c, n, &names, format))
+                    .collect();
+                for p in parts {
+                    f.write_all(p.as_bytes())?;
+                }
+            }
+            Ok(())
+        },
+    )?;
     if let Some(f) = file {
         f.commit()?;
     }
@@ -161,7 +195,13 @@ fn format_rows(rows: &[ScanRow], n: usize, names: &[String], format: RowFormat) 
                 let _ = writeln!(
                     s,
                     "{},{},{},{},{},{},{}",
-                    m.world_tip_m[0], m.world_tip_m[1], m.world_tip_m[2], m.sigma_min_s, m.sigma_max_s, m.sigma_min_j, m.manipulability
+                    m.world_tip_m[0],
+                    m.world_tip_m[1],
+                    m.world_tip_m[2],
+                    m.sigma_min_s,
+                    m.sigma_max_s,
+                    m.sigma_min_j,
+                    m.manipulability
                 );
             }
             RowFormat::Jsonl => {
@@ -194,13 +234,26 @@ fn json_num(v: f64) -> String {
 /// Reads a configurations CSV (header = joint names in any order) into chain-ordered rows.
 fn read_configs(path: &Path, chain: &Chain, log: &mut InputLog) -> Result<Vec<f64>, InputError> {
     let text = log.read(path)?;
-    let mut rdr = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(text.as_bytes());
-    let header = rdr.headers().map_err(|e| InputError::new(path, None, format!("malformed CSV header: {e}")).at(1, 1))?.clone();
+    let mut rdr = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    let header = rdr
+        .headers()
+        .map_err(|e| InputError::new(path, None, format!("malformed CSV header: {e}")).at(1, 1))?
+        .clone();
     let n = chain.dof();
     let mut col_of = vec![usize::MAX; n];
     for (c, h) in header.iter().enumerate() {
         let Some(j) = chain.joint_index(h) else {
-            return Err(InputError::new(path, Some(h), format!("`{h}` is not a joint of the chain (joints: {})", chain.joint_names().join(", "))).at(1, c + 1));
+            return Err(InputError::new(
+                path,
+                Some(h),
+                format!(
+                    "`{h}` is not a joint of the chain (joints: {})",
+                    chain.joint_names().join(", ")
+                ),
+            )
+            .at(1, c + 1));
         };
         if col_of[j] != usize::MAX {
             return Err(InputError::new(path, Some(h), "joint appears twice in the header").at(1, c + 1));
@@ -220,16 +273,30 @@ fn read_configs(path: &Path, chain: &Chain, log: &mut InputLog) -> Result<Vec<f6
         for (j, &c) in col_of.iter().enumerate() {
             let cell = rec.get(c).unwrap_or("");
             let v: f64 = cell.parse().map_err(|_| {
-                InputError::new(path, Some(&chain.joints[j].name), format!("expected a number, got {cell:?}")).at(line, c + 1)
+                InputError::new(
+                    path,
+                    Some(&chain.joints[j].name),
+                    format!("expected a number, got {cell:?}"),
+                )
+                .at(line, c + 1)
             })?;
             if !v.is_finite() {
-                return Err(InputError::new(path, Some(&chain.joints[j].name), format!("expected a finite number, got {cell}")).at(line, c + 1));
+                return Err(InputError::new(
+                    path,
+                    Some(&chain.joints[j].name),
+                    format!("expected a finite number, got {cell}"),
+                )
+                .at(line, c + 1));
             }
             out.push(v);
         }
     }
     if out.is_empty() {
-        return Err(InputError::new(path, None, "no configurations (the file has only a header)"));
+        return Err(InputError::new(
+            path,
+            None,
+            "no configurations (the file has only a header)",
+        ));
     }
     Ok(out)
 }

@@ -194,7 +194,9 @@ impl TaskSpace {
                 c[1] = lin.y;
                 c[2] = lin.z;
             }
-            TaskSpace::Full { characteristic_length_m: l } => {
+            TaskSpace::Full {
+                characteristic_length_m: l,
+            } => {
                 for r in 0..3 {
                     c[r] = lin[r];
                     c[r + 3] = l * ang[r];

@@ -70,7 +70,10 @@ impl Gains {
                 if chain.joint_index(k).is_none() {
                     return Err((
                         field,
-                        GainsError::UnknownJoint { joint: k.clone(), known: chain.joint_names().join(", ") },
+                        GainsError::UnknownJoint {
+                            joint: k.clone(),
+                            known: chain.joint_names().join(", "),
+                        },
                     ));
                 }
             }
@@ -78,16 +81,27 @@ impl Gains {
                 .joints
                 .iter()
                 .map(|j| {
-                    let v = *m.get(&j.name).ok_or_else(|| (field, GainsError::Missing(j.name.clone())))?;
+                    let v = *m
+                        .get(&j.name)
+                        .ok_or_else(|| (field, GainsError::Missing(j.name.clone())))?;
                     if v.is_finite() && v > 0.0 {
                         Ok(v)
                     } else {
-                        Err((field, GainsError::NotPositive { joint: j.name.clone(), value: v }))
+                        Err((
+                            field,
+                            GainsError::NotPositive {
+                                joint: j.name.clone(),
+                                value: v,
+                            },
+                        ))
                     }
                 })
                 .collect()
         };
-        Ok(Self { kp_nm_per_rad: order("kp", kp)?, kv_nm_s_per_rad: order("kv", kv)? })
+        Ok(Self {
+            kp_nm_per_rad: order("kp", kp)?,
+            kv_nm_s_per_rad: order("kv", kv)?,
+        })
     }
 
     /// Joint compliances w_i = 1/Kp_i (rad/(N·m)): the diagonal of Kp⁻¹ in eq. (14).
@@ -101,7 +115,9 @@ pub fn load_json(path: &Path, text: &str, chain: &Chain) -> Result<Gains, InputE
     let dto: GainsDto = parse_json(path, text)?;
     Gains::from_named(chain, &dto.kp, &dto.kv).map_err(|(field, e)| {
         let f = match &e {
-            GainsError::UnknownJoint { joint, .. } | GainsError::Missing(joint) | GainsError::NotPositive { joint, .. } => {
+            GainsError::UnknownJoint { joint, .. }
+            | GainsError::Missing(joint)
+            | GainsError::NotPositive { joint, .. } => {
                 format!("{field}.{joint}")
             }
         };

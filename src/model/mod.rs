@@ -51,7 +51,11 @@ pub struct Inertial {
 impl Inertial {
     /// A massless body.
     pub fn zero() -> Self {
-        Self { mass_kg: 0.0, com_m: Vector3::zeros(), inertia_kg_m2: Matrix3::zeros() }
+        Self {
+            mass_kg: 0.0,
+            com_m: Vector3::zeros(),
+            inertia_kg_m2: Matrix3::zeros(),
+        }
     }
 
     /// This inertial seen from another frame: `frame_from_body` maps body coordinates into it.
@@ -79,7 +83,11 @@ impl Inertial {
             let d = b.com_m - com;
             b.inertia_kg_m2 + (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * b.mass_kg
         };
-        Self { mass_kg: m, com_m: com, inertia_kg_m2: shift(self) + shift(other) }
+        Self {
+            mass_kg: m,
+            com_m: com,
+            inertia_kg_m2: shift(self) + shift(other),
+        }
     }
 }
 
@@ -216,7 +224,10 @@ impl Chain {
         base_body: Inertial,
     ) -> Result<Self, ModelError> {
         if joints.is_empty() {
-            return Err(ModelError::NoMovingJoint { base: base_link, tip: tip_link });
+            return Err(ModelError::NoMovingJoint {
+                base: base_link,
+                tip: tip_link,
+            });
         }
         if joints.len() > MAX_JOINTS {
             return Err(ModelError::TooManyJoints { n: joints.len() });
@@ -238,7 +249,17 @@ impl Chain {
         }
         let last_alignment = b_parent;
         let tip_aligned_m = last_alignment.transpose() * tip_in_last_m;
-        Ok(Self { name, base_link, tip_link, joints, tip_in_last_m, base_body, fast, last_alignment, tip_aligned_m })
+        Ok(Self {
+            name,
+            base_link,
+            tip_link,
+            joints,
+            tip_in_last_m,
+            base_body,
+            fast,
+            last_alignment,
+            tip_aligned_m,
+        })
     }
 
     /// Number of moving joints.
@@ -260,7 +281,10 @@ impl Chain {
 /// URDF's `rpy` convention: R = Rz(yaw)·Ry(pitch)·Rx(roll) (fixed axes x, y, z).
 pub fn pose_from_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
     let r = Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2]);
-    Isometry3::from_parts(Translation3::new(xyz[0], xyz[1], xyz[2]), UnitQuaternion::from_rotation_matrix(&r))
+    Isometry3::from_parts(
+        Translation3::new(xyz[0], xyz[1], xyz[2]),
+        UnitQuaternion::from_rotation_matrix(&r),
+    )
 }
 
 /// Checks that a 3-vector of user input is finite.
@@ -274,8 +298,16 @@ mod tests {
 
     #[test]
     fn merged_inertia_matches_parallel_axis_for_two_point_masses() {
-        let a = Inertial { mass_kg: 1.0, com_m: Vector3::new(1.0, 0.0, 0.0), inertia_kg_m2: Matrix3::zeros() };
-        let b = Inertial { mass_kg: 3.0, com_m: Vector3::new(-1.0, 0.0, 0.0), inertia_kg_m2: Matrix3::zeros() };
+        let a = Inertial {
+            mass_kg: 1.0,
+            com_m: Vector3::new(1.0, 0.0, 0.0),
+            inertia_kg_m2: Matrix3::zeros(),
+        };
+        let b = Inertial {
+            mass_kg: 3.0,
+            com_m: Vector3::new(-1.0, 0.0, 0.0),
+            inertia_kg_m2: Matrix3::zeros(),
+        };
         let m = a.merged(&b);
         assert_eq!(m.mass_kg, 4.0);
         assert!((m.com_m.x + 0.5).abs() < 1e-15);
@@ -289,7 +321,10 @@ mod tests {
         let p = pose_from_xyz_rpy([0.0; 3], [0.0, 0.0, std::f64::consts::FRAC_PI_2]);
         let v = p.transform_vector(&Vector3::x());
         assert!((v - Vector3::y()).norm() < 1e-15);
-        let p = pose_from_xyz_rpy([0.0; 3], [std::f64::consts::FRAC_PI_2, 0.0, std::f64::consts::FRAC_PI_2]);
+        let p = pose_from_xyz_rpy(
+            [0.0; 3],
+            [std::f64::consts::FRAC_PI_2, 0.0, std::f64::consts::FRAC_PI_2],
+        );
         // Rx first then Rz: y -> z (Rx) -> z (Rz).
         let v = p.transform_vector(&Vector3::y());
         assert!((v - Vector3::z()).norm() < 1e-15);

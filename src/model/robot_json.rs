@@ -163,14 +163,22 @@ pub fn from_dto(path: &Path, dto: RobotDto) -> Result<Chain, InputError> {
         ));
     }
     let mut joints = Vec::with_capacity(dto.joints.len());
-    let tip_link = dto.joints.last().map(|j| j.link.name.clone()).unwrap_or_else(|| dto.base_link.clone());
+    let tip_link = dto
+        .joints
+        .last()
+        .map(|j| j.link.name.clone())
+        .unwrap_or_else(|| dto.base_link.clone());
     for (i, j) in dto.joints.into_iter().enumerate() {
         let f = |s: &str| format!("joints[{i}].{s}");
         let pose = vec3(path, &f("origin.xyz_m"), j.origin.xyz_m)?;
         let rpy = vec3(path, &f("origin.rpy_rad"), j.origin.rpy_rad)?;
         let axis = Vector3::from(vec3(path, &f("axis"), j.axis)?);
         if axis.norm() < 1e-12 {
-            return Err(InputError::new(path, Some(&f("axis")), format!("joint `{}` has a zero-length axis", j.name)));
+            return Err(InputError::new(
+                path,
+                Some(&f("axis")),
+                format!("joint `{}` has a zero-length axis", j.name),
+            ));
         }
         let kind = match j.kind {
             JointTypeDto::Revolute => JointKind::Revolute,
@@ -180,7 +188,13 @@ pub fn from_dto(path: &Path, dto: RobotDto) -> Result<Chain, InputError> {
             None => None,
             Some(l) => {
                 let (lo, hi, lo_name, hi_name, wrong) = match kind {
-                    JointKind::Revolute => (l.lower_rad, l.upper_rad, "lower_rad", "upper_rad", l.lower_m.or(l.upper_m)),
+                    JointKind::Revolute => (
+                        l.lower_rad,
+                        l.upper_rad,
+                        "lower_rad",
+                        "upper_rad",
+                        l.lower_m.or(l.upper_m),
+                    ),
                     JointKind::Prismatic => (l.lower_m, l.upper_m, "lower_m", "upper_m", l.lower_rad.or(l.upper_rad)),
                 };
                 if wrong.is_some() {
@@ -222,7 +236,15 @@ pub fn from_dto(path: &Path, dto: RobotDto) -> Result<Chain, InputError> {
 }
 
 fn vec3(path: &Path, field: &str, v: [f64; 3]) -> Result<[f64; 3], InputError> {
-    if super::finite3(v) { Ok(v) } else { Err(InputError::new(path, Some(field), format!("expected finite numbers, got {v:?}"))) }
+    if super::finite3(v) {
+        Ok(v)
+    } else {
+        Err(InputError::new(
+            path,
+            Some(field),
+            format!("expected finite numbers, got {v:?}"),
+        ))
+    }
 }
 
 fn inertial(path: &Path, field: &str, l: &LinkDto) -> Result<Inertial, InputError> {
@@ -231,7 +253,11 @@ fn inertial(path: &Path, field: &str, l: &LinkDto) -> Result<Inertial, InputErro
     let i = l.inertia_kg_m2;
     let t = Matrix3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz);
     check_inertia(&t).map_err(|msg| InputError::new(path, Some(&format!("{field}.inertia_kg_m2")), msg))?;
-    Ok(Inertial { mass_kg: m, com_m: com.into(), inertia_kg_m2: t })
+    Ok(Inertial {
+        mass_kg: m,
+        com_m: com.into(),
+        inertia_kg_m2: t,
+    })
 }
 
 /// An inertia tensor about the centre of mass must be finite, symmetric positive semidefinite
@@ -243,12 +269,16 @@ pub(crate) fn check_inertia(t: &Matrix3<f64>) -> Result<(), String> {
     let e = t.symmetric_eigenvalues();
     let scale = e.amax().max(1e-300);
     if e.min() < -1e-9 * scale {
-        return Err(format!("inertia tensor is not positive semidefinite (principal moments {e:?})"));
+        return Err(format!(
+            "inertia tensor is not positive semidefinite (principal moments {e:?})"
+        ));
     }
     let (a, b, c) = (e[0], e[1], e[2]);
     let tol = 1e-9 * scale;
     if a + b < c - tol || a + c < b - tol || b + c < a - tol {
-        return Err(format!("principal moments {a}, {b}, {c} violate the triangle inequality"));
+        return Err(format!(
+            "principal moments {a}, {b}, {c} violate the triangle inequality"
+        ));
     }
     Ok(())
 }

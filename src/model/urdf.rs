@@ -16,7 +16,13 @@ use urdf_rs::JointType;
 
 /// Loads the chain `base_link → tip_link` of a URDF text; `tip_offset_m` is the tip point in
 /// the tip link's frame.
-pub fn load(path: &Path, text: &str, base_link: &str, tip_link: &str, tip_offset_m: [f64; 3]) -> Result<Chain, InputError> {
+pub fn load(
+    path: &Path,
+    text: &str,
+    base_link: &str,
+    tip_link: &str,
+    tip_offset_m: [f64; 3],
+) -> Result<Chain, InputError> {
     let robot = urdf_rs::read_from_string(text).map_err(|e| xml_error(path, text, &e.to_string()))?;
     let err = |field: String, msg: String| InputError::new(path, Some(&field), msg);
     // urdf-rs parses "nan"/"inf" as floats and does not check them.
@@ -33,7 +39,10 @@ pub fn load(path: &Path, text: &str, base_link: &str, tip_link: &str, tip_offset
         if !(super::finite3(o.xyz.0) && super::finite3(o.rpy.0)) {
             return Err(err(
                 format!("link[{}].inertial.origin", l.name),
-                format!("link `{}` has a non-finite inertial origin: expected finite numbers", l.name),
+                format!(
+                    "link `{}` has a non-finite inertial origin: expected finite numbers",
+                    l.name
+                ),
             ));
         }
     }
@@ -41,7 +50,10 @@ pub fn load(path: &Path, text: &str, base_link: &str, tip_link: &str, tip_offset
     let links: HashMap<&str, &urdf_rs::Link> = robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
     for name in [base_link, tip_link] {
         if !links.contains_key(name) {
-            return Err(err(format!("link[{name}]"), format!("no link named `{name}` in the URDF")));
+            return Err(err(
+                format!("link[{name}]"),
+                format!("no link named `{name}` in the URDF"),
+            ));
         }
     }
     // Every joint's parent and child must exist; each child has exactly one parent joint.
@@ -49,11 +61,17 @@ pub fn load(path: &Path, text: &str, base_link: &str, tip_link: &str, tip_offset
     for j in &robot.joints {
         for (role, l) in [("parent", &j.parent.link), ("child", &j.child.link)] {
             if !links.contains_key(l.as_str()) {
-                return Err(err(format!("joint[{}].{role}", j.name), format!("joint `{}` names missing link `{l}`", j.name)));
+                return Err(err(
+                    format!("joint[{}].{role}", j.name),
+                    format!("joint `{}` names missing link `{l}`", j.name),
+                ));
             }
         }
         if parent_joint.insert(j.child.link.as_str(), j).is_some() {
-            return Err(err(format!("joint[{}].child", j.name), format!("link `{}` has two parent joints", j.child.link)));
+            return Err(err(
+                format!("joint[{}].child", j.name),
+                format!("link `{}` has two parent joints", j.child.link),
+            ));
         }
     }
     // Walk up from the tip to the base.
@@ -63,7 +81,9 @@ pub fn load(path: &Path, text: &str, base_link: &str, tip_link: &str, tip_offset
         let Some(j) = parent_joint.get(cur) else {
             return Err(err(
                 format!("link[{tip_link}]"),
-                format!("tip link `{tip_link}` is not below base link `{base_link}` (the branch from it ends at root link `{cur}`)"),
+                format!(
+                    "tip link `{tip_link}` is not below base link `{base_link}` (the branch from it ends at root link `{cur}`)"
+                ),
             ));
         };
         path_joints.push(j);
@@ -79,7 +99,9 @@ pub fn load(path: &Path, text: &str, base_link: &str, tip_link: &str, tip_offset
     for j in &robot.joints {
         children.entry(j.parent.link.as_str()).or_default().push(j);
     }
-    let on_path: Vec<&str> = std::iter::once(base_link).chain(path_joints.iter().map(|j| j.child.link.as_str())).collect();
+    let on_path: Vec<&str> = std::iter::once(base_link)
+        .chain(path_joints.iter().map(|j| j.child.link.as_str()))
+        .collect();
 
     // Inertia of a link and everything rigidly attached to it that is not on the path, in the link frame.
     fn subtree(
@@ -112,7 +134,10 @@ pub fn load(path: &Path, text: &str, base_link: &str, tip_link: &str, tip_offset
         let i = &l.inertial.inertia;
         let t = Matrix3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz);
         if !(l.inertial.mass.value.is_finite() && l.inertial.mass.value >= 0.0) {
-            return Err(err(format!("link[{}].inertial.mass", l.name), "mass must be finite and ≥ 0".into()));
+            return Err(err(
+                format!("link[{}].inertial.mass", l.name),
+                "mass must be finite and ≥ 0".into(),
+            ));
         }
         super::robot_json::check_inertia(&t).map_err(|m| err(format!("link[{}].inertial.inertia", l.name), m))?;
     }
@@ -125,7 +150,13 @@ pub fn load(path: &Path, text: &str, base_link: &str, tip_link: &str, tip_offset
         let child_body = subtree(&j.child.link, &links, &children, &on_path);
         let field = format!("joint[{}]", j.name);
         if j.mimic.is_some() {
-            return Err(err(field, format!("joint `{}` is a mimic joint; mimic joints are not supported on the chain", j.name)));
+            return Err(err(
+                field,
+                format!(
+                    "joint `{}` is a mimic joint; mimic joints are not supported on the chain",
+                    j.name
+                ),
+            ));
         }
         let kind = match &j.joint_type {
             JointType::Fixed => {
@@ -146,16 +177,22 @@ pub fn load(path: &Path, text: &str, base_link: &str, tip_link: &str, tip_offset
             other => {
                 return Err(err(
                     field,
-                    format!("joint `{}` is {other:?}; only revolute, continuous, prismatic and fixed joints are supported", j.name)
-                        .replace("Floating", "floating")
-                        .replace("Planar", "planar")
-                        .replace("Spherical", "spherical"),
+                    format!(
+                        "joint `{}` is {other:?}; only revolute, continuous, prismatic and fixed joints are supported",
+                        j.name
+                    )
+                    .replace("Floating", "floating")
+                    .replace("Planar", "planar")
+                    .replace("Spherical", "spherical"),
                 ));
             }
         };
         let axis = Vector3::from(j.axis.xyz.0);
         if !axis.iter().all(|x| x.is_finite()) || axis.norm() < 1e-12 {
-            return Err(err(format!("{field}.axis"), format!("joint `{}` has a zero-length or non-finite axis", j.name)));
+            return Err(err(
+                format!("{field}.axis"),
+                format!("joint `{}` has a zero-length or non-finite axis", j.name),
+            ));
         }
         let limits = if matches!(j.joint_type, JointType::Continuous) {
             None
@@ -163,7 +200,13 @@ pub fn load(path: &Path, text: &str, base_link: &str, tip_link: &str, tip_offset
             let (lo, hi) = (j.limit.lower, j.limit.upper);
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
                 if kind == JointKind::Prismatic || lo.is_finite() || hi.is_finite() {
-                    return Err(err(format!("{field}.limit"), format!("joint `{}` needs finite limits with lower < upper, got [{lo}, {hi}]", j.name)));
+                    return Err(err(
+                        format!("{field}.limit"),
+                        format!(
+                            "joint `{}` needs finite limits with lower < upper, got [{lo}, {hi}]",
+                            j.name
+                        ),
+                    ));
                 }
                 None
             } else {
@@ -186,8 +229,15 @@ pub fn load(path: &Path, text: &str, base_link: &str, tip_link: &str, tip_offset
         return Err(InputError::new(path, Some("tip_offset_m"), "expected finite numbers"));
     }
     let tip_in_last = pending.transform_point(&tip_offset_m.into()).coords;
-    Chain::new(robot.name.clone(), base_link.into(), tip_link.into(), joints, tip_in_last, base_body)
-        .map_err(|e| InputError::new(path, None, e.to_string()))
+    Chain::new(
+        robot.name.clone(),
+        base_link.into(),
+        tip_link.into(),
+        joints,
+        tip_in_last,
+        base_body,
+    )
+    .map_err(|e| InputError::new(path, None, e.to_string()))
 }
 
 fn one_line(s: &str) -> String {

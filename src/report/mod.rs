@@ -8,7 +8,10 @@ use std::path::Path;
 /// Writes a file atomically: the bytes go to a temporary file in the same folder, which is
 /// flushed to disk and then renamed over the target, so readers never see half a file.
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir)?;
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
     let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
@@ -36,12 +39,19 @@ pub struct AtomicFile {
 impl AtomicFile {
     /// Starts writing `path`.
     pub fn create(path: &Path) -> std::io::Result<Self> {
-        let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        let dir = path
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
         std::fs::create_dir_all(dir)?;
         let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
         let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
         let f = std::fs::File::create(&tmp)?;
-        Ok(Self { tmp, target: path.to_path_buf(), out: Some(std::io::BufWriter::with_capacity(1 << 20, f)) })
+        Ok(Self {
+            tmp,
+            target: path.to_path_buf(),
+            out: Some(std::io::BufWriter::with_capacity(1 << 20, f)),
+        })
     }
 
     /// Appends bytes.

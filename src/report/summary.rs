@@ -7,9 +7,17 @@ use std::fmt::Write;
 pub fn certificate_text(c: &Certificate) -> String {
     let mut s = String::new();
     let s_ = &c.sensitivity;
-    let _ = writeln!(s, "gaincert {} — study `{}` (robot `{}`, task {})", c.tool_version, c.study, c.robot.name, c.task_space);
+    let _ = writeln!(
+        s,
+        "gaincert {} — study `{}` (robot `{}`, task {})",
+        c.tool_version, c.study, c.robot.name, c.task_space
+    );
     let _ = writeln!(s, "inputs sha256 {}", c.inputs_sha256);
-    let _ = writeln!(s, "trajectory: {} over [{:.4}, {:.4}] s", c.trajectory.scheme, c.trajectory.t_start_s, c.trajectory.t_end_s);
+    let _ = writeln!(
+        s,
+        "trajectory: {} over [{:.4}, {:.4}] s",
+        c.trajectory.scheme, c.trajectory.t_start_s, c.trajectory.t_end_s
+    );
     let _ = writeln!(s);
     let _ = writeln!(s, "{}", c.verdict.message);
     let _ = writeln!(s);
@@ -21,23 +29,45 @@ pub fn certificate_text(c: &Certificate) -> String {
         s_.inf_sigma_min_s_lower_bound,
         100.0 * s_.gap_relative,
         c.refinement.samples,
-        if c.refinement.converged { "" } else { ", tolerance NOT reached within the sample budget" }
+        if c.refinement.converged {
+            ""
+        } else {
+            ", tolerance NOT reached within the sample budget"
+        }
     );
     let q: Vec<String> = s_.argmin.q.iter().map(|(k, v)| format!("{k} = {v:.5}")).collect();
     let _ = writeln!(s, "    at t = {:.5} s, q = [{}]", s_.argmin.t, q.join(", "));
-    let _ = writeln!(s, "  sup σmax(S)  sample {:.6e}   certified upper bound {:.6e}", s_.sup_sigma_max_s, s_.sup_sigma_max_s_upper_bound);
+    let _ = writeln!(
+        s,
+        "  sup σmax(S)  sample {:.6e}   certified upper bound {:.6e}",
+        s_.sup_sigma_max_s, s_.sup_sigma_max_s_upper_bound
+    );
     let _ = writeln!(
         s,
         "  sup σmax(V), V = S⁻¹ = J⁻ᵀ Kp J⁻¹ (eq. 18): {:.6e} N/m{}",
         c.v.sup_sigma_max_v,
-        c.v.sup_sigma_max_v_upper_bound.map(|u| format!(" (certified ≤ {u:.6e})")).unwrap_or_default()
+        c.v.sup_sigma_max_v_upper_bound
+            .map(|u| format!(" (certified ≤ {u:.6e})"))
+            .unwrap_or_default()
     );
     let _ = writeln!(s);
     let _ = writeln!(s, "Largest certified H0 (m/N):");
-    let _ = writeln!(s, "  eq. (19), H0 < inf σmin(S):                       {:.6e}", c.h0.max_certified);
-    let _ = writeln!(s, "  structured (gaincert), H0·sup‖S⁻¹n‖ < 1:          {:.6e}", c.h0.max_certified_structured);
+    let _ = writeln!(
+        s,
+        "  eq. (19), H0 < inf σmin(S):                       {:.6e}",
+        c.h0.max_certified
+    );
+    let _ = writeln!(
+        s,
+        "  structured (gaincert), H0·sup‖S⁻¹n‖ < 1:          {:.6e}",
+        c.h0.max_certified_structured
+    );
     let _ = writeln!(s);
-    let _ = writeln!(s, "  {:>12}  {:>8}  {:>10}  {:>13}  {:>10}  {:>13}  {:>11}", "H0 m/N", "role", "eq. 19", "margin m/N", "structured", "margin m/N", "radius rad");
+    let _ = writeln!(
+        s,
+        "  {:>12}  {:>8}  {:>10}  {:>13}  {:>10}  {:>13}  {:>11}",
+        "H0 m/N", "role", "eq. 19", "margin m/N", "structured", "margin m/N", "radius rad"
+    );
     for r in &c.h0.requested {
         let yn = |b: bool| if b { "certified" } else { "NOT" };
         let _ = writeln!(
@@ -57,13 +87,21 @@ pub fn certificate_text(c: &Certificate) -> String {
     let _ = writeln!(
         s,
         "Singular-region margins: min σmin(J) {:.4e} m/rad (certified ≥ {:.4e}) at t = {:.4} s; min manipulability {:.4e} at t = {:.4} s",
-        g.min_sigma_min_j, g.min_sigma_min_j_lower_bound, g.min_sigma_min_j_at.t, g.min_manipulability, g.min_manipulability_at.t
+        g.min_sigma_min_j,
+        g.min_sigma_min_j_lower_bound,
+        g.min_sigma_min_j_at.t,
+        g.min_manipulability,
+        g.min_manipulability_at.t
     );
     let _ = writeln!(
         s,
         "  guaranteed joint-space distance to a singularity ≥ {:.4e} rad{}",
         g.margin_rad,
-        if g.near_singular { format!("  WARNING: below the {} rad threshold", g.threshold_rad) } else { String::new() }
+        if g.near_singular {
+            format!("  WARNING: below the {} rad threshold", g.threshold_rad)
+        } else {
+            String::new()
+        }
     );
     s
 }

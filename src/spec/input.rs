@@ -90,7 +90,15 @@ fn strip_position(msg: &str) -> String {
 
 /// Requires a finite number, naming the field otherwise.
 pub fn finite(file: &Path, field: &str, v: f64) -> Result<f64, InputError> {
-    if v.is_finite() { Ok(v) } else { Err(InputError::new(file, Some(field), format!("expected a finite number, got {v}"))) }
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(InputError::new(
+            file,
+            Some(field),
+            format!("expected a finite number, got {v}"),
+        ))
+    }
 }
 
 /// Requires a finite, strictly positive number.
@@ -98,7 +106,11 @@ pub fn positive(file: &Path, field: &str, v: f64) -> Result<f64, InputError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(InputError::new(file, Some(field), format!("expected a finite number > 0, got {v}")))
+        Err(InputError::new(
+            file,
+            Some(field),
+            format!("expected a finite number > 0, got {v}"),
+        ))
     }
 }
 
@@ -107,7 +119,11 @@ pub fn non_negative(file: &Path, field: &str, v: f64) -> Result<f64, InputError>
     if v.is_finite() && v >= 0.0 {
         Ok(v)
     } else {
-        Err(InputError::new(file, Some(field), format!("expected a finite number ≥ 0, got {v}")))
+        Err(InputError::new(
+            file,
+            Some(field),
+            format!("expected a finite number ≥ 0, got {v}"),
+        ))
     }
 }
 
@@ -145,7 +161,10 @@ impl InputLog {
     pub fn record(&mut self, path: &Path, bytes: &[u8]) {
         let p = path.display().to_string();
         if !self.files.iter().any(|f| f.path == p) {
-            self.files.push(InputFile { path: p, sha256: sha256_hex(bytes) });
+            self.files.push(InputFile {
+                path: p,
+                sha256: sha256_hex(bytes),
+            });
         }
     }
 
@@ -168,7 +187,10 @@ mod tests {
 
     #[test]
     fn sha256_of_abc_is_the_fips_vector() {
-        assert_eq!(sha256_hex(b"abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+        assert_eq!(
+            sha256_hex(b"abc"),
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+        );
     }
 
     #[test]

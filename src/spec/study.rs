@@ -198,7 +198,11 @@ impl Study {
         let dto: StudyDto = parse_json(path, &text)?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         if dto.schema != "gaincert.study.v1" {
-            return Err(InputError::new(path, Some("schema"), format!("expected \"gaincert.study.v1\", got {:?}", dto.schema)));
+            return Err(InputError::new(
+                path,
+                Some("schema"),
+                format!("expected \"gaincert.study.v1\", got {:?}", dto.schema),
+            ));
         }
         let chain = load_robot(path, &dir, &dto.robot, &mut log)?;
         let gains = load_gains(&dir.join(&dto.gains), &chain, &mut log)?;
@@ -208,20 +212,39 @@ impl Study {
         let d = CertifySettings::default();
         let tolerance = match c.tolerance {
             Some(t) if !(t.is_finite() && t > 0.0 && t < 1.0) => {
-                return Err(InputError::new(path, Some("certificate.tolerance"), format!("expected a number in (0, 1), got {t}")));
+                return Err(InputError::new(
+                    path,
+                    Some("certificate.tolerance"),
+                    format!("expected a number in (0, 1), got {t}"),
+                ));
             }
             Some(t) => t,
             None => d.tolerance,
         };
         let max_samples = c.max_samples.unwrap_or(d.max_samples);
         if max_samples < 2 {
-            return Err(InputError::new(path, Some("certificate.max_samples"), "expected at least 2"));
+            return Err(InputError::new(
+                path,
+                Some("certificate.max_samples"),
+                "expected at least 2",
+            ));
         }
         let initial_samples = c.initial_samples.unwrap_or(d.initial_samples).max(1);
-        let singular_distance_rad =
-            positive(path, "certificate.singular_distance_rad", c.singular_distance_rad.unwrap_or(0.01))?;
-        let trajectory = trajectory::build(&dto.trajectory, &dir, &chain, &task, &mut log)
-            .map_err(|e| if e.file.as_os_str().is_empty() { InputError { file: path.to_path_buf(), ..e } } else { e })?;
+        let singular_distance_rad = positive(
+            path,
+            "certificate.singular_distance_rad",
+            c.singular_distance_rad.unwrap_or(0.01),
+        )?;
+        let trajectory = trajectory::build(&dto.trajectory, &dir, &chain, &task, &mut log).map_err(|e| {
+            if e.file.as_os_str().is_empty() {
+                InputError {
+                    file: path.to_path_buf(),
+                    ..e
+                }
+            } else {
+                e
+            }
+        })?;
         let mut additional_trajectories = Vec::with_capacity(dto.additional_trajectories.len());
         for (i, t) in dto.additional_trajectories.iter().enumerate() {
             if t.name == "trajectory" || dto.additional_trajectories[..i].iter().any(|o| o.name == t.name) {
@@ -232,8 +255,19 @@ impl Study {
                 ));
             }
             let built = trajectory::build(&t.trajectory, &dir, &chain, &task, &mut log).map_err(|e| {
-                let e = if e.file.as_os_str().is_empty() { InputError { file: path.to_path_buf(), ..e } } else { e };
-                if e.file == path { rename_trajectory_field(e, &format!("additional_trajectories[{i}].trajectory")) } else { e }
+                let e = if e.file.as_os_str().is_empty() {
+                    InputError {
+                        file: path.to_path_buf(),
+                        ..e
+                    }
+                } else {
+                    e
+                };
+                if e.file == path {
+                    rename_trajectory_field(e, &format!("additional_trajectories[{i}].trajectory"))
+                } else {
+                    e
+                }
             })?;
             additional_trajectories.push((t.name.clone(), built));
         }
@@ -246,7 +280,11 @@ impl Study {
             trajectory,
             additional_trajectories,
             compensator,
-            settings: CertifySettings { tolerance, max_samples, initial_samples },
+            settings: CertifySettings {
+                tolerance,
+                max_samples,
+                initial_samples,
+            },
             singular_distance_rad,
             environment: dto.environment,
             simulation: dto.simulation,
@@ -279,10 +317,18 @@ impl Study {
 /// Loads the robot a study (or the `scan` command) names.
 pub fn load_robot(study: &Path, dir: &Path, r: &RobotRefDto, log: &mut InputLog) -> Result<Chain, InputError> {
     let file = dir.join(&r.file);
-    let ext = file.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let ext = file
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
     match ext.as_str() {
         "json" => {
-            for (name, given) in [("base_link", r.base_link.is_some()), ("tip_link", r.tip_link.is_some()), ("tip_offset_m", r.tip_offset_m.is_some())] {
+            for (name, given) in [
+                ("base_link", r.base_link.is_some()),
+                ("tip_link", r.tip_link.is_some()),
+                ("tip_offset_m", r.tip_offset_m.is_some()),
+            ] {
                 if given {
                     return Err(InputError::new(
                         study,
@@ -295,12 +341,22 @@ pub fn load_robot(study: &Path, dir: &Path, r: &RobotRefDto, log: &mut InputLog)
             robot_json::load(&file, &text)
         }
         "urdf" | "xml" => {
-            let base = r.base_link.as_deref().ok_or_else(|| InputError::new(study, Some("robot.base_link"), "required for a URDF robot"))?;
-            let tip = r.tip_link.as_deref().ok_or_else(|| InputError::new(study, Some("robot.tip_link"), "required for a URDF robot"))?;
+            let base = r
+                .base_link
+                .as_deref()
+                .ok_or_else(|| InputError::new(study, Some("robot.base_link"), "required for a URDF robot"))?;
+            let tip = r
+                .tip_link
+                .as_deref()
+                .ok_or_else(|| InputError::new(study, Some("robot.tip_link"), "required for a URDF robot"))?;
             let text = log.read(&file)?;
             urdf::load(&file, &text, base, tip, r.tip_offset_m.unwrap_or([0.0; 3]))
         }
-        _ => Err(InputError::new(study, Some("robot.file"), format!("expected a .json robot file or a .urdf, got {:?}", r.file))),
+        _ => Err(InputError::new(
+            study,
+            Some("robot.file"),
+            format!("expected a .json robot file or a .urdf, got {:?}", r.file),
+        )),
     }
 }
 
@@ -315,7 +371,9 @@ pub fn task_space(path: &Path, t: TaskSpaceDto) -> Result<TaskSpace, InputError>
     Ok(match t {
         TaskSpaceDto::PlanarXy => TaskSpace::PlanarXy,
         TaskSpaceDto::Translation => TaskSpace::Translation,
-        TaskSpaceDto::Full { characteristic_length_m } => TaskSpace::Full {
+        TaskSpaceDto::Full {
+            characteristic_length_m,
+        } => TaskSpace::Full {
             characteristic_length_m: positive(path, "task_space.characteristic_length_m", characteristic_length_m)?,
         },
     })
@@ -328,7 +386,11 @@ pub fn compensator(path: &Path, c: &CompensatorDto, dim: usize) -> Result<Compen
         if v.is_finite() && v >= 0.0 {
             Ok(v)
         } else {
-            Err(InputError::new(path, Some(field), format!("expected a compensator gain H0 ≥ 0 in m/N, got {v}")))
+            Err(InputError::new(
+                path,
+                Some(field),
+                format!("expected a compensator gain H0 ≥ 0 in m/N, got {v}"),
+            ))
         }
     };
     let proposed = h0("compensator.proposed_h0_m_per_n", c.proposed_h0_m_per_n)?;
@@ -340,13 +402,24 @@ pub fn compensator(path: &Path, c: &CompensatorDto, dim: usize) -> Result<Compen
         .collect::<Result<Vec<_>, _>>()?;
     let tau = positive(path, "compensator.tau_h_s", c.tau_h_s)?;
     if c.directions.is_empty() {
-        return Err(InputError::new(path, Some("compensator.directions"), "give at least one direction (e.g. the wall normal)"));
+        return Err(InputError::new(
+            path,
+            Some("compensator.directions"),
+            "give at least one direction (e.g. the wall normal)",
+        ));
     }
     let mut basis: Vec<Vec<f64>> = Vec::new();
     for (i, d) in c.directions.iter().enumerate() {
         let f = format!("compensator.directions[{i}]");
         if d.len() != dim {
-            return Err(InputError::new(path, Some(&f), format!("expected {dim} components (the task space's dimension), got {}", d.len())));
+            return Err(InputError::new(
+                path,
+                Some(&f),
+                format!(
+                    "expected {dim} components (the task space's dimension), got {}",
+                    d.len()
+                ),
+            ));
         }
         if d.iter().any(|x| !x.is_finite()) {
             return Err(InputError::new(path, Some(&f), "expected finite numbers"));
@@ -359,10 +432,19 @@ pub fn compensator(path: &Path, c: &CompensatorDto, dim: usize) -> Result<Compen
         }
         let rest = v.iter().map(|x| x * x).sum::<f64>().sqrt();
         if norm < 1e-12 || rest < 1e-9 {
-            return Err(InputError::new(path, Some(&f), "direction is zero or linearly dependent on the previous ones"));
+            return Err(InputError::new(
+                path,
+                Some(&f),
+                "direction is zero or linearly dependent on the previous ones",
+            ));
         }
         v.iter_mut().for_each(|x| *x /= rest);
         basis.push(v);
     }
-    Ok(Compensator { proposed_h0_m_per_n: proposed, compare_h0_m_per_n: compare, tau_h_s: tau, directions: basis })
+    Ok(Compensator {
+        proposed_h0_m_per_n: proposed,
+        compare_h0_m_per_n: compare,
+        tau_h_s: tau,
+        directions: basis,
+    })
 }
