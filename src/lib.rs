@@ -9,10 +9,6 @@
 
 /// Sensitivity analysis and certificates.
 pub mod analysis;
-/// Batch trajectory audits: many trajectories, resumable and shardable.
-pub mod audit;
-/// The CI gate on proposed gain files.
-pub mod check;
 /// Command-line interface.
 pub mod cli;
 /// Forward kinematics and Jacobians.

@@ -2,9 +2,7 @@
 //! report an [`Outcome`]. `main.rs` maps it to the exit code: 0 pass, 1 certificate or check
 //! failed, 2 bad input or error.
 
-mod audit;
 mod certify;
-mod check;
 mod scan;
 
 use clap::{Parser, Subcommand};
@@ -36,12 +34,6 @@ pub enum Command {
     /// Sensitivity metrics over configurations, a joint box grid or random sample, or a
     /// branch-and-bound lower bound over a box.
     Scan(ScanArgs),
-    /// CI gate: check a proposed gain file against a study (exit 0 pass, 1 fail, 2 bad input).
-    Check(check::CheckArgs),
-    /// Audit many trajectories against a study's gains (parallel, resumable, shardable).
-    Audit(audit::AuditArgs),
-    /// Merge audit shard outputs into the file a single run would produce.
-    Merge(audit::MergeArgs),
 }
 
 /// `gaincert certify STUDY.json [--h0 H ...] [--json] [--out DIR]`.
@@ -134,9 +126,6 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
     match cli.command {
         Command::Certify(a) => certify::run(a),
         Command::Scan(a) => scan::run(a),
-        Command::Check(a) => check::run(a),
-        Command::Audit(a) => audit::run(a),
-        Command::Merge(a) => audit::merge(a),
     }
 }
 

@@ -1,1 +1,0 @@
-//! Batch trajectory audits (being written).

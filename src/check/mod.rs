@@ -1,1 +1,0 @@
-//! The CI gate on proposed gain files (being written).
