@@ -9,14 +9,22 @@
 
 /// Sensitivity analysis and certificates.
 pub mod analysis;
+/// Batch trajectory audits: many trajectories, resumable and shardable.
+pub mod audit;
+/// The CI gate on proposed gain files.
+pub mod check;
 /// Command-line interface.
 pub mod cli;
 /// Forward kinematics and Jacobians.
 pub mod kinematics;
 /// Robot models.
 pub mod model;
+/// Convex gain synthesis.
+pub mod optimize;
 /// Reports and output files.
 pub mod report;
+/// Closed-loop contact simulation.
+pub mod sim;
 /// Study files and the input boundary.
 pub mod spec;
 /// Commanded trajectories: joint splines from Cartesian primitives, CSV and ROS files.

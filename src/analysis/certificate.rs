@@ -45,6 +45,9 @@ pub struct Certificate {
     pub refinement: Refinement,
     /// One-line verdict for the proposed H0.
     pub verdict: Verdict,
+    /// Closed-loop validation (`certify --validate`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub validation: Option<super::validation::Validation>,
 }
 
 /// Robot summary.
@@ -335,6 +338,7 @@ pub fn build(study: &Study, traj: &BuiltTrajectory, pc: &PathCertificate) -> Cer
             proposed_certified,
             message,
         },
+        validation: None,
     }
 }
 

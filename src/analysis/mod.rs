@@ -7,6 +7,7 @@ pub mod certify;
 pub mod eig;
 pub mod metrics;
 pub mod scan;
+pub mod validation;
 
 pub use certify::{CertifySettings, JointPath, PathCertificate, certify_path};
 pub use metrics::{PointMetrics, SensitivityProblem};

@@ -2,6 +2,7 @@
 
 use super::{CertifyArgs, Outcome};
 use crate::analysis::certificate::certify_study;
+use crate::analysis::validation::validate;
 use crate::report::{atomic_write, summary};
 use crate::spec::{InputError, Study};
 use anyhow::Context;
@@ -24,7 +25,11 @@ pub(super) fn run(a: CertifyArgs) -> anyhow::Result<Outcome> {
         study.compensator.proposed_h0_m_per_n = *first;
         study.compensator.compare_h0_m_per_n = rest.to_vec();
     }
-    let (pc, cert) = certify_study(&study);
+    let (pc, mut cert) = certify_study(&study);
+    if a.validate {
+        let (v, _) = validate(&study, &cert)?;
+        cert.validation = Some(v);
+    }
     let out = a.out.unwrap_or_else(|| PathBuf::from("out").join(&study.name));
     let json = serde_json::to_string_pretty(&cert)? + "\n";
     atomic_write(&out.join("certificate.json"), json.as_bytes())
@@ -63,7 +68,8 @@ pub(super) fn run(a: CertifyArgs) -> anyhow::Result<Outcome> {
         print!("{}", summary::certificate_text(&cert));
         println!("\nwrote {}", out.join("certificate.json").display());
     }
-    Ok(if cert.verdict.proposed_certified {
+    let consistent = cert.validation.as_ref().is_none_or(|v| v.consistent);
+    Ok(if cert.verdict.proposed_certified && consistent {
         Outcome::Pass
     } else {
         Outcome::Fail

@@ -2,8 +2,11 @@
 //! report an [`Outcome`]. `main.rs` maps it to the exit code: 0 pass, 1 certificate or check
 //! failed, 2 bad input or error.
 
+mod audit;
 mod certify;
+mod check;
 mod scan;
+mod simulate;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -31,9 +34,17 @@ pub struct Cli {
 pub enum Command {
     /// Certify a study's gains over its trajectory (eq. 19 and the structured bound).
     Certify(CertifyArgs),
+    /// Run the closed-loop contact simulation of a study for one H0 (exit 1 if unstable).
+    Simulate(SimulateArgs),
     /// Sensitivity metrics over configurations, a joint box grid or random sample, or a
     /// branch-and-bound lower bound over a box.
     Scan(ScanArgs),
+    /// CI gate: check a proposed gain file against a study (exit 0 pass, 1 fail, 2 bad input).
+    Check(check::CheckArgs),
+    /// Audit many trajectories against a study's gains (parallel, resumable, shardable).
+    Audit(audit::AuditArgs),
+    /// Merge audit shard outputs into the file a single run would produce.
+    Merge(audit::MergeArgs),
 }
 
 /// `gaincert certify STUDY.json [--h0 H ...] [--json] [--out DIR]`.
@@ -51,6 +62,26 @@ pub struct CertifyArgs {
     /// Output folder for certificate.json and samples.csv (default: out/<study name>).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Validate with the closed-loop simulation: every requested H0 and the largest certified
+    /// one; exit 1 if a certified H0 is unstable in simulation.
+    #[arg(long)]
+    pub validate: bool,
+}
+
+/// `gaincert simulate STUDY.json --h0 H [--out DIR] [--json]`.
+#[derive(Debug, clap::Args)]
+pub struct SimulateArgs {
+    /// The study file (needs `environment` and `simulation`).
+    pub study: PathBuf,
+    /// Compensator gain H0 (m/N).
+    #[arg(long = "h0", value_name = "H")]
+    pub h0: f64,
+    /// Output folder for timeseries.csv and summary.json (default: out/<study name>/sim_h0_<H>).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print the summary JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `gaincert scan`.
@@ -125,7 +156,11 @@ pub enum TaskArg {
 pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
     match cli.command {
         Command::Certify(a) => certify::run(a),
+        Command::Simulate(a) => simulate::run(a),
         Command::Scan(a) => scan::run(a),
+        Command::Check(a) => check::run(a),
+        Command::Audit(a) => audit::run(a),
+        Command::Merge(a) => audit::merge(a),
     }
 }
 

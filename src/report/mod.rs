@@ -2,6 +2,13 @@
 
 pub mod summary;
 
+pub mod document;
+pub mod fonts;
+pub mod html;
+pub mod markdown;
+pub mod plots;
+pub mod workspace;
+
 use std::io::Write;
 use std::path::Path;
 

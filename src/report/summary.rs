@@ -103,5 +103,66 @@ pub fn certificate_text(c: &Certificate) -> String {
             String::new()
         }
     );
+    if let Some(v) = &c.validation {
+        let _ = writeln!(s);
+        let _ = writeln!(
+            s,
+            "Closed-loop validation (rigid-body dynamics, sampled controller of eq. 8, spring wall, RK4):"
+        );
+        let _ = writeln!(
+            s,
+            "  {:>12}  {:>13}  {:>9}  {:>12}  {:>10}  {:>13}  explanation",
+            "H0 m/N", "role", "eq. 19", "mean f_n N", "reduction", "verdict"
+        );
+        for r in &v.runs {
+            let _ = writeln!(
+                s,
+                "  {:>12.6e}  {:>13}  {:>9}  {:>12}  {:>10}  {:>13}  {}",
+                r.h0_m_per_n,
+                r.role,
+                if r.certified { "certified" } else { "NOT" },
+                r.metrics
+                    .mean_steady_normal_force_n
+                    .map(|f| format!("{f:.2}"))
+                    .unwrap_or_else(|| "—".into()),
+                r.force_reduction
+                    .map(|f| format!("{:.1} %", 100.0 * f))
+                    .unwrap_or_else(|| "—".into()),
+                format!("{:?}", r.verdict).to_lowercase(),
+                r.explanation
+            );
+        }
+        if let Some(b) = &v.boundary {
+            let est = |br: &crate::sim::monodromy::Bracket| {
+                br.estimate_m_per_n()
+                    .map(|e| format!("{e:.4e} m/N"))
+                    .unwrap_or_else(|| "not bracketed".into())
+            };
+            let _ = writeln!(
+                s,
+                "  actual stability boundary in H0: simulation bisection {}, spectral radius of the sampled map {}",
+                est(&b.simulation),
+                est(&b.spectral)
+            );
+            let r = |x: Option<f64>| x.map(|x| format!("{x:.3}")).unwrap_or_else(|| "—".into());
+            let _ = writeln!(
+                s,
+                "  conservatism (certified H0 / boundary H0): {} (simulation), {} (spectral)",
+                r(b.conservatism_simulation),
+                r(b.conservatism_spectral)
+            );
+        } else if let Some(e) = &v.boundary_error {
+            let _ = writeln!(s, "  stability boundary not computed: {e}");
+        }
+        if v.consistent {
+            let _ = writeln!(s, "  every certified H0 simulated stable");
+        } else {
+            let _ = writeln!(
+                s,
+                "  COUNTEREXAMPLE: certified H0 {:?} m/N simulated UNSTABLE — the continuous-time sufficient condition does not hold for this sampled implementation",
+                v.counterexamples_m_per_n
+            );
+        }
+    }
     s
 }

@@ -49,12 +49,12 @@ pub struct StudyDto {
     /// Certificate settings.
     #[serde(default)]
     pub certificate: Option<CertificateDto>,
-    /// Contact environment (used by simulation).
+    /// Contact environment (needed by `simulate` and `--validate`).
     #[serde(default)]
-    pub environment: Option<serde_json::Value>,
-    /// Simulation and controller options (used by simulation).
+    pub environment: Option<crate::sim::spec::EnvironmentDto>,
+    /// Simulation and controller options (needed by `simulate` and `--validate`).
     #[serde(default)]
-    pub simulation: Option<serde_json::Value>,
+    pub simulation: Option<crate::sim::spec::SimulationDto>,
 }
 
 /// A named trajectory.
@@ -173,10 +173,10 @@ pub struct Study {
     pub settings: CertifySettings,
     /// Singular-distance flag threshold (rad).
     pub singular_distance_rad: f64,
-    /// Environment section, parsed by the simulation.
-    pub environment: Option<serde_json::Value>,
-    /// Simulation section, parsed by the simulation.
-    pub simulation: Option<serde_json::Value>,
+    /// Validated contact environment, if the study has one.
+    pub environment: Option<crate::sim::Environment>,
+    /// Validated simulation options, if the study has them.
+    pub simulation: Option<crate::sim::SimOptions>,
     /// Every file read, with its SHA-256.
     pub inputs: InputLog,
 }
@@ -286,8 +286,16 @@ impl Study {
                 initial_samples,
             },
             singular_distance_rad,
-            environment: dto.environment,
-            simulation: dto.simulation,
+            environment: dto
+                .environment
+                .as_ref()
+                .map(|e| crate::sim::spec::environment_from_dto(path, "environment", e))
+                .transpose()?,
+            simulation: dto
+                .simulation
+                .as_ref()
+                .map(|o| crate::sim::spec::options_from_dto(path, "simulation", o))
+                .transpose()?,
             inputs: log,
         })
     }

@@ -1,0 +1,191 @@
+//! Closed-loop validation of a certificate: the full simulation (src/sim) for every requested
+//! H0 and for the largest certified H0, force reductions against H0 = 0, σ(S) along the
+//! simulated *actual* path (the paper's Fig. 4 uses it), and the actual stability boundary in
+//! H0 (bisection on simulation verdicts and on the spectral radius of the sampled map).
+//!
+//! A certified H0 whose run is unstable is a counterexample to the certificate: a sufficient
+//! condition derived in continuous time failing for the sampled implementation. It is reported
+//! (and makes `certify --validate` exit 1), never hidden.
+
+use super::certificate::Certificate;
+use super::metrics::{SensitivityProblem, evaluate};
+use crate::kinematics::Jacobian;
+use crate::sim::monodromy::{BoundaryOptions, StabilityBoundary, stability_boundary};
+use crate::sim::{Commanded, Compensator, Metrics, SimRun, SimSetup, Verdict, force_reduction, simulate};
+use crate::spec::{InputError, Study};
+use crate::trajectory::JointTrajectory;
+use rayon::prelude::*;
+use serde::Serialize;
+
+impl Commanded for JointTrajectory {
+    fn dof(&self) -> usize {
+        JointTrajectory::dof(self)
+    }
+    fn t_start_s(&self) -> f64 {
+        JointTrajectory::t_start_s(self)
+    }
+    fn t_end_s(&self) -> f64 {
+        JointTrajectory::t_end_s(self)
+    }
+    fn eval(&self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) {
+        JointTrajectory::eval(self, t, q, qd, qdd)
+    }
+}
+
+/// The simulation set-up of a study's main trajectory; bad input if the study lacks the
+/// `environment` or `simulation` section.
+pub fn sim_setup(study: &Study) -> Result<SimSetup<'_>, InputError> {
+    let env = study.environment.ok_or_else(|| {
+        InputError::new(
+            &study.path,
+            Some("environment"),
+            "missing: simulation and --validate need the contact environment",
+        )
+    })?;
+    let opts = study.simulation.ok_or_else(|| {
+        InputError::new(
+            &study.path,
+            Some("simulation"),
+            "missing: simulation and --validate need the controller/integrator settings",
+        )
+    })?;
+    let comp = Compensator::new(study.compensator.tau_h_s, study.compensator.directions.clone())
+        .map_err(|e| InputError::new(&study.path, Some(&format!("compensator.{}", e.field)), e.message))?;
+    SimSetup::new(
+        &study.chain,
+        &study.gains,
+        study.task,
+        &study.trajectory.trajectory,
+        env,
+        comp,
+        opts,
+    )
+    .map_err(|e| InputError::new(&study.path, None, format!("cannot set up the simulation: {e}")))
+}
+
+/// σ(S) along a simulated path (at each controller sample).
+#[derive(Debug, Clone, Serialize)]
+pub struct ActualPath {
+    /// Smallest σmin(S) over the samples of the actual path (m/N). Sampled, not a guaranteed
+    /// bound: the actual path is known only at the samples.
+    pub inf_sigma_min_s: f64,
+    /// Time of that sample (s).
+    pub at_t_s: f64,
+    /// Largest σmax(S) (m/N).
+    pub sup_sigma_max_s: f64,
+}
+
+/// One simulated run.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    /// H0 (m/N).
+    pub h0_m_per_n: f64,
+    /// `proposed`, `compare`, `max_certified` or `baseline` (H0 = 0 added for force reductions).
+    pub role: &'static str,
+    /// Whether eq. (19) certifies this H0.
+    pub certified: bool,
+    /// `stable`, `unstable` or `inconclusive`.
+    pub verdict: Verdict,
+    /// The classifier's explanation.
+    pub explanation: String,
+    /// The classifier's metrics.
+    pub metrics: Metrics,
+    /// 1 − mean steady force / mean steady force at H0 = 0.
+    pub force_reduction: Option<f64>,
+    /// σ(S) along this run's actual path.
+    pub actual_path: ActualPath,
+    /// Warnings of the run (integration step etc.).
+    pub warnings: Vec<String>,
+}
+
+/// The `validation` section of a certificate.
+#[derive(Debug, Clone, Serialize)]
+pub struct Validation {
+    /// Runs in order: proposed, compared, largest certified, baseline if added.
+    pub runs: Vec<RunSummary>,
+    /// Certified H0 values whose run is unstable (counterexamples to the certificate).
+    pub counterexamples_m_per_n: Vec<f64>,
+    /// The actual stability boundary in H0 (simulation bisection and spectral radius), with
+    /// the conservatism ratios certified H0 / boundary H0.
+    pub boundary: Option<StabilityBoundary>,
+    /// Why the boundary is missing, if it is.
+    pub boundary_error: Option<String>,
+    /// Whether every certified H0 simulated stable.
+    pub consistent: bool,
+}
+
+/// σ(S) at each sample of a simulated run.
+pub fn actual_path(study: &Study, run: &SimRun) -> ActualPath {
+    let prob: SensitivityProblem = study.problem();
+    let n = study.chain.dof();
+    let mut jac = Jacobian::default();
+    let mut out = ActualPath {
+        inf_sigma_min_s: f64::INFINITY,
+        at_t_s: 0.0,
+        sup_sigma_max_s: 0.0,
+    };
+    crate::with_task_dim!(prob.task, M => {
+        let proj = prob.projector::<M>();
+        for (k, &t) in run.series.t_s.iter().enumerate() {
+            let q = &run.series.q[k * n..(k + 1) * n];
+            let m = evaluate::<M>(&study.chain, &prob, &proj, q, &mut jac);
+            if m.sigma_min_s < out.inf_sigma_min_s {
+                out.inf_sigma_min_s = m.sigma_min_s;
+                out.at_t_s = t;
+            }
+            out.sup_sigma_max_s = out.sup_sigma_max_s.max(m.sigma_max_s);
+        }
+    });
+    out
+}
+
+/// Runs the validation of a certificate; returns the section and the runs (for reports).
+pub fn validate(study: &Study, cert: &Certificate) -> Result<(Validation, Vec<SimRun>), InputError> {
+    let setup = sim_setup(study)?;
+    let lb = cert.h0.max_certified;
+    let mut jobs: Vec<(f64, &'static str)> = cert.h0.requested.iter().map(|r| (r.h0_m_per_n, r.role)).collect();
+    if lb > 0.0 {
+        // The supremum itself is not certified (strict inequality); run just below it.
+        jobs.push((lb * (1.0 - 1e-6), "max_certified"));
+    }
+    if !jobs.iter().any(|(h, _)| *h == 0.0) {
+        jobs.push((0.0, "baseline"));
+    }
+    let runs: Vec<SimRun> = jobs.par_iter().map(|&(h, _)| simulate(&setup, h)).collect();
+    let base = runs.iter().zip(&jobs).find(|(_, (h, _))| *h == 0.0).map(|(r, _)| r);
+    let summaries: Vec<RunSummary> = runs
+        .iter()
+        .zip(&jobs)
+        .map(|(r, &(h, role))| RunSummary {
+            h0_m_per_n: h,
+            role,
+            certified: h < lb,
+            verdict: r.report.verdict,
+            explanation: r.report.explanation.clone(),
+            metrics: r.report.metrics,
+            force_reduction: base.and_then(|b| force_reduction(b, r)),
+            actual_path: actual_path(study, r),
+            warnings: r.warnings.clone(),
+        })
+        .collect();
+    let counterexamples: Vec<f64> = summaries
+        .iter()
+        .filter(|s| s.certified && s.verdict == Verdict::Unstable)
+        .map(|s| s.h0_m_per_n)
+        .collect();
+    let upper = jobs.iter().map(|(h, _)| *h).fold(lb, f64::max).max(1e-6);
+    let (boundary, boundary_error) = match stability_boundary(&setup, lb, &BoundaryOptions::with_upper(upper)) {
+        Ok(b) => (Some(b), None),
+        Err(e) => (None, Some(e.to_string())),
+    };
+    Ok((
+        Validation {
+            consistent: counterexamples.is_empty(),
+            runs: summaries,
+            counterexamples_m_per_n: counterexamples,
+            boundary,
+            boundary_error,
+        },
+        runs,
+    ))
+}

@@ -1,0 +1,149 @@
+//! Per-trajectory evaluation: load or generate the trajectory, run the guaranteed certificate
+//! ([`certify_path`]), and reduce it to one [`Row`].
+
+use super::generate::Generator;
+use super::row::{Row, Verdict};
+use super::source::{Item, ItemKind, relative_error};
+use crate::analysis::{CertifySettings, PathCertificate, SensitivityProblem, certify_path};
+use crate::kinematics::TaskSpace;
+use crate::model::Chain;
+use crate::spec::input::InputLog;
+use crate::spec::{InputError, Study};
+use crate::trajectory::{self, BuiltTrajectory, load_file};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+
+/// Everything a worker needs to audit one input (shared read-only by all workers).
+#[derive(Debug)]
+pub struct Auditor<'a> {
+    chain: &'a Chain,
+    task: TaskSpace,
+    prob: SensitivityProblem,
+    settings: CertifySettings,
+    h0_m_per_n: f64,
+    generator: Option<Generator<'a>>,
+}
+
+impl<'a> Auditor<'a> {
+    /// An auditor with the study's robot, gains, task and compensator directions, the requested
+    /// H0 (m/N) and refinement settings; `seed` enables generated inputs.
+    pub fn new(study: &'a Study, h0_m_per_n: f64, settings: CertifySettings, seed: Option<u64>) -> Self {
+        Self {
+            chain: &study.chain,
+            task: study.task,
+            prob: study.problem(),
+            settings,
+            h0_m_per_n,
+            generator: seed.map(|s| Generator::new(&study.chain, study.task, s)),
+        }
+    }
+
+    /// Audits one input. Never panics on input: a bad input gives an error row, and a panic
+    /// (a bug) is caught and reported in the row so one trajectory cannot stop an audit.
+    pub fn audit(&self, item: &Item) -> Row {
+        match catch_unwind(AssertUnwindSafe(|| self.audit_inner(item))) {
+            Ok(row) => row,
+            Err(p) => {
+                let msg = p
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| p.downcast_ref::<String>().cloned())
+                    .unwrap_or_default();
+                Row::bad(
+                    item.id.clone(),
+                    &format!("internal error while auditing this trajectory (a gaincert bug): {msg}"),
+                )
+            }
+        }
+    }
+
+    fn load(&self, item: &Item) -> Result<BuiltTrajectory, String> {
+        let mut log = InputLog::default();
+        match &item.kind {
+            ItemKind::File { path, base } => load_file(path, self.chain, &mut log)
+                .map(|trajectory| BuiltTrajectory {
+                    trajectory,
+                    cartesian: None,
+                })
+                .map_err(|e| relative_error(e, base)),
+            ItemKind::Spec { spec, base, origin } => trajectory::build(spec, base, self.chain, &self.task, &mut log)
+                .map_err(|e| {
+                    if e.file.as_os_str().is_empty() {
+                        InputError {
+                            file: origin.into(),
+                            ..e
+                        }
+                        .to_string()
+                    } else {
+                        relative_error(e, base)
+                    }
+                }),
+            ItemKind::Generated { index } => match &self.generator {
+                Some(g) => Ok(g.generate(*index).trajectory),
+                None => Err("generated input without a generator seed".into()),
+            },
+            ItemKind::Bad(msg) => Err(msg.clone()),
+        }
+    }
+
+    fn audit_inner(&self, item: &Item) -> Row {
+        match self.load(item) {
+            Ok(t) => {
+                let pc = certify_path(self.chain, &self.prob, &t.trajectory, &self.settings);
+                row_of(item.id.clone(), &t, &pc, self.h0_m_per_n)
+            }
+            Err(msg) => Row::bad(item.id.clone(), &msg),
+        }
+    }
+}
+
+fn fin(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+/// Tip path length (m): the primitive's exact length, else the polyline through the samples.
+pub fn path_length_m(t: &BuiltTrajectory, pc: &PathCertificate) -> f64 {
+    match &t.cartesian {
+        Some(c) => c.length_m,
+        None => pc
+            .samples
+            .windows(2)
+            .map(|w| {
+                let (a, b) = (w[0].m.world_tip_m, w[1].m.world_tip_m);
+                ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2) + (b[2] - a[2]).powi(2)).sqrt()
+            })
+            .sum(),
+    }
+}
+
+/// The row of a certified trajectory for the requested H0 (m/N), as the certificate document
+/// states them: eq. (19) certifies H0 < certified inf σmin(S); the structured bound certifies
+/// H0 · sup‖S⁻¹N‖ < 1.
+pub fn row_of(id: String, t: &BuiltTrajectory, pc: &PathCertificate, h0_m_per_n: f64) -> Row {
+    let lb = pc.lower_bound_sigma_min_s();
+    let (imin, _) = pc.argmin_sigma_min_s();
+    let gub = pc.upper_bound_structured();
+    let max_structured = if gub.is_finite() && gub > 0.0 { 1.0 / gub } else { 0.0 };
+    let j_inf = pc.lipschitz.j_inf_norm();
+    let margin = if j_inf > 0.0 {
+        pc.lower_bound_sigma_min_j() / j_inf
+    } else {
+        f64::INFINITY
+    };
+    let tr = &t.trajectory;
+    Row {
+        id,
+        verdict: if h0_m_per_n < lb { Verdict::Pass } else { Verdict::Fail },
+        length_m: fin(path_length_m(t, pc)),
+        duration_s: fin(tr.t_end_s() - tr.t_start_s()),
+        inf_sigma_min_s_lower_bound_m_per_n: fin(lb),
+        argmin_t_s: pc.samples.get(imin).map(|s| s.t_s),
+        max_h0_m_per_n: fin(lb),
+        max_h0_structured_m_per_n: fin(max_structured),
+        pass_structured: Some(h0_m_per_n * gub < 1.0),
+        singular_margin_rad: fin(margin),
+        min_sigma_min_j_m_per_rad: fin(pc.argmin_sigma_min_j().1),
+        samples: Some(pc.samples.len() as u64),
+        converged: Some(pc.converged),
+        error: String::new(),
+    }
+}

@@ -1,0 +1,197 @@
+//! `gaincert audit` and `gaincert merge`.
+
+use super::Outcome;
+use crate::audit::{self, AuditConfig, Shard, Source, Summary, summary};
+use crate::report::atomic_write;
+use crate::spec::{InputError, Study};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+/// `gaincert audit --study STUDY.json (--trajectories DIR | --manifest FILE.jsonl | --generate N
+/// --seed S) [--h0 H] [--out FILE] [--resume] [--shard K/N] [--jobs J]`.
+#[derive(Debug, clap::Args)]
+#[command(group(clap::ArgGroup::new("source").required(true).args(["trajectories", "manifest", "generate"])))]
+pub struct AuditArgs {
+    /// The study: robot, gains, task space and compensator (its own trajectory is not audited).
+    #[arg(long, value_name = "STUDY.json")]
+    pub study: PathBuf,
+    /// A folder of trajectory files (.csv joint samples; ROS JointTrajectory .yaml/.yml/.json),
+    /// searched recursively; hidden files are skipped, any other file is a bad input.
+    #[arg(long, value_name = "DIR")]
+    pub trajectories: Option<PathBuf>,
+    /// A JSON Lines manifest: {"id": …, "trajectory": {…}} or {"id": …, "file": "…"} per line.
+    #[arg(long, value_name = "FILE.jsonl")]
+    pub manifest: Option<PathBuf>,
+    /// N random reachable trajectories (lines, arcs, joint segments) from --seed.
+    #[arg(long, value_name = "N", requires = "seed")]
+    pub generate: Option<u64>,
+    /// Seed of --generate.
+    #[arg(long, value_name = "S", requires = "generate")]
+    pub seed: Option<u64>,
+    /// The compensator gain H0 to certify (m/N); default: the study's proposed H0.
+    #[arg(long, value_name = "H")]
+    pub h0: Option<f64>,
+    /// Output rows: `.csv` or `.jsonl` (default: out/<study name>/audit.csv).
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Continue the audit in --out (skips finished rows; starts afresh if the file is absent).
+    #[arg(long)]
+    pub resume: bool,
+    /// Audit only shard K of N (1 ≤ K ≤ N), chosen by a hash of each input's id.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+    /// Worker threads (default: one per core).
+    #[arg(long, value_name = "J")]
+    pub jobs: Option<usize>,
+    /// Relative tolerance of each certificate's refinement.
+    #[arg(long, default_value_t = audit::DEFAULT_TOLERANCE)]
+    pub tolerance: f64,
+    /// Uniform samples per trajectory before refinement.
+    #[arg(long, default_value_t = audit::DEFAULT_INITIAL_SAMPLES)]
+    pub initial_samples: usize,
+    /// Sample budget per trajectory (the bound holds when it is reached; only its tightness is
+    /// then short of the tolerance).
+    #[arg(long, default_value_t = audit::DEFAULT_MAX_SAMPLES)]
+    pub max_samples: usize,
+    /// Histogram of the certified H0 (default: next to --out, `<name>.h0.svg`).
+    #[arg(long, value_name = "FILE.svg")]
+    pub histogram: Option<PathBuf>,
+    /// Worst trajectories listed in the summary.
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    pub worst: usize,
+}
+
+/// `gaincert merge FILE… --out FILE`.
+#[derive(Debug, clap::Args)]
+pub struct MergeArgs {
+    /// Audit files to merge (the shards of one audit, in any order).
+    #[arg(required = true, value_name = "FILE")]
+    pub files: Vec<PathBuf>,
+    /// The merged file (same format as the inputs).
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Histogram of the certified H0 (default: next to --out, `<name>.h0.svg`).
+    #[arg(long, value_name = "FILE.svg")]
+    pub histogram: Option<PathBuf>,
+    /// Worst trajectories listed in the summary.
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    pub worst: usize,
+}
+
+/// Writes the histogram and prints the summary; the outcome: error if any input was bad (exit
+/// 2), fail if any trajectory failed (exit 1), else pass.
+fn report(
+    rows: &[audit::Row],
+    h0: f64,
+    title: &str,
+    svg: &Path,
+    worst: usize,
+    out: &Path,
+) -> anyhow::Result<(Summary, Outcome)> {
+    let s = summary::summarize(rows, h0, worst);
+    let doc = summary::histogram_svg(rows, h0, title)
+        .map_err(|e| InputError::new(svg, None, format!("cannot draw the histogram: {e}")))?;
+    atomic_write(svg, doc.as_bytes()).map_err(|e| InputError::new(svg, None, format!("cannot write: {e}")))?;
+    print!("{}", s.text());
+    println!("wrote {} and {}", out.display(), svg.display());
+    if s.error > 0 {
+        return Err(InputError::new(
+            out,
+            None,
+            format!(
+                "{} of {} inputs are bad (listed above, and in their rows' `error` column)",
+                s.error, s.rows
+            ),
+        )
+        .into());
+    }
+    let outcome = if s.fail > 0 { Outcome::Fail } else { Outcome::Pass };
+    Ok((s, outcome))
+}
+
+pub(super) fn run(a: AuditArgs) -> anyhow::Result<Outcome> {
+    let study = Study::load(&a.study)?;
+    let h0 = a.h0.unwrap_or(study.compensator.proposed_h0_m_per_n);
+    if !(h0.is_finite() && h0 >= 0.0) {
+        return Err(InputError::new(
+            "--h0",
+            None,
+            format!("expected a compensator gain H0 ≥ 0 in m/N, got {h0}"),
+        )
+        .into());
+    }
+    let settings = audit::validate_settings(a.tolerance, a.initial_samples, a.max_samples)?;
+    let source = match (a.trajectories, a.manifest, a.generate, a.seed) {
+        (Some(d), None, None, None) => Source::Directory(d),
+        (None, Some(m), None, None) => Source::Manifest(m),
+        (None, None, Some(count), Some(seed)) => Source::Generate { count, seed },
+        // clap's group and `requires` admit only the three forms above.
+        _ => {
+            return Err(InputError::new(
+                "audit",
+                None,
+                "give one of --trajectories, --manifest or --generate with --seed",
+            )
+            .into());
+        }
+    };
+    let shard = match &a.shard {
+        Some(s) => Shard::parse("--shard", s)?,
+        None => Shard::ALL,
+    };
+    if a.jobs == Some(0) {
+        return Err(InputError::new("--jobs", None, "expected at least 1 worker thread").into());
+    }
+    let out = a
+        .out
+        .unwrap_or_else(|| PathBuf::from("out").join(&study.name).join("audit.csv"));
+    let cfg = AuditConfig {
+        source,
+        h0_m_per_n: h0,
+        settings,
+        out: out.clone(),
+        resume: a.resume,
+        shard,
+        jobs: a.jobs,
+        progress: std::io::stderr().is_terminal() && std::env::var_os("CI").is_none(),
+    };
+    let r = audit::run(&study, &cfg)?;
+    let rate = if r.compute_s > 0.0 {
+        r.audited as f64 / r.compute_s
+    } else {
+        0.0
+    };
+    println!(
+        "audited {} trajectories in {:.2} s ({rate:.0} rows/s){}{}",
+        r.audited,
+        r.compute_s,
+        if r.resumed > 0 {
+            format!("; {} finished rows resumed from the file", r.resumed)
+        } else {
+            String::new()
+        },
+        if r.dropped_torn_line {
+            "; dropped the torn last line of the interrupted run"
+        } else {
+            ""
+        },
+    );
+    if !shard.is_all() {
+        println!(
+            "shard {shard}: {} of the audit's {} inputs",
+            r.rows.len(),
+            r.meta.inputs
+        );
+    }
+    let svg = a.histogram.unwrap_or_else(|| audit::histogram_path(&out));
+    let title = format!("{}: certified H0 of {} trajectories", study.name, r.rows.len());
+    Ok(report(&r.rows, h0, &title, &svg, a.worst, &out)?.1)
+}
+
+pub(super) fn merge(a: MergeArgs) -> anyhow::Result<Outcome> {
+    let m = audit::merge(&a.files, &a.out)?;
+    println!("merged {} files: {} rows", a.files.len(), m.rows.len());
+    let svg = a.histogram.unwrap_or_else(|| audit::histogram_path(&a.out));
+    let title = format!("{}: certified H0 of {} trajectories", m.meta.study, m.rows.len());
+    Ok(report(&m.rows, m.meta.h0_m_per_n, &title, &svg, a.worst, &a.out)?.1)
+}

@@ -1,0 +1,82 @@
+//! `gaincert check`: the CI gate on a proposed gain file.
+
+use super::Outcome;
+use crate::check::format::{self, Format};
+use crate::check::{self as gate, CheckOptions, baseline, gainfile};
+use crate::spec::{InputError, Study};
+use std::path::PathBuf;
+
+/// `gaincert check --study STUDY.json --gains FILE [options]`.
+#[derive(Debug, clap::Args)]
+pub struct CheckArgs {
+    /// The study file (robot, trajectories, compensator).
+    #[arg(long, value_name = "STUDY.json")]
+    pub study: PathBuf,
+    /// The proposed gain file: gaincert JSON (.json) or ros2_control YAML (.yaml, .yml).
+    #[arg(long, value_name = "FILE")]
+    pub gains: PathBuf,
+    /// ros2_control: the controller whose gains to read, when the file holds several.
+    #[arg(long, value_name = "NAME")]
+    pub controller: Option<String>,
+    /// H0 to certify (m/N); default: the study's proposed H0.
+    #[arg(long = "h0", value_name = "H")]
+    pub h0: Option<f64>,
+    /// Relative margin: H0·(1+M) must be certified (0.1 = 10 %).
+    #[arg(long, value_name = "M", default_value_t = 0.0)]
+    pub margin: f64,
+    /// Certify with the structured bound along the compensator directions instead of eq. (19).
+    #[arg(long)]
+    pub structured: bool,
+    /// Smallest guaranteed joint-space distance to a singular configuration (rad); default: the
+    /// study's certificate.singular_distance_rad.
+    #[arg(long, value_name = "R")]
+    pub min_singular_margin: Option<f64>,
+    /// Closed-loop validation by simulation (not available yet).
+    #[arg(long)]
+    pub validate: bool,
+    /// Baseline: a certificate (`certify --json`) or a previous `check --format json` report.
+    #[arg(long, value_name = "CERT.json")]
+    pub baseline: Option<PathBuf>,
+    /// Largest allowed fall (%) of the certified H0 bound and of the singular margin against the
+    /// baseline.
+    #[arg(long, value_name = "P", default_value_t = 0.0, requires = "baseline")]
+    pub max_regression: f64,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t = Format::Human)]
+    pub format: Format,
+}
+
+pub(super) fn run(a: CheckArgs) -> anyhow::Result<Outcome> {
+    let f = a.format;
+    match check(a) {
+        Ok((text, passed)) => {
+            print!("{text}");
+            Ok(if passed { Outcome::Pass } else { Outcome::Fail })
+        }
+        Err(e) => {
+            // Machine formats also report bad input on stdout, where CI reads them.
+            if let Some(text) = format::render_input_error(&e, f) {
+                print!("{text}");
+            }
+            Err(e.into())
+        }
+    }
+}
+
+fn check(a: CheckArgs) -> Result<(String, bool), InputError> {
+    let opts = CheckOptions {
+        h0_m_per_n: a.h0,
+        margin_relative: a.margin,
+        structured: a.structured,
+        min_singular_margin_rad: a.min_singular_margin,
+        validate: a.validate,
+        baseline: None,
+        max_regression_percent: a.max_regression,
+    };
+    opts.validate_values()?;
+    let study = Study::load(&a.study)?;
+    let gf = gainfile::load(&a.gains, &study.chain, a.controller.as_deref())?;
+    let baseline = a.baseline.as_deref().map(baseline::load).transpose()?;
+    let report = gate::run(study, &gf, &CheckOptions { baseline, ..opts })?;
+    Ok((format::render(&report, a.format), report.passed))
+}

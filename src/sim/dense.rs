@@ -1,0 +1,173 @@
+//! Small dense symmetric solves on fixed-size buffers (n ≤ [`MAX_JOINTS`]): the joint-space
+//! inertia M (n×n) and the task-space sensitivity S (m×m, m ≤ 6) are solved by Cholesky
+//! factorisation in place, without allocation.
+
+use crate::model::MAX_JOINTS;
+
+/// A square matrix of dimension `n ≤ MAX_JOINTS` in a fixed buffer (row-major, entries beyond
+/// `n` unused).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SquareBuf {
+    /// Dimension in use.
+    pub n: usize,
+    /// Entries `a[i][j]`, `i, j < n`.
+    pub a: [[f64; MAX_JOINTS]; MAX_JOINTS],
+    /// After [`cholesky_in_place`]: 1 / L_jj (the solves multiply instead of dividing).
+    pub inv_diag: [f64; MAX_JOINTS],
+}
+
+impl SquareBuf {
+    /// An `n×n` zero matrix.
+    pub fn zeros(n: usize) -> Self {
+        debug_assert!(n <= MAX_JOINTS);
+        Self {
+            n,
+            a: [[0.0; MAX_JOINTS]; MAX_JOINTS],
+            inv_diag: [0.0; MAX_JOINTS],
+        }
+    }
+
+    /// y = A x (first `n` entries).
+    pub fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
+        for i in 0..self.n {
+            let mut s = 0.0;
+            for j in 0..self.n {
+                s += self.a[i][j] * x[j];
+            }
+            y[i] = s;
+        }
+    }
+
+    /// Quadratic form xᵀ A x.
+    pub fn quad(&self, x: &[f64]) -> f64 {
+        let mut s = 0.0;
+        for i in 0..self.n {
+            for j in 0..self.n {
+                s += x[i] * self.a[i][j] * x[j];
+            }
+        }
+        s
+    }
+}
+
+/// The matrix was not (numerically) symmetric positive definite: a pivot was ≤ 0 or not finite.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NotPositiveDefinite;
+
+/// Cholesky factorisation A = L Lᵀ in place: on success the lower triangle of `a` holds L
+/// (the strict upper triangle is left untouched and must be ignored).
+pub fn cholesky_in_place(a: &mut SquareBuf) -> Result<(), NotPositiveDefinite> {
+    dispatch_n!(a.n, N => cholesky_n::<N>(a))
+}
+
+#[inline(always)]
+pub(crate) fn cholesky_n<const N: usize>(a: &mut SquareBuf) -> Result<(), NotPositiveDefinite> {
+    let n = N;
+    for j in 0..n {
+        let mut d = a.a[j][j];
+        for k in 0..j {
+            d -= a.a[j][k] * a.a[j][k];
+        }
+        // Also rejects NaN and ∞.
+        if !(d.is_finite() && d > 0.0) {
+            return Err(NotPositiveDefinite);
+        }
+        let l = d.sqrt();
+        a.a[j][j] = l;
+        let inv = 1.0 / l;
+        a.inv_diag[j] = inv;
+        for i in (j + 1)..n {
+            let mut s = a.a[i][j];
+            for k in 0..j {
+                s -= a.a[i][k] * a.a[j][k];
+            }
+            a.a[i][j] = s * inv;
+        }
+    }
+    Ok(())
+}
+
+/// Solves L Lᵀ x = b in place (`b` becomes x), with L from [`cholesky_in_place`].
+pub fn cholesky_solve(l: &SquareBuf, b: &mut [f64]) {
+    dispatch_n!(l.n, N => cholesky_solve_n::<N>(l, &mut b[..N]))
+}
+
+#[inline(always)]
+pub(crate) fn cholesky_solve_n<const N: usize>(l: &SquareBuf, b: &mut [f64]) {
+    let n = N;
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l.a[i][k] * b[k];
+        }
+        b[i] = s * l.inv_diag[i];
+    }
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in (i + 1)..n {
+            s -= l.a[k][i] * b[k];
+        }
+        b[i] = s * l.inv_diag[i];
+    }
+}
+
+/// Solves L y = b in place (forward substitution only): ‖y‖² = bᵀ A⁻¹ b.
+pub fn cholesky_forward(l: &SquareBuf, b: &mut [f64]) {
+    for i in 0..l.n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l.a[i][k] * b[k];
+        }
+        b[i] = s * l.inv_diag[i];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cholesky_solves_a_known_spd_system() {
+        // A = B Bᵀ + I for a fixed B: SPD; check A x = b by multiplying back.
+        let n = 5;
+        let mut a = SquareBuf::zeros(n);
+        for i in 0..n {
+            for j in 0..n {
+                let mut s = if i == j { 1.0 } else { 0.0 };
+                for k in 0..n {
+                    let bik = ((i * 7 + k * 3) % 5) as f64 - 2.0;
+                    let bjk = ((j * 7 + k * 3) % 5) as f64 - 2.0;
+                    s += bik * bjk;
+                }
+                a.a[i][j] = s;
+            }
+        }
+        let b = [1.0, -2.0, 0.5, 3.0, -1.0];
+        let mut x = b;
+        let mut l = a;
+        cholesky_in_place(&mut l).unwrap();
+        cholesky_solve(&l, &mut x);
+        let mut ax = [0.0; 5];
+        a.mul_vec(&x, &mut ax);
+        for i in 0..n {
+            assert!((ax[i] - b[i]).abs() < 1e-12, "{ax:?}");
+        }
+        let mut y = b;
+        cholesky_forward(&l, &mut y);
+        let q: f64 = y.iter().map(|v| v * v).sum();
+        assert!((q - b.iter().zip(&x).map(|(u, v)| u * v).sum::<f64>()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn cholesky_rejects_indefinite_and_nan() {
+        let mut a = SquareBuf::zeros(2);
+        a.a = [[0.0; MAX_JOINTS]; MAX_JOINTS];
+        a.a[0][0] = 1.0;
+        a.a[0][1] = 2.0;
+        a.a[1][0] = 2.0;
+        a.a[1][1] = 1.0;
+        assert_eq!(cholesky_in_place(&mut a.clone()), Err(NotPositiveDefinite));
+        a.a[1][1] = f64::NAN;
+        assert_eq!(cholesky_in_place(&mut a), Err(NotPositiveDefinite));
+    }
+}

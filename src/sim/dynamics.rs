@@ -1,0 +1,878 @@
+//! Rigid-body dynamics of a serial chain: the joint-space inertia M(θ) by the composite-rigid-body
+//! algorithm (CRBA) and the bias C(θ, θ̇) (Coriolis, centrifugal and gravity) by the recursive
+//! Newton–Euler algorithm (RNEA), after Featherstone, *Rigid Body Dynamics Algorithms* (2008),
+//! chs. 5–6, written in world (base-frame) Plücker coordinates.
+//!
+//! World coordinates mean that no 6×6 transform is ever formed: every spatial vector is
+//! referred to the world origin, a joint's motion subspace is s = (a, p × a) for a revolute joint
+//! with world axis a through the point p and s = (0, a) for a prismatic one, and composite
+//! inertias are plain sums. The recursions (Featherstone §5.3, "RNEA in absolute coordinates"):
+//!
+//! - v_i = v_{i−1} + s_i θ̇_i,  a_i = a_{i−1} + s_i θ̈_i + (v_i ×ₘ s_i) θ̇_i,  a_0 = (0, −g)
+//! - f_i = I_i a_i + v_i ×* (I_i v_i),  τ_i = s_iᵀ Σ_{j ≥ i} f_j + armature_i θ̈_i
+//! - CRBA: I^c_i = Σ_{j ≥ i} I_j,  M_ij = s_jᵀ I^c_i s_i (j ≤ i),  M_ii += armature_i
+//!
+//! Bodies are [`crate::model::Joint::body`] in their joint frames; the armature (reflected
+//! rotor inertia) adds to M_ii only, as in Pinocchio and MuJoCo. Everything here works on a
+//! caller-owned [`Frames`] workspace and fixed-size buffers: no allocation.
+//!
+//! **Speed.** The recursions run at every RK4 stage, so they are written for it: 3-vectors are
+//! padded to four lanes ([`V4`], lane 3 always 0) so that each vector operation is one SIMD
+//! instruction, 3×3 matrices are three padded columns, joint frames are axis-aligned (each joint
+//! turns about its local z, so a frame step is one 3×3 product and a two-column rotation), body
+//! inertias are kept as rank-one sums of principal second moments, and the per-size code paths
+//! are compiled for each dof (1..=MAX_JOINTS) so that loops unroll. Results are the same IEEE
+//! operations whichever instruction set runs them.
+
+use super::dense::{NotPositiveDefinite, SquareBuf, cholesky_in_place, cholesky_solve};
+use crate::model::{Chain, JointKind, MAX_JOINTS};
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use std::ops::{Add, Mul, Sub};
+
+/// A 3-vector padded to four lanes (lane 3 is always 0), so that its arithmetic vectorises.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C, align(32))]
+pub struct V4(pub [f64; 4]);
+
+impl V4 {
+    /// The zero vector.
+    pub const ZERO: V4 = V4([0.0; 4]);
+
+    /// From components.
+    #[inline(always)]
+    pub fn new(x: f64, y: f64, z: f64) -> Self {
+        V4([x, y, z, 0.0])
+    }
+
+    /// From a nalgebra vector.
+    #[inline(always)]
+    pub fn from_na(v: &Vector3<f64>) -> Self {
+        V4([v.x, v.y, v.z, 0.0])
+    }
+
+    /// To a nalgebra vector.
+    #[inline(always)]
+    pub fn na(&self) -> Vector3<f64> {
+        Vector3::new(self.0[0], self.0[1], self.0[2])
+    }
+
+    /// Scaled copy.
+    #[inline(always)]
+    pub fn scale(self, s: f64) -> V4 {
+        let a = self.0;
+        V4([a[0] * s, a[1] * s, a[2] * s, a[3] * s])
+    }
+
+    /// Dot product (three lanes, fixed order).
+    #[inline(always)]
+    pub fn dot(self, o: V4) -> f64 {
+        let (a, b) = (self.0, o.0);
+        a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    }
+
+    /// Cross product, as lane permutations: a.yzx ⊙ b.zxy − a.zxy ⊙ b.yzx.
+    #[inline(always)]
+    pub fn cross(self, o: V4) -> V4 {
+        let (a, b) = (self.0, o.0);
+        let l = V4([a[1], a[2], a[0], a[3]]).mul(V4([b[2], b[0], b[1], b[3]]));
+        let r = V4([a[2], a[0], a[1], a[3]]).mul(V4([b[1], b[2], b[0], b[3]]));
+        l.sub(r)
+    }
+
+    /// Squared norm.
+    #[inline(always)]
+    pub fn norm_squared(self) -> f64 {
+        self.dot(self)
+    }
+}
+
+impl std::ops::Add for V4 {
+    type Output = V4;
+    /// Lane-wise sum.
+    #[inline(always)]
+    fn add(self, o: V4) -> V4 {
+        let (a, b) = (self.0, o.0);
+        V4([a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]])
+    }
+}
+
+impl std::ops::Sub for V4 {
+    type Output = V4;
+    /// Lane-wise difference.
+    #[inline(always)]
+    fn sub(self, o: V4) -> V4 {
+        let (a, b) = (self.0, o.0);
+        V4([a[0] - b[0], a[1] - b[1], a[2] - b[2], a[3] - b[3]])
+    }
+}
+
+impl std::ops::Mul for V4 {
+    type Output = V4;
+    /// Lane-wise product.
+    #[inline(always)]
+    fn mul(self, o: V4) -> V4 {
+        let (a, b) = (self.0, o.0);
+        V4([a[0] * b[0], a[1] * b[1], a[2] * b[2], a[3] * b[3]])
+    }
+}
+
+/// A 3×3 matrix as three padded columns.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct M3(pub [V4; 3]);
+
+impl M3 {
+    /// The identity.
+    pub const IDENTITY: M3 = M3([
+        V4([1.0, 0.0, 0.0, 0.0]),
+        V4([0.0, 1.0, 0.0, 0.0]),
+        V4([0.0, 0.0, 1.0, 0.0]),
+    ]);
+    /// Zero.
+    pub const ZERO: M3 = M3([V4::ZERO; 3]);
+
+    /// From a nalgebra matrix.
+    pub fn from_na(m: &Matrix3<f64>) -> Self {
+        let c = |j: usize| V4([m[(0, j)], m[(1, j)], m[(2, j)], 0.0]);
+        M3([c(0), c(1), c(2)])
+    }
+
+    /// To a nalgebra matrix.
+    pub fn na(&self) -> Matrix3<f64> {
+        Matrix3::from_fn(|i, j| self.0[j].0[i])
+    }
+
+    /// M v.
+    #[inline(always)]
+    pub fn mul_v(&self, v: V4) -> V4 {
+        let c = &self.0;
+        c[0].scale(v.0[0]).add(c[1].scale(v.0[1])).add(c[2].scale(v.0[2]))
+    }
+
+    /// M N.
+    #[inline(always)]
+    pub fn mul_m(&self, o: &M3) -> M3 {
+        M3([self.mul_v(o.0[0]), self.mul_v(o.0[1]), self.mul_v(o.0[2])])
+    }
+
+    /// Lane-wise sum.
+    #[inline(always)]
+    pub fn add(&self, o: &M3) -> M3 {
+        M3([self.0[0].add(o.0[0]), self.0[1].add(o.0[1]), self.0[2].add(o.0[2])])
+    }
+
+    /// a bᵀ · s (outer product, scaled).
+    #[inline(always)]
+    pub fn outer(a: V4, b: V4, s: f64) -> M3 {
+        let a = a.scale(s);
+        M3([a.scale(b.0[0]), a.scale(b.0[1]), a.scale(b.0[2])])
+    }
+
+    /// Trace.
+    #[inline(always)]
+    pub fn trace(&self) -> f64 {
+        self.0[0].0[0] + self.0[1].0[1] + self.0[2].0[2]
+    }
+}
+
+/// A spatial (6D) vector in world Plücker coordinates referred to the world origin: a motion
+/// (angular velocity ω, velocity of the body point at the origin) or a force (moment about the
+/// origin, force).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpatialVec {
+    /// Angular part: ω (rad/s) or the moment about the world origin (N·m).
+    pub ang: V4,
+    /// Linear part: velocity of the point at the origin (m/s) or the force (N).
+    pub lin: V4,
+}
+
+impl SpatialVec {
+    /// The zero vector.
+    pub const ZERO: SpatialVec = SpatialVec {
+        ang: V4::ZERO,
+        lin: V4::ZERO,
+    };
+
+    /// Motion cross product v ×ₘ m = (ω × m_ω, ω × m_v + v × m_ω).
+    #[inline(always)]
+    pub fn cross_motion(&self, m: &SpatialVec) -> SpatialVec {
+        SpatialVec {
+            ang: self.ang.cross(m.ang),
+            lin: self.ang.cross(m.lin).add(self.lin.cross(m.ang)),
+        }
+    }
+
+    /// Force cross product v ×* f = (ω × n + v × f, ω × f).
+    #[inline(always)]
+    pub fn cross_force(&self, f: &SpatialVec) -> SpatialVec {
+        SpatialVec {
+            ang: self.ang.cross(f.ang).add(self.lin.cross(f.lin)),
+            lin: self.ang.cross(f.lin),
+        }
+    }
+
+    /// Pairing of a motion with a force (power).
+    #[inline(always)]
+    pub fn dot(&self, f: &SpatialVec) -> f64 {
+        self.ang.dot(f.ang) + self.lin.dot(f.lin)
+    }
+
+    /// Sum.
+    #[inline(always)]
+    pub fn add(&self, o: &SpatialVec) -> SpatialVec {
+        SpatialVec {
+            ang: self.ang.add(o.ang),
+            lin: self.lin.add(o.lin),
+        }
+    }
+
+    /// Scaled copy.
+    #[inline(always)]
+    pub fn scale(&self, s: f64) -> SpatialVec {
+        SpatialVec {
+            ang: self.ang.scale(s),
+            lin: self.lin.scale(s),
+        }
+    }
+
+    /// The spatial force of a force `f` (N) applied at the world point `x` (m).
+    #[inline(always)]
+    pub fn force_at(x: V4, f: V4) -> SpatialVec {
+        SpatialVec {
+            ang: x.cross(f),
+            lin: f,
+        }
+    }
+}
+
+/// The spatial inertia of a rigid body referred to the world origin: mass m, first moment
+/// h = m c (c the world centre of mass) and the rotational inertia about the origin I_O.
+///
+/// I_O is formed from the second moment J_O = ∫ρ x xᵀ dV as I_O = tr(J_O) 1 − J_O, because J_O
+/// is a sum of rank-one terms: with the principal second moments μ_k and axes u_k of the body
+/// about its centre of mass, J_O = Σ_k μ_k (R u_k)(R u_k)ᵀ + m c cᵀ, which is cheaper to form than
+/// R I Rᵀ and skips the vanishing moments of slender links.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpatialInertia {
+    /// Mass (kg).
+    pub mass_kg: f64,
+    /// First moment m c (kg·m).
+    pub first_moment_kg_m: V4,
+    /// Rotational inertia about the world origin (kg·m²).
+    pub inertia_origin_kg_m2: M3,
+}
+
+impl SpatialInertia {
+    /// A massless body.
+    pub const ZERO: SpatialInertia = SpatialInertia {
+        mass_kg: 0.0,
+        first_moment_kg_m: V4::ZERO,
+        inertia_origin_kg_m2: M3::ZERO,
+    };
+
+    /// Momentum I v of the body moving with spatial velocity v: linear m v_O + ω × h, angular
+    /// I_O ω + h × v_O.
+    #[inline(always)]
+    pub fn apply(&self, v: &SpatialVec) -> SpatialVec {
+        let h = self.first_moment_kg_m;
+        let io_w = self.inertia_origin_kg_m2.mul_v(v.ang);
+        SpatialVec {
+            ang: io_w.add(h.cross(v.lin)),
+            lin: v.lin.scale(self.mass_kg).add(v.ang.cross(h)),
+        }
+    }
+
+    /// Rigid union of two bodies (composite inertia): parameters add in a common frame.
+    #[inline(always)]
+    pub fn add(&self, o: &SpatialInertia) -> SpatialInertia {
+        SpatialInertia {
+            mass_kg: self.mass_kg + o.mass_kg,
+            first_moment_kg_m: self.first_moment_kg_m.add(o.first_moment_kg_m),
+            inertia_origin_kg_m2: self.inertia_origin_kg_m2.add(&o.inertia_origin_kg_m2),
+        }
+    }
+}
+
+/// Per-joint constants of the dynamics, derived once from the chain, in *axis-aligned* frames:
+/// body frame i is joint frame i turned by a constant B_i with B_i e_z = axis_i, so that every
+/// joint rotates (or slides) about its local z. A step of the recursion is then
+/// R_i = R_{i−1} A_i Rz(θ_i) with A_i = B_{i−1}ᵀ R0_i B_i: one 3×3 product and a two-column
+/// rotation.
+#[derive(Debug, Clone, Copy)]
+struct BodyConst {
+    prismatic: bool,
+    /// A_i = B_{i−1}ᵀ R0_i B_i.
+    a: M3,
+    /// A_i is exactly the identity (no origin rotation, parallel axes): R_{i−1} A_i is skipped.
+    a_is_identity: bool,
+    /// Joint origin in the parent's aligned frame, B_{i−1}ᵀ p0_i.
+    p0: V4,
+    mass_kg: f64,
+    /// Centre of mass in the aligned body frame.
+    com_m: V4,
+    /// √|μ_k| u_k for the non-zero principal second moments about the centre of mass (aligned
+    /// body frame); `n_moments` of them are used.
+    moments: [V4; 3],
+    /// sign(μ_k): +1 for every physical body (the triangle inequality of the principal moments
+    /// of inertia is μ_k ≥ 0); kept so that any symmetric tensor given in code is represented.
+    moment_signs: [f64; 3],
+    n_moments: usize,
+    armature: f64,
+}
+
+/// An immutable dynamics model of a chain: body constants and the gravity vector. `Sync`; all
+/// mutable state lives in a [`Frames`] workspace.
+#[derive(Debug, Clone)]
+pub struct RigidBodyModel {
+    n: usize,
+    gravity_world_m_per_s2: Vector3<f64>,
+    bodies: [BodyConst; MAX_JOINTS],
+    /// The tip point in the last aligned frame.
+    tip_m: V4,
+}
+
+/// World-frame kinematics of every body at one configuration (the workspace of the
+/// recursions). Create once with [`Frames::new`], refill with [`RigidBodyModel::update_frames`].
+#[derive(Debug, Clone)]
+pub struct Frames {
+    /// Number of bodies in use.
+    pub n: usize,
+    /// World position of the tip point (m).
+    pub tip_m: Vector3<f64>,
+    /// Motion subspace of each joint in world Plücker coordinates.
+    s: [SpatialVec; MAX_JOINTS],
+    /// World spatial inertia of each body.
+    inertia: [SpatialInertia; MAX_JOINTS],
+    /// Spatial velocity of each body (filled by the velocity pass of the RNEA).
+    velocity: [SpatialVec; MAX_JOINTS],
+    /// Per-body forces of the RNEA (scratch).
+    force: [SpatialVec; MAX_JOINTS],
+}
+
+impl Default for Frames {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Frames {
+    /// An empty workspace.
+    pub fn new() -> Self {
+        Self {
+            n: 0,
+            tip_m: Vector3::zeros(),
+            s: [SpatialVec::ZERO; MAX_JOINTS],
+            inertia: [SpatialInertia::ZERO; MAX_JOINTS],
+            velocity: [SpatialVec::ZERO; MAX_JOINTS],
+            force: [SpatialVec::ZERO; MAX_JOINTS],
+        }
+    }
+
+    /// World linear velocity (m/s) of the point `x_m` of the last body, after an RNEA pass.
+    #[inline(always)]
+    pub fn last_body_point_velocity(&self, x_m: &Vector3<f64>) -> Vector3<f64> {
+        let v = &self.velocity[self.n - 1];
+        v.lin.add(v.ang.cross(V4::from_na(x_m))).na()
+    }
+
+    /// Generalised force τ = Jᵀ f of a world force `f_n` applied at the world point `x_m` of
+    /// the last body (τ_i = s_iᵀ (x × f, f)).
+    #[inline(always)]
+    pub fn generalized_force_of(&self, x_m: &Vector3<f64>, f_n: &Vector3<f64>, tau: &mut [f64]) {
+        let w = SpatialVec::force_at(V4::from_na(x_m), V4::from_na(f_n));
+        for i in 0..self.n {
+            tau[i] = self.s[i].dot(&w);
+        }
+    }
+
+    /// Linear Jacobian column of joint i at the world point `x_m` of the last body (m/rad or m/m).
+    #[inline(always)]
+    pub fn point_jacobian_column(&self, i: usize, x_m: &Vector3<f64>) -> Vector3<f64> {
+        self.s[i].lin.add(self.s[i].ang.cross(V4::from_na(x_m))).na()
+    }
+
+    /// World centre of mass of body i (m); the origin for a massless body.
+    pub fn body_com_world_m(&self, i: usize) -> Vector3<f64> {
+        let b = &self.inertia[i];
+        if b.mass_kg > 0.0 {
+            b.first_moment_kg_m.scale(1.0 / b.mass_kg).na()
+        } else {
+            Vector3::zeros()
+        }
+    }
+}
+
+/// A rotation B with B e_z = a (a unit).
+fn align_z_to(a: &Vector3<f64>) -> Matrix3<f64> {
+    match Rotation3::rotation_between(&Vector3::z(), a) {
+        Some(r) => *r.matrix(),
+        // a = −e_z: a half turn about x.
+        None => Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0),
+    }
+}
+
+/// sin and cos of θ_base + d from those of θ_base, with Taylor series of sin d, cos d (|d| ≤ 0.05:
+/// truncation below 1e-20, i.e. exact to rounding).
+#[inline(always)]
+pub(crate) fn sin_cos_shifted(base: (f64, f64), d: f64) -> (f64, f64) {
+    let d2 = d * d;
+    let sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))));
+    let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0))));
+    let (sb, cb) = base;
+    (sb * cd + cb * sd, cb * cd - sb * sd)
+}
+
+impl RigidBodyModel {
+    /// Builds the model of a chain under the gravity vector `gravity_world_m_per_s2`
+    /// (e.g. (0, 0, −9.81) for a base with z up; zero for a horizontal planar arm).
+    pub fn new(chain: &Chain, gravity_world_m_per_s2: Vector3<f64>) -> Self {
+        let zero = BodyConst {
+            prismatic: false,
+            a: M3::IDENTITY,
+            a_is_identity: true,
+            p0: V4::ZERO,
+            mass_kg: 0.0,
+            com_m: V4::ZERO,
+            moments: [V4::ZERO; 3],
+            moment_signs: [1.0; 3],
+            n_moments: 0,
+            armature: 0.0,
+        };
+        let mut bodies = [zero; MAX_JOINTS];
+        let mut b_parent = Matrix3::identity();
+        for (i, j) in chain.joints.iter().enumerate() {
+            let b = align_z_to(&j.axis);
+            let r0 = *j.origin.rotation.to_rotation_matrix().matrix();
+            // Principal second moments about the COM: J_c = tr(I_c)/2 · 1 − I_c (μ_k ≥ 0 for a
+            // physical body).
+            let ic = j.body.inertia_kg_m2;
+            let jc = Matrix3::from_diagonal_element(0.5 * ic.trace()) - ic;
+            let eig = jc.symmetric_eigen();
+            let scale = eig.eigenvalues.amax();
+            let mut moments = [V4::ZERO; 3];
+            let mut moment_signs = [1.0; 3];
+            let mut n_moments = 0;
+            for k in 0..3 {
+                let mu = eig.eigenvalues[k];
+                if mu.abs() > 1e-15 * scale {
+                    let u = b.transpose() * eig.eigenvectors.column(k).into_owned() * mu.abs().sqrt();
+                    moments[n_moments] = V4::from_na(&u);
+                    moment_signs[n_moments] = mu.signum();
+                    n_moments += 1;
+                }
+            }
+            let a = b_parent.transpose() * r0 * b;
+            bodies[i] = BodyConst {
+                prismatic: j.kind == JointKind::Prismatic,
+                a: M3::from_na(&a),
+                a_is_identity: a == Matrix3::identity(),
+                p0: V4::from_na(&(b_parent.transpose() * j.origin.translation.vector)),
+                mass_kg: j.body.mass_kg,
+                com_m: V4::from_na(&(b.transpose() * j.body.com_m)),
+                moments,
+                moment_signs,
+                n_moments,
+                armature: j.armature,
+            };
+            b_parent = b;
+        }
+        Self {
+            n: chain.dof(),
+            gravity_world_m_per_s2,
+            bodies,
+            tip_m: V4::from_na(&(b_parent.transpose() * chain.tip_in_last_m)),
+        }
+    }
+
+    /// Number of joints.
+    pub fn dof(&self) -> usize {
+        self.n
+    }
+
+    /// The gravity vector (m/s²).
+    pub fn gravity_world_m_per_s2(&self) -> Vector3<f64> {
+        self.gravity_world_m_per_s2
+    }
+
+    /// Forward kinematics of every body and its world spatial inertia at `q` into `fr`.
+    pub fn update_frames(&self, q: &[f64], fr: &mut Frames) {
+        let mut sc = [(0.0, 1.0); MAX_JOINTS];
+        for i in 0..self.n {
+            if !self.bodies[i].prismatic {
+                sc[i] = q[i].sin_cos();
+            }
+        }
+        self.update_frames_trig(q, &sc, fr);
+    }
+
+    /// [`Self::update_frames`] with sin θ_i, cos θ_i supplied (`sc[i]`, ignored for prismatic
+    /// joints): the integrator reuses them across RK4 stages.
+    pub fn update_frames_trig(&self, q: &[f64], sc: &[(f64, f64)], fr: &mut Frames) {
+        dispatch_n!(self.n, N => self.frames_n::<N>(q, sc, fr))
+    }
+
+    #[inline(always)]
+    pub(crate) fn frames_n<const N: usize>(&self, q: &[f64], sc: &[(f64, f64)], fr: &mut Frames) {
+        let (q, sc) = (&q[..N], &sc[..N]);
+        let mut r = M3::IDENTITY;
+        let mut p = V4::ZERO;
+        for i in 0..N {
+            let b = &self.bodies[i];
+            let g = if i == 0 {
+                p = b.p0;
+                b.a
+            } else {
+                p = p.add(r.mul_v(b.p0));
+                if b.a_is_identity { r } else { r.mul_m(&b.a) }
+            };
+            let a = g.0[2];
+            if b.prismatic {
+                r = g;
+                fr.s[i] = SpatialVec { ang: V4::ZERO, lin: a };
+                p = p.add(a.scale(q[i]));
+            } else {
+                let (sn, cs) = sc[i];
+                let (g0, g1) = (g.0[0], g.0[1]);
+                r = M3([g0.scale(cs).add(g1.scale(sn)), g1.scale(cs).sub(g0.scale(sn)), a]);
+                fr.s[i] = SpatialVec {
+                    ang: a,
+                    lin: p.cross(a),
+                };
+            }
+            let m = b.mass_kg;
+            let c_w = p.add(r.mul_v(b.com_m));
+            let h = c_w.scale(m);
+            let mut jo = M3::outer(c_w, c_w, m);
+            for k in 0..b.n_moments {
+                let w = r.mul_v(b.moments[k]);
+                jo = jo.add(&M3::outer(w, w, b.moment_signs[k]));
+            }
+            let tr = jo.trace();
+            let io = M3([
+                V4([tr, 0.0, 0.0, 0.0]).sub(jo.0[0]),
+                V4([0.0, tr, 0.0, 0.0]).sub(jo.0[1]),
+                V4([0.0, 0.0, tr, 0.0]).sub(jo.0[2]),
+            ]);
+            fr.inertia[i] = SpatialInertia {
+                mass_kg: m,
+                first_moment_kg_m: h,
+                inertia_origin_kg_m2: io,
+            };
+        }
+        fr.n = N;
+        fr.tip_m = p.add(r.mul_v(self.tip_m)).na();
+    }
+
+    /// Joint-space inertia M(θ) by the CRBA from frames filled by [`Self::update_frames`].
+    pub fn mass_matrix_frames(&self, fr: &Frames, m: &mut SquareBuf) {
+        dispatch_n!(self.n, N => self.crba_n::<N>(fr, m))
+    }
+
+    #[inline(always)]
+    pub(crate) fn crba_n<const N: usize>(&self, fr: &Frames, m: &mut SquareBuf) {
+        m.n = N;
+        let mut ic = SpatialInertia::ZERO;
+        for i in (0..N).rev() {
+            ic = if i + 1 == N {
+                fr.inertia[i]
+            } else {
+                ic.add(&fr.inertia[i])
+            };
+            let f = ic.apply(&fr.s[i]);
+            for j in 0..i {
+                let v = fr.s[j].dot(&f);
+                m.a[i][j] = v;
+                m.a[j][i] = v;
+            }
+            m.a[i][i] = fr.s[i].dot(&f) + self.bodies[i].armature;
+        }
+    }
+
+    /// RNEA from frames: τ = M(θ) θ̈ + C(θ, θ̇) with θ̈ = `qdd` (zero when `None`, giving the bias
+    /// C alone). Gravity is included when `with_gravity`. Stores the body velocities in `fr`.
+    pub fn rnea_frames(&self, fr: &mut Frames, qd: &[f64], qdd: Option<&[f64]>, with_gravity: bool, tau: &mut [f64]) {
+        dispatch_n!(self.n, N => match qdd {
+            Some(qdd) => self.rnea_impl::<N, true>(fr, qd, qdd, with_gravity, tau),
+            None => self.rnea_impl::<N, false>(fr, qd, &[], with_gravity, tau),
+        })
+    }
+
+    /// The RNEA passes; `ACC` = whether θ̈ is given (monomorphised: the bias path used at every
+    /// integration stage has no branches on it).
+    #[inline(always)]
+    pub(crate) fn rnea_impl<const N: usize, const ACC: bool>(
+        &self,
+        fr: &mut Frames,
+        qd: &[f64],
+        qdd: &[f64],
+        with_gravity: bool,
+        tau: &mut [f64],
+    ) {
+        let (qd, tau) = (&qd[..N], &mut tau[..N]);
+        let mut v = SpatialVec::ZERO;
+        let gravity = with_gravity && self.gravity_world_m_per_s2 != Vector3::zeros();
+        let g = if gravity {
+            V4::from_na(&self.gravity_world_m_per_s2)
+        } else {
+            V4::ZERO
+        };
+        // The base's fictitious upward acceleration −g carries gravity to every body.
+        let mut a = SpatialVec {
+            ang: V4::ZERO,
+            lin: V4::ZERO.sub(g),
+        };
+        for i in 0..N {
+            let s = fr.s[i];
+            let sq = s.scale(qd[i]);
+            // v_i ×ₘ s_i θ̇_i = v_{i−1} ×ₘ s_i θ̇_i (s ×ₘ s = 0), zero for the first body (the
+            // unrolled loop drops the branch; floating point cannot fold 0·x itself).
+            if i > 0 {
+                a = a.add(&v.cross_motion(&sq));
+                v = v.add(&sq);
+            } else {
+                v = sq;
+            }
+            if ACC {
+                a = a.add(&s.scale(qdd[i]));
+            }
+            let inertia = &fr.inertia[i];
+            let iv = inertia.apply(&v);
+            let gyro = v.cross_force(&iv);
+            // Without gravity the first body's acceleration is s_0 θ̈_0, zero for the bias.
+            fr.force[i] = if i == 0 && !ACC && !gravity {
+                gyro
+            } else {
+                inertia.apply(&a).add(&gyro)
+            };
+            fr.velocity[i] = v;
+        }
+        let mut acc = SpatialVec::ZERO;
+        for i in (0..N).rev() {
+            acc = acc.add(&fr.force[i]);
+            tau[i] = fr.s[i].dot(&acc);
+            if ACC {
+                tau[i] += self.bodies[i].armature * qdd[i];
+            }
+        }
+    }
+
+    /// Joint-space inertia M(θ) (CRBA), using `fr` as workspace.
+    pub fn mass_matrix(&self, q: &[f64], fr: &mut Frames, m: &mut SquareBuf) {
+        self.update_frames(q, fr);
+        self.mass_matrix_frames(fr, m);
+    }
+
+    /// Bias C(θ, θ̇): Coriolis, centrifugal and gravity torques (RNEA with θ̈ = 0).
+    pub fn bias(&self, q: &[f64], qd: &[f64], fr: &mut Frames, c: &mut [f64]) {
+        self.update_frames(q, fr);
+        self.rnea_frames(fr, qd, None, true, c);
+    }
+
+    /// Inverse dynamics τ = M(θ) θ̈ + C(θ, θ̇) (RNEA, gravity included).
+    pub fn rnea(&self, q: &[f64], qd: &[f64], qdd: &[f64], fr: &mut Frames, tau: &mut [f64]) {
+        self.update_frames(q, fr);
+        self.rnea_frames(fr, qd, Some(qdd), true, tau);
+    }
+
+    /// Forward dynamics θ̈ = M⁻¹ (τ − C) (CRBA + RNEA + Cholesky), gravity included.
+    pub fn forward_dynamics(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        tau: &[f64],
+        fr: &mut Frames,
+        m: &mut SquareBuf,
+        qdd: &mut [f64],
+    ) -> Result<(), NotPositiveDefinite> {
+        self.update_frames(q, fr);
+        self.rnea_frames(fr, qd, None, true, qdd);
+        for i in 0..self.n {
+            qdd[i] = tau[i] - qdd[i];
+        }
+        self.mass_matrix_frames(fr, m);
+        cholesky_in_place(m)?;
+        cholesky_solve(m, qdd);
+        Ok(())
+    }
+
+    /// Kinetic energy ½ Σ v_iᵀ I_i v_i + ½ Σ armature_i θ̇_i² (J) at frames of the current θ.
+    pub fn kinetic_energy(&self, fr: &mut Frames, qd: &[f64]) -> f64 {
+        let mut v = SpatialVec::ZERO;
+        let mut e = 0.0;
+        for i in 0..self.n {
+            v = v.add(&fr.s[i].scale(qd[i]));
+            e += 0.5 * v.dot(&fr.inertia[i].apply(&v)) + 0.5 * self.bodies[i].armature * qd[i] * qd[i];
+        }
+        e
+    }
+
+    /// Potential energy −Σ m_i g·c_i (J) at frames of the current θ (zero at the world origin).
+    pub fn potential_energy(&self, fr: &Frames) -> f64 {
+        let mut e = 0.0;
+        for i in 0..self.n {
+            e -= self.gravity_world_m_per_s2.dot(&fr.inertia[i].first_moment_kg_m.na());
+        }
+        e
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Inertial, Joint, JointKind, JointLimits, pose_from_xyz_rpy};
+
+    /// A 3-joint chain mixing revolute and prismatic joints with tilted axes and full inertias.
+    fn mixed_chain() -> Chain {
+        let body = |m: f64, c: [f64; 3], d: [f64; 3]| Inertial {
+            mass_kg: m,
+            com_m: Vector3::from(c),
+            inertia_kg_m2: Matrix3::new(d[0], 0.01, 0.0, 0.01, d[1], -0.02, 0.0, -0.02, d[2]),
+        };
+        let j = |name: &str, kind, xyz, rpy, axis: [f64; 3], b| Joint {
+            name: name.into(),
+            kind,
+            origin: pose_from_xyz_rpy(xyz, rpy),
+            axis: Vector3::from(axis).normalize(),
+            limits: Some(JointLimits {
+                lower: -1.0,
+                upper: 1.0,
+            }),
+            armature: 0.03,
+            body: b,
+        };
+        Chain::new(
+            "mixed".into(),
+            "base".into(),
+            "tip".into(),
+            vec![
+                j(
+                    "a",
+                    JointKind::Revolute,
+                    [0.0, 0.0, 0.1],
+                    [0.1, 0.0, 0.2],
+                    [0.0, 0.0, 1.0],
+                    body(2.0, [0.1, 0.02, 0.0], [0.1, 0.12, 0.08]),
+                ),
+                j(
+                    "b",
+                    JointKind::Prismatic,
+                    [0.3, 0.0, 0.0],
+                    [0.0, 0.3, 0.0],
+                    [1.0, 0.2, 0.0],
+                    body(1.0, [0.0, 0.05, 0.1], [0.05, 0.06, 0.07]),
+                ),
+                j(
+                    "c",
+                    JointKind::Revolute,
+                    [0.0, 0.2, 0.1],
+                    [0.0, 0.0, -0.4],
+                    [0.0, 1.0, 1.0],
+                    body(0.5, [0.05, 0.0, 0.02], [0.02, 0.03, 0.04]),
+                ),
+            ],
+            Vector3::new(0.1, 0.0, 0.05),
+            Inertial::zero(),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn tip_position_matches_kinematics_module() {
+        let chain = mixed_chain();
+        let model = RigidBodyModel::new(&chain, Vector3::zeros());
+        let mut fr = Frames::new();
+        let q = [0.3, 0.2, -0.7];
+        model.update_frames(&q, &mut fr);
+        let tip = crate::kinematics::tip_position(&chain, &q);
+        assert!((tip - fr.tip_m).norm() < 1e-14);
+    }
+
+    #[test]
+    fn bias_matches_lagrangian_from_finite_differences_of_m_and_potential() {
+        // C_i = Σ_jk (∂M_ij/∂q_k − ½ ∂M_jk/∂q_i) q̇_j q̇_k + ∂V/∂q_i, with the partials by
+        // central differences of the CRBA inertia and of the potential energy.
+        let chain = mixed_chain();
+        let model = RigidBodyModel::new(&chain, Vector3::new(0.3, -1.0, -9.81));
+        let mut fr = Frames::new();
+        let q = [0.4, -0.1, 0.9];
+        let qd = [1.1, -0.6, 0.8];
+        let eps = 1e-6;
+        let mut dm = [[[0.0; 3]; 3]; 3]; // dm[k][i][j] = ∂M_ij/∂q_k
+        let mut dv = [0.0; 3];
+        for k in 0..3 {
+            let (mut qp, mut qm) = (q, q);
+            qp[k] += eps;
+            qm[k] -= eps;
+            let (mut mp, mut mm) = (SquareBuf::zeros(3), SquareBuf::zeros(3));
+            model.mass_matrix(&qp, &mut fr, &mut mp);
+            let vp = model.potential_energy(&fr);
+            model.mass_matrix(&qm, &mut fr, &mut mm);
+            let vm = model.potential_energy(&fr);
+            dv[k] = (vp - vm) / (2.0 * eps);
+            for i in 0..3 {
+                for j in 0..3 {
+                    dm[k][i][j] = (mp.a[i][j] - mm.a[i][j]) / (2.0 * eps);
+                }
+            }
+        }
+        let mut c = [0.0; 3];
+        model.bias(&q, &qd, &mut fr, &mut c);
+        for i in 0..3 {
+            let mut e = dv[i];
+            for j in 0..3 {
+                for k in 0..3 {
+                    e += (dm[k][i][j] - 0.5 * dm[i][j][k]) * qd[j] * qd[k];
+                }
+            }
+            assert!(
+                (c[i] - e).abs() < 1e-7 * (1.0 + e.abs()),
+                "C[{i}] = {} vs Lagrangian {e}",
+                c[i]
+            );
+        }
+    }
+
+    #[test]
+    fn mass_matrix_matches_sum_over_body_jacobians() {
+        // M = Σ_i (J_v,iᵀ m_i J_v,i + J_ω,iᵀ I_i J_ω,i) + diag(armature), with each body's COM
+        // Jacobian from the kinematics module on the chain truncated at that body.
+        let chain = mixed_chain();
+        let model = RigidBodyModel::new(&chain, Vector3::zeros());
+        let q = [0.2, 0.15, -0.5];
+        let mut fr = Frames::new();
+        let mut m = SquareBuf::zeros(3);
+        model.mass_matrix(&q, &mut fr, &mut m);
+        let mut expect = [[0.0; 3]; 3];
+        for b in 0..3 {
+            let body = chain.joints[b].body;
+            let sub = Chain::new(
+                "s".into(),
+                "base".into(),
+                "t".into(),
+                chain.joints[..=b].to_vec(),
+                body.com_m,
+                Inertial::zero(),
+            )
+            .unwrap();
+            let mut jac = crate::kinematics::Jacobian::default();
+            crate::kinematics::jacobian(&sub, &q[..=b], &mut jac);
+            let r = jac.world_tip_rot;
+            let iw = r * body.inertia_kg_m2 * r.transpose();
+            for i in 0..=b {
+                for j in 0..=b {
+                    expect[i][j] += body.mass_kg * jac.lin[i].dot(&jac.lin[j]) + jac.ang[i].dot(&(iw * jac.ang[j]));
+                }
+            }
+        }
+        for i in 0..3 {
+            expect[i][i] += chain.joints[i].armature;
+            for j in 0..3 {
+                assert!(
+                    (m.a[i][j] - expect[i][j]).abs() < 1e-12,
+                    "M[{i}][{j}] {} vs {}",
+                    m.a[i][j],
+                    expect[i][j]
+                );
+            }
+        }
+    }
+}

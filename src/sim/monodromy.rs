@@ -1,0 +1,827 @@
+//! Linearised sampled-data stability: the monodromy matrix of one controller period at a steady
+//! sliding state, its spectral radius, and the stability boundary in H0.
+//!
+//! **Map.** The state of the sampled loop at a sample instant is
+//! z = (θ, θ̇, F_s, x_h, [τ_{k−1}, θ̇_ref,k−1]): joint state, the sensor filter state (when the
+//! sensor has a filter), the compensator filter states, and — only with a computation delay —
+//! the outputs of the previous sample still applied at the start of the period (with no delay
+//! the torque is a function of z at the sample and the hold carries no memory). One period,
+//! Φ: z_k ↦ z_{k+1}, is exactly the simulator's step (controller sample, then T/h RK4 steps).
+//!
+//! **Frozen sliding state.** A time-varying commanded motion has no fixed point, so the command
+//! is frozen at a sliding instant t*: θ_d ≡ θ_d(t*), θ̇_d = θ̈_d = 0. Holding the robot still
+//! against a still wall would put the friction law in its regularised stick regime (viscous,
+//! μ f_n / v_s), a different linearisation from the run's sliding (where ∂f_t/∂f_n = −μ v̂_t is
+//! what friction contributes). So by default the wall *surface* moves tangentially at minus the
+//! commanded contact-point velocity at t* (a conveyor): relative sliding, friction magnitude and
+//! direction are those of the run, and the loop has a true fixed point. (`sliding: false` keeps
+//! the wall still.) What the frozen state omits: Coriolis terms of the actual joint velocity
+//! (second order in θ̇ for the UMN's 0.74 rad/s) and the slow drift of configuration along the
+//! path; t* defaults to the middle of the commanded contact.
+//!
+//! **Fixed point.** The loop is run at H0 = 0 to the sample nearest t*, switched to the frozen
+//! command, settled for `settle_periods`, and the fixed point Φ(z*) = z* is polished by Newton's
+//! method on (A − I) δ = z − Φ(z) (with the finite-difference A below); for H0 > 0 Newton starts
+//! from the H0 = 0 fixed point (no forward settling, so unstable fixed points are found too).
+//!
+//! **Jacobian.** A = ∂Φ/∂z by central differences with per-component steps ε_i = s (1 + |z_i|),
+//! s = `fd_step` (default 1e-6), checked against s = `fd_check_step` (default 1e-5): both have
+//! O(ε²) truncation, so their difference bounds the error. Columns are computed in parallel.
+//! The spectral radius ρ(A) comes from faer's dense eigenvalue solver; ρ < 1 is local asymptotic
+//! stability of the sampled loop at that state.
+//!
+//! **Boundary.** [`stability_boundary`] brackets the smallest H0 at which (a) the simulation
+//! verdict is unstable and (b) ρ > 1, by doubling from an initial upper value then bisecting
+//! (assumes a single crossing; reports the bracket), and gives the conservatism ratio certified
+//! H0 / boundary H0.
+
+use super::controller::{Held, MAX_TASK};
+use super::integrate::{ClosedLoop, LoopState, LoopWs, MAX_STATE};
+use super::{Commanded, Environment, SimError, SimSetup, Verdict};
+use crate::model::MAX_JOINTS;
+use faer::Mat;
+use faer::prelude::Solve;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Options of the monodromy analysis.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MonodromyOptions {
+    /// Freeze instant t* (s); `None` = middle of the first commanded-contact interval.
+    pub freeze_time_s: Option<f64>,
+    /// Move the wall surface so that the frozen robot keeps sliding (default true).
+    pub sliding: bool,
+    /// Periods of forward settling at H0 = 0 before Newton (default 300).
+    pub settle_periods: usize,
+    /// Relative finite-difference step (default 1e-6).
+    pub fd_step: f64,
+    /// Second step for the check (default 1e-5).
+    pub fd_check_step: f64,
+    /// Newton tolerance on max_i |Φ(z)_i − z_i| / (1 + |z_i|) (default 1e-10).
+    pub newton_tolerance: f64,
+    /// Newton iteration limit (default 30).
+    pub max_newton_iterations: usize,
+}
+
+impl Default for MonodromyOptions {
+    fn default() -> Self {
+        Self {
+            freeze_time_s: None,
+            sliding: true,
+            settle_periods: 300,
+            fd_step: 1e-6,
+            fd_check_step: 1e-5,
+            newton_tolerance: 1e-10,
+            max_newton_iterations: 30,
+        }
+    }
+}
+
+/// The monodromy matrix at a frozen sliding fixed point.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Monodromy {
+    /// H0 (m/N).
+    pub h0_m_per_n: f64,
+    /// The sample instant t* the command was frozen at (s).
+    pub freeze_time_s: f64,
+    /// Names of the state components.
+    pub state_labels: Vec<String>,
+    /// The fixed point z*.
+    pub fixed_point: Vec<f64>,
+    /// max_i |Φ(z*)_i − z*_i| / (1 + |z*_i|).
+    pub fixed_point_residual: f64,
+    /// Normal contact force at the fixed point (N).
+    pub normal_force_n: f64,
+    /// A = ∂Φ/∂z at z* (row-major, dim × dim), step `fd_step`.
+    pub matrix: Vec<f64>,
+    /// Eigenvalues of A as (re, im).
+    pub eigenvalues: Vec<[f64; 2]>,
+    /// ρ(A).
+    pub spectral_radius: f64,
+    /// ρ of the check matrix (step `fd_check_step`).
+    pub spectral_radius_check: f64,
+    /// ‖A − A_check‖_F / ‖A‖_F.
+    pub fd_relative_difference: f64,
+}
+
+/// A command frozen at one configuration.
+struct Frozen {
+    q: [f64; MAX_JOINTS],
+    n: usize,
+    t: f64,
+}
+
+impl Commanded for Frozen {
+    fn dof(&self) -> usize {
+        self.n
+    }
+    fn t_start_s(&self) -> f64 {
+        self.t
+    }
+    fn t_end_s(&self) -> f64 {
+        self.t
+    }
+    fn eval(&self, _t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) {
+        q.copy_from_slice(&self.q[..self.n]);
+        qd.fill(0.0);
+        qdd.fill(0.0);
+    }
+}
+
+/// Which parts of [`LoopState`] are map states.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    n: usize,
+    ms: usize,
+    nd: usize,
+    ntau: usize,
+    nref: usize,
+}
+
+impl Layout {
+    fn of(lp: &ClosedLoop) -> Self {
+        let n = lp.plant.n;
+        let delay = lp.delay_steps > 0;
+        Self {
+            n,
+            ms: if lp.plant.sensor_rate_per_s.is_some() {
+                lp.plant.m
+            } else {
+                0
+            },
+            nd: lp.ctrl.n_dirs,
+            ntau: if delay { n } else { 0 },
+            nref: if delay && lp.plant.has_cont { n } else { 0 },
+        }
+    }
+    fn dim(&self) -> usize {
+        2 * self.n + self.ms + self.nd + self.ntau + self.nref
+    }
+    fn pack(&self, st: &LoopState, z: &mut [f64]) {
+        let n = self.n;
+        let mut o = 0;
+        for v in st.x[..2 * n + self.ms].iter() {
+            z[o] = *v;
+            o += 1;
+        }
+        for v in &st.xh[..self.nd] {
+            z[o] = *v;
+            o += 1;
+        }
+        for v in &st.held_prev.tau[..self.ntau] {
+            z[o] = *v;
+            o += 1;
+        }
+        for v in &st.held_prev.qd_ref[..self.nref] {
+            z[o] = *v;
+            o += 1;
+        }
+    }
+    fn unpack(&self, z: &[f64]) -> LoopState {
+        let n = self.n;
+        let mut st = LoopState {
+            x: [0.0; MAX_STATE],
+            xh: [0.0; MAX_TASK],
+            held_prev: Held::zero(),
+        };
+        let mut o = 0;
+        for i in 0..2 * n + self.ms {
+            st.x[i] = z[o];
+            o += 1;
+        }
+        for j in 0..self.nd {
+            st.xh[j] = z[o];
+            o += 1;
+        }
+        for i in 0..self.ntau {
+            st.held_prev.tau[i] = z[o];
+            o += 1;
+        }
+        for i in 0..self.nref {
+            st.held_prev.qd_ref[i] = z[o];
+            o += 1;
+        }
+        st
+    }
+    fn labels(&self) -> Vec<String> {
+        let mut v = Vec::new();
+        v.extend((0..self.n).map(|i| format!("q[{i}]")));
+        v.extend((0..self.n).map(|i| format!("qd[{i}]")));
+        v.extend((0..self.ms).map(|i| format!("sensor_force[{i}]")));
+        v.extend((0..self.nd).map(|i| format!("compensator_state[{i}]")));
+        v.extend((0..self.ntau).map(|i| format!("held_tau[{i}]")));
+        v.extend((0..self.nref).map(|i| format!("held_qd_ref[{i}]")));
+        v
+    }
+}
+
+/// The frozen loop at one H0.
+struct FrozenMap<'s> {
+    lp: ClosedLoop<'s>,
+    cmd: Frozen,
+    layout: Layout,
+}
+
+impl FrozenMap<'_> {
+    fn apply(&self, ws: &mut LoopWs, z: &[f64], out: &mut [f64]) {
+        let mut st = self.layout.unpack(z);
+        self.lp.period(ws, &self.cmd, self.cmd.t, &mut st);
+        self.layout.pack(&st, out);
+    }
+
+    fn jacobian(&self, z: &[f64], step: f64) -> Vec<f64> {
+        let d = self.layout.dim();
+        let cols: Vec<Vec<f64>> = (0..d)
+            .into_par_iter()
+            .map(|j| {
+                let mut ws = LoopWs::new();
+                let eps = step * (1.0 + z[j].abs());
+                let (mut zp, mut zm) = (z.to_vec(), z.to_vec());
+                zp[j] += eps;
+                zm[j] -= eps;
+                let (mut fp, mut fm) = (vec![0.0; d], vec![0.0; d]);
+                self.apply(&mut ws, &zp, &mut fp);
+                self.apply(&mut ws, &zm, &mut fm);
+                (0..d).map(|i| (fp[i] - fm[i]) / (2.0 * eps)).collect()
+            })
+            .collect();
+        let mut a = vec![0.0; d * d];
+        for (j, c) in cols.iter().enumerate() {
+            for i in 0..d {
+                a[i * d + j] = c[i];
+            }
+        }
+        a
+    }
+
+    fn residual(&self, ws: &mut LoopWs, z: &[f64]) -> (Vec<f64>, f64) {
+        let mut phi = vec![0.0; z.len()];
+        self.apply(ws, z, &mut phi);
+        let r: Vec<f64> = phi.iter().zip(z).map(|(p, x)| p - x).collect();
+        let scaled = r
+            .iter()
+            .zip(z)
+            .map(|(r, x)| r.abs() / (1.0 + x.abs()))
+            .fold(0.0, f64::max);
+        (r, if scaled.is_nan() { f64::INFINITY } else { scaled })
+    }
+
+    /// Newton's method for Φ(z) = z; returns the final scaled residual.
+    fn newton(&self, z: &mut [f64], opts: &MonodromyOptions) -> Result<f64, SimError> {
+        let d = z.len();
+        let mut ws = LoopWs::new();
+        let (mut r, mut res) = self.residual(&mut ws, z);
+        for _ in 0..opts.max_newton_iterations {
+            if res <= opts.newton_tolerance {
+                return Ok(res);
+            }
+            let a = self.jacobian(z, opts.fd_step);
+            let lhs = Mat::<f64>::from_fn(d, d, |i, j| a[i * d + j] - if i == j { 1.0 } else { 0.0 });
+            let rhs = Mat::<f64>::from_fn(d, 1, |i, _| -r[i]);
+            let delta = lhs.partial_piv_lu().solve(&rhs);
+            let mut accepted = false;
+            let mut lambda = 1.0;
+            // Damped step: halve until the residual drops (the map is smooth while in contact).
+            for _ in 0..20 {
+                let trial: Vec<f64> = (0..d).map(|i| z[i] + lambda * delta[(i, 0)]).collect();
+                let (r2, res2) = self.residual(&mut ws, &trial);
+                if res2 < res {
+                    z.copy_from_slice(&trial);
+                    r = r2;
+                    res = res2;
+                    accepted = true;
+                    break;
+                }
+                lambda *= 0.5;
+            }
+            if !accepted {
+                break;
+            }
+        }
+        if res <= opts.newton_tolerance * 1e3 {
+            Ok(res)
+        } else {
+            Err(SimError::Monodromy(format!(
+                "Newton did not find the frozen fixed point (residual {res:.3e})"
+            )))
+        }
+    }
+}
+
+/// The first commanded-contact interval [first, last] (s, controller samples where the commanded
+/// tip penetrates the wall).
+pub fn commanded_contact_interval_s(setup: &SimSetup) -> Option<[f64; 2]> {
+    let n = setup.chain().dof();
+    let cmd = setup.commanded();
+    let t0 = cmd.t_start_s();
+    let period = setup.options().controller_period_s;
+    let model = setup.model();
+    let mut fr = super::dynamics::Frames::new();
+    let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+    let (mut first, mut last) = (None, None);
+    for k in 0..=setup.periods() {
+        let t = t0 + k as f64 * period;
+        cmd.eval(t, &mut q[..n], &mut qd[..n], &mut qdd[..n]);
+        model.update_frames(&q[..n], &mut fr);
+        let inside = setup.environment().penetration_m(&fr.tip_m) > 0.0;
+        if inside && first.is_none() {
+            first = Some(t);
+        }
+        if inside {
+            last = Some(t);
+        } else if first.is_some() {
+            break;
+        }
+    }
+    Some([first?, last?])
+}
+
+/// Middle of the first commanded-contact interval, rounded to a controller sample (s).
+pub fn default_freeze_time_s(setup: &SimSetup) -> Option<f64> {
+    let [a, b] = commanded_contact_interval_s(setup)?;
+    let period = setup.options().controller_period_s;
+    let t0 = setup.commanded().t_start_s();
+    let k = (((a + b) / 2.0 - t0) / period).round();
+    Some(t0 + k * period)
+}
+
+/// The frozen loop's ingredients shared by every H0.
+struct FrozenBase {
+    env: Environment,
+    q_frozen: [f64; MAX_JOINTS],
+    t_freeze: f64,
+    z0: Vec<f64>,
+}
+
+fn frozen_base(setup: &SimSetup, opts: &MonodromyOptions) -> Result<FrozenBase, SimError> {
+    let n = setup.chain().dof();
+    let cmd = setup.commanded();
+    let t0 = cmd.t_start_s();
+    let period = setup.options().controller_period_s;
+    let t_req = match opts.freeze_time_s {
+        Some(t) => t,
+        None => default_freeze_time_s(setup)
+            .ok_or_else(|| SimError::Monodromy("the commanded path never penetrates the wall".into()))?,
+    };
+    if !(t_req.is_finite() && t_req >= t0 && t_req <= cmd.t_end_s()) {
+        return Err(SimError::Monodromy(format!(
+            "freeze time {t_req} s is outside the commanded trajectory"
+        )));
+    }
+    let k_star = ((t_req - t0) / period).round() as usize;
+    let t_star = t0 + k_star as f64 * period;
+
+    // Run the H0 = 0 loop to t*.
+    let lp0 = setup.closed_loop(setup.environment(), 0.0);
+    let mut ws = LoopWs::new();
+    let mut st = LoopState {
+        x: [0.0; MAX_STATE],
+        xh: [0.0; MAX_TASK],
+        held_prev: Held::zero(),
+    };
+    let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+    cmd.eval(t0, &mut q[..n], &mut qd[..n], &mut qdd[..n]);
+    st.x[..n].copy_from_slice(&q[..n]);
+    st.x[n..2 * n].copy_from_slice(&qd[..n]);
+    let out0 = lp0.control(&mut ws, cmd, t0, &mut st.clone());
+    st.held_prev = out0.held;
+    for k in 0..k_star {
+        lp0.period(&mut ws, cmd, t0 + k as f64 * period, &mut st);
+    }
+
+    // Freeze the command; the wall surface carries the commanded sliding velocity.
+    cmd.eval(t_star, &mut q[..n], &mut qd[..n], &mut qdd[..n]);
+    let mut env = *setup.environment();
+    if opts.sliding {
+        let model = setup.model();
+        let mut fr = super::dynamics::Frames::new();
+        model.update_frames(&q[..n], &mut fr);
+        let xc = env.contact_point_m(&fr.tip_m);
+        let mut v = nalgebra::Vector3::zeros();
+        for i in 0..n {
+            v += fr.point_jacobian_column(i, &xc) * qd[i];
+        }
+        let nrm = env.normal_world;
+        env.surface_velocity_world_m_per_s = -(v - nrm * v.dot(&nrm));
+    }
+    let frozen = Frozen { q, n, t: t_star };
+    let map0 = FrozenMap {
+        lp: setup.closed_loop(&env, 0.0),
+        cmd: frozen,
+        layout: Layout::of(&lp0),
+    };
+    for _ in 0..opts.settle_periods {
+        map0.lp.period(&mut ws, &map0.cmd, t_star, &mut st);
+    }
+    let mut z0 = vec![0.0; map0.layout.dim()];
+    map0.layout.pack(&st, &mut z0);
+    map0.newton(&mut z0, opts)?;
+    Ok(FrozenBase {
+        env,
+        q_frozen: q,
+        t_freeze: t_star,
+        z0,
+    })
+}
+
+fn frozen_map<'s>(setup: &'s SimSetup, base: &FrozenBase, h0: f64) -> FrozenMap<'s> {
+    let lp = setup.closed_loop(&base.env, h0);
+    let layout = Layout::of(&lp);
+    FrozenMap {
+        lp,
+        cmd: Frozen {
+            q: base.q_frozen,
+            n: setup.chain().dof(),
+            t: base.t_freeze,
+        },
+        layout,
+    }
+}
+
+fn spectral_radius_of(a: &[f64], d: usize) -> Result<(f64, Vec<[f64; 2]>), SimError> {
+    let m = Mat::<f64>::from_fn(d, d, |i, j| a[i * d + j]);
+    let ev = m
+        .eigenvalues()
+        .map_err(|e| SimError::Monodromy(format!("eigenvalue solver failed: {e:?}")))?;
+    let ev: Vec<[f64; 2]> = ev.iter().map(|c| [c.re, c.im]).collect();
+    let rho = ev.iter().map(|c| c[0].hypot(c[1])).fold(0.0, f64::max);
+    Ok((rho, ev))
+}
+
+fn monodromy_from_base(
+    setup: &SimSetup,
+    base: &FrozenBase,
+    h0: f64,
+    opts: &MonodromyOptions,
+) -> Result<Monodromy, SimError> {
+    let map = frozen_map(setup, base, h0);
+    let d = map.layout.dim();
+    let mut z = base.z0.clone();
+    // Start the compensator at its equilibrium for the H0 = 0 force: x_j = H0 (d_j·F).
+    {
+        let st = map.layout.unpack(&z);
+        let mut ws = LoopWs::new();
+        let f = map.lp.measured_force(&mut ws, &st.x);
+        let mut st2 = st;
+        for j in 0..map.layout.nd {
+            let dj = &map.lp.ctrl.dirs[j];
+            st2.xh[j] = h0 * (0..map.lp.plant.m).map(|r| dj[r] * f[r]).sum::<f64>();
+        }
+        map.layout.pack(&st2, &mut z);
+    }
+    let residual = map.newton(&mut z, opts)?;
+    let a = map.jacobian(&z, opts.fd_step);
+    let a2 = map.jacobian(&z, opts.fd_check_step);
+    let (rho, ev) = spectral_radius_of(&a, d)?;
+    let (rho2, _) = spectral_radius_of(&a2, d)?;
+    let num: f64 = a.iter().zip(&a2).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt();
+    let den: f64 = a.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let mut ws = LoopWs::new();
+    let st = map.layout.unpack(&z);
+    let fn_ = map.lp.plant.contact_at(&mut ws.plant, &st.x).normal_n;
+    if fn_ <= 0.0 {
+        return Err(SimError::Monodromy(format!(
+            "no contact at the frozen fixed point (t* = {} s)",
+            base.t_freeze
+        )));
+    }
+    Ok(Monodromy {
+        h0_m_per_n: h0,
+        freeze_time_s: base.t_freeze,
+        state_labels: map.layout.labels(),
+        fixed_point: z,
+        fixed_point_residual: residual,
+        normal_force_n: fn_,
+        matrix: a,
+        eigenvalues: ev,
+        spectral_radius: rho,
+        spectral_radius_check: rho2,
+        fd_relative_difference: if den > 0.0 { num / den } else { 0.0 },
+    })
+}
+
+/// The monodromy matrix and spectral radius at the frozen sliding state for one H0.
+pub fn monodromy(setup: &SimSetup, h0_m_per_n: f64, opts: &MonodromyOptions) -> Result<Monodromy, SimError> {
+    if !(h0_m_per_n.is_finite() && h0_m_per_n >= 0.0) {
+        return Err(SimError::InvalidH0(h0_m_per_n));
+    }
+    let base = frozen_base(setup, opts)?;
+    monodromy_from_base(setup, &base, h0_m_per_n, opts)
+}
+
+/// Options of [`stability_boundary`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct BoundaryOptions {
+    /// First upper guess for the boundary (m/N), doubled until unstable.
+    pub initial_upper_m_per_n: f64,
+    /// Bisection stops when (hi − lo) ≤ tol · hi (default 1e-3).
+    pub relative_tolerance: f64,
+    /// Doublings before giving up on finding an unstable H0 (default 12).
+    pub max_doublings: usize,
+    /// Freeze instants of the spectral analysis when `monodromy.freeze_time_s` is `None`: this
+    /// many points spread evenly over the central 60 % of the first commanded-contact interval
+    /// (default 5); the boundary is the smallest over them. A single freeze point can miss the
+    /// part of the path where the loop is weakest.
+    pub freeze_points: usize,
+    /// The monodromy analysis.
+    pub monodromy: MonodromyOptions,
+}
+
+impl BoundaryOptions {
+    /// Defaults with an initial upper guess (e.g. twice the certified H0).
+    pub fn with_upper(initial_upper_m_per_n: f64) -> Self {
+        Self {
+            initial_upper_m_per_n,
+            relative_tolerance: 1e-3,
+            max_doublings: 12,
+            freeze_points: 5,
+            monodromy: MonodromyOptions::default(),
+        }
+    }
+}
+
+/// A bracket [stable, unstable] of the stability boundary in H0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Bracket {
+    /// Largest H0 found stable (m/N); `None` if H0 = 0 is already unstable.
+    pub stable_h0_m_per_n: Option<f64>,
+    /// Smallest H0 found unstable (m/N); `None` if none was found up to the search limit.
+    pub unstable_h0_m_per_n: Option<f64>,
+    /// Evaluations used.
+    pub evaluations: usize,
+}
+
+impl Bracket {
+    /// The boundary estimate: the bracket's midpoint (0 if H0 = 0 is unstable).
+    pub fn estimate_m_per_n(&self) -> Option<f64> {
+        match (self.stable_h0_m_per_n, self.unstable_h0_m_per_n) {
+            (Some(a), Some(b)) => Some(0.5 * (a + b)),
+            (None, Some(_)) => Some(0.0),
+            _ => None,
+        }
+    }
+}
+
+/// The actual stability boundary of the sampled loop in H0, from simulation verdicts and from
+/// the spectral radius at the frozen sliding state, with the conservatism of a certified H0.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StabilityBoundary {
+    /// The certified H0 compared (m/N).
+    pub certified_h0_m_per_n: f64,
+    /// Bracket from simulation verdicts (unstable = verdict `unstable`).
+    pub simulation: Bracket,
+    /// Bracket from ρ(monodromy) = 1 at the most restrictive freeze instant.
+    pub spectral: Bracket,
+    /// That freeze instant (s).
+    pub freeze_time_s: f64,
+    /// The spectral bracket at every freeze instant analysed, (t*, bracket).
+    pub spectral_per_freeze_time: Vec<(f64, Bracket)>,
+    /// Spectral radius at the two ends of the spectral bracket.
+    pub spectral_radius_at_bracket: [Option<f64>; 2],
+    /// certified H0 / simulation boundary estimate.
+    pub conservatism_simulation: Option<f64>,
+    /// certified H0 / spectral boundary estimate.
+    pub conservatism_spectral: Option<f64>,
+}
+
+fn bisect(
+    upper: f64,
+    opts: &BoundaryOptions,
+    mut unstable: impl FnMut(f64) -> Result<bool, SimError>,
+) -> Result<Bracket, SimError> {
+    let mut evals = 1;
+    if unstable(0.0)? {
+        return Ok(Bracket {
+            stable_h0_m_per_n: None,
+            unstable_h0_m_per_n: Some(0.0),
+            evaluations: evals,
+        });
+    }
+    let mut lo = 0.0;
+    let mut hi = upper;
+    let mut doublings = 0;
+    loop {
+        evals += 1;
+        if unstable(hi)? {
+            break;
+        }
+        lo = hi;
+        hi *= 2.0;
+        doublings += 1;
+        if doublings > opts.max_doublings {
+            return Ok(Bracket {
+                stable_h0_m_per_n: Some(lo),
+                unstable_h0_m_per_n: None,
+                evaluations: evals,
+            });
+        }
+    }
+    while hi - lo > opts.relative_tolerance * hi {
+        let mid = 0.5 * (lo + hi);
+        evals += 1;
+        if unstable(mid)? {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    Ok(Bracket {
+        stable_h0_m_per_n: Some(lo),
+        unstable_h0_m_per_n: Some(hi),
+        evaluations: evals,
+    })
+}
+
+/// Brackets the stability boundary in H0 by bisection over simulation verdicts (a run is
+/// unstable when its verdict is `unstable`; `inconclusive` counts as not unstable) and over
+/// ρ(monodromy) > 1, and compares a certified H0 with both.
+pub fn stability_boundary(
+    setup: &SimSetup,
+    certified_h0_m_per_n: f64,
+    opts: &BoundaryOptions,
+) -> Result<StabilityBoundary, SimError> {
+    if !(opts.initial_upper_m_per_n.is_finite() && opts.initial_upper_m_per_n > 0.0) {
+        return Err(SimError::InvalidH0(opts.initial_upper_m_per_n));
+    }
+    let simulation = bisect(opts.initial_upper_m_per_n, opts, |h0| {
+        Ok(super::simulate(setup, h0).verdict() == Verdict::Unstable)
+    })?;
+    let times: Vec<Option<f64>> = match opts.monodromy.freeze_time_s {
+        Some(t) => vec![Some(t)],
+        None => {
+            let [a, b] = commanded_contact_interval_s(setup)
+                .ok_or_else(|| SimError::Monodromy("the commanded path never penetrates the wall".into()))?;
+            let k = opts.freeze_points.max(1);
+            (0..k)
+                .map(|i| Some(a + (b - a) * (0.2 + 0.6 * if k == 1 { 0.5 } else { i as f64 / (k - 1) as f64 })))
+                .collect()
+        }
+    };
+    let mut per_point = Vec::new();
+    let mut worst: Option<(FrozenBase, Bracket)> = None;
+    for t in times {
+        let mo = MonodromyOptions {
+            freeze_time_s: t,
+            ..opts.monodromy
+        };
+        let base = frozen_base(setup, &mo)?;
+        let br = bisect(opts.initial_upper_m_per_n, opts, |h0| {
+            Ok(monodromy_from_base(setup, &base, h0, &mo)?.spectral_radius > 1.0)
+        })?;
+        per_point.push((base.t_freeze, br));
+        let key = |b: &Bracket| b.estimate_m_per_n().unwrap_or(f64::INFINITY);
+        if worst.as_ref().is_none_or(|(_, w)| key(&br) < key(w)) {
+            worst = Some((base, br));
+        }
+    }
+    // At least one freeze time was analysed (the list is never empty).
+    let (base, spectral) = worst.expect("at least one freeze time");
+    let rho = |h: Option<f64>| -> Option<f64> {
+        let mo = MonodromyOptions {
+            freeze_time_s: Some(base.t_freeze),
+            ..opts.monodromy
+        };
+        h.and_then(|h| monodromy_from_base(setup, &base, h, &mo).ok())
+            .map(|m| m.spectral_radius)
+    };
+    let spectral_radius_at_bracket = [rho(spectral.stable_h0_m_per_n), rho(spectral.unstable_h0_m_per_n)];
+    let ratio = |b: &Bracket| {
+        b.estimate_m_per_n()
+            .filter(|e| *e > 0.0)
+            .map(|e| certified_h0_m_per_n / e)
+    };
+    Ok(StabilityBoundary {
+        certified_h0_m_per_n,
+        conservatism_simulation: ratio(&simulation),
+        conservatism_spectral: ratio(&spectral),
+        simulation,
+        spectral,
+        freeze_time_s: base.t_freeze,
+        spectral_per_freeze_time: per_point,
+        spectral_radius_at_bracket,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::TaskSpace;
+    use crate::model::{gains, robot_json};
+    use crate::sim::{Compensator, SimOptions};
+    use nalgebra::Vector3;
+    use std::f64::consts::PI;
+    use std::path::Path;
+
+    /// The UMN arc with closed-form inverse kinematics (see tests/sim.rs).
+    struct Arc;
+    impl Commanded for Arc {
+        fn dof(&self) -> usize {
+            2
+        }
+        fn t_start_s(&self) -> f64 {
+            0.0
+        }
+        fn t_end_s(&self) -> f64 {
+            (PI / 3.0) * 0.565 / 0.42
+        }
+        fn eval(&self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) {
+            let (l1, l2, r) = (0.388f64, 0.398f64, 0.565f64);
+            let s = t.clamp(0.0, self.t_end_s());
+            let q2 = -((r * r - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)).acos();
+            q[0] = -PI / 6.0 + 0.42 / r * s - (l2 * q2.sin()).atan2(l1 + l2 * q2.cos());
+            q[1] = q2;
+            qd[0] = if (0.0..self.t_end_s()).contains(&t) {
+                0.42 / r
+            } else {
+                0.0
+            };
+            qd[1] = 0.0;
+            qdd[0] = 0.0;
+            qdd[1] = 0.0;
+        }
+    }
+
+    /// The monodromy matrix must predict what the exact nonlinear map does to a small
+    /// perturbation of the fixed point over many periods: Φ^K(z* + δ) − Φ^K(z*) ≈ A^K δ, and the
+    /// perturbation's growth per period tends to ρ(A).
+    #[test]
+    fn monodromy_predicts_the_nonlinear_perturbation_over_many_periods() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let rp = root.join("specs/umn/robot.json");
+        let chain = robot_json::load(&rp, &std::fs::read_to_string(&rp).unwrap()).unwrap();
+        let gp = root.join("specs/umn/gains.json");
+        let gains = gains::load_json(&gp, &std::fs::read_to_string(&gp).unwrap(), &chain).unwrap();
+        let env = Environment {
+            point_world_m: Vector3::new(0.53, 0.0, 0.0),
+            normal_world: Vector3::new(-1.0, 0.0, 0.0),
+            stiffness_n_per_m: 80_000.0,
+            damping_n_s_per_m: 0.0,
+            friction_coefficient: 0.4,
+            friction_velocity_scale_m_per_s: 1e-3,
+            contact_radius_m: 0.0,
+            surface_velocity_world_m_per_s: Vector3::zeros(),
+        };
+        let comp = Compensator::new(0.05, vec![vec![1.0, 0.0]]).unwrap();
+        let setup = SimSetup::new(
+            &chain,
+            &gains,
+            TaskSpace::PlanarXy,
+            &Arc,
+            env,
+            comp,
+            SimOptions::paper(0.0068, 0.0001, [0.0; 3]),
+        )
+        .unwrap();
+        let opts = MonodromyOptions::default();
+        let base = frozen_base(&setup, &opts).unwrap();
+        // (H0, initial relative size, first and last period of the growth measurement): long
+        // enough for the sub-dominant modes to fade; the perturbation stays far above the map's
+        // rounding noise (≈ 1e-12 relative) and small enough to stay linear while it grows.
+        for (h0, size, k1, k2) in [(0.0, 1e-6, 40, 80), (0.0003, 1e-9, 20, 40)] {
+            let mono = monodromy_from_base(&setup, &base, h0, &opts).unwrap();
+            let map = frozen_map(&setup, &base, h0);
+            let d = map.layout.dim();
+            let z = &mono.fixed_point;
+            let delta0: Vec<f64> = (0..d)
+                .map(|i| size * (1.0 + z[i].abs()) * ((i as f64 * 1.7).sin() + 0.3))
+                .collect();
+            let mut ws = LoopWs::new();
+            let mut zk: Vec<f64> = z.iter().zip(&delta0).map(|(a, b)| a + b).collect();
+            // The unperturbed orbit (z* is a fixed point only to the Newton tolerance).
+            let mut orbit = z.clone();
+            let mut lin = delta0.clone();
+            let mut next = vec![0.0; d];
+            let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let mut n1 = 0.0;
+            let mut worst: f64 = 0.0;
+            for k in 1..=k2 {
+                map.apply(&mut ws, &zk, &mut next);
+                zk.copy_from_slice(&next);
+                map.apply(&mut ws, &orbit, &mut next);
+                orbit.copy_from_slice(&next);
+                lin = (0..d)
+                    .map(|i| (0..d).map(|j| mono.matrix[i * d + j] * lin[j]).sum())
+                    .collect();
+                let nl: Vec<f64> = zk.iter().zip(&orbit).map(|(a, b)| a - b).collect();
+                let diff: Vec<f64> = nl.iter().zip(&lin).map(|(a, b)| a - b).collect();
+                worst = worst.max(norm(&diff) / norm(&lin));
+                if k == k1 {
+                    n1 = norm(&nl);
+                }
+                if k == k2 {
+                    let rate = (norm(&nl) / n1).powf(1.0 / (k2 - k1) as f64);
+                    println!(
+                        "H0 = {h0}: ρ = {:.4}, nonlinear growth per period {rate:.4}, max |Φ^k − A^k δ| / |A^k δ| = {worst:.2e}",
+                        mono.spectral_radius
+                    );
+                    assert!(
+                        (rate / mono.spectral_radius - 1.0).abs() < 0.05,
+                        "growth {rate} vs ρ {}",
+                        mono.spectral_radius
+                    );
+                }
+            }
+            assert!(worst < 1e-3, "H0 = {h0}: linear prediction error {worst}");
+        }
+    }
+}

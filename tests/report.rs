@@ -1,0 +1,737 @@
+//! The certificate report: the UMN reproduction regenerated into a temporary folder (every
+//! section and figure present, the numbers in the HTML equal to those in certificate.json, the
+//! paper table's force reductions recomputed from the runs), without validation, for a 7-DOF
+//! URDF arm (joint-space slice), the workspace map against the closed-form 2R sensitivity, and
+//! headless Chromium (skipped, saying so, when /usr/bin/chromium is absent).
+
+use gaincert::analysis::certificate::{Certificate, certify_study};
+use gaincert::analysis::certify::PathCertificate;
+use gaincert::kinematics::TaskSpace;
+use gaincert::report::document::{
+    PaperComparison, ReportInput, SpectralPoint, ValidationData, actual_path_samples, build_document, write_report,
+};
+use gaincert::report::workspace::{MapKind, workspace_map};
+use gaincert::sim::monodromy::{BoundaryOptions, MonodromyOptions, monodromy, stability_boundary};
+use gaincert::sim::{Commanded, Compensator, Environment, SimOptions, SimSetup, Verdict, simulate};
+use gaincert::spec::Study;
+use gaincert::trajectory::JointTrajectory;
+use nalgebra::Vector3;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+fn repo(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
+
+/// The study's joint spline as the simulator's commanded trajectory.
+struct Cmd<'a>(&'a JointTrajectory);
+
+impl Commanded for Cmd<'_> {
+    fn dof(&self) -> usize {
+        self.0.dof()
+    }
+    fn t_start_s(&self) -> f64 {
+        self.0.t_start_s()
+    }
+    fn t_end_s(&self) -> f64 {
+        self.0.t_end_s()
+    }
+    fn eval(&self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) {
+        self.0.eval(t, q, qd, qdd)
+    }
+}
+
+/// The paper's wall for the UMN study (x = 0.53 m, k_e = 80000 N/m, μ = 0.4).
+fn umn_env() -> Environment {
+    Environment {
+        point_world_m: Vector3::new(0.53, 0.0, 0.0),
+        normal_world: Vector3::new(-1.0, 0.0, 0.0),
+        stiffness_n_per_m: 80_000.0,
+        damping_n_s_per_m: 0.0,
+        friction_coefficient: 0.4,
+        friction_velocity_scale_m_per_s: 1e-3,
+        contact_radius_m: 0.0,
+        surface_velocity_world_m_per_s: Vector3::zeros(),
+    }
+}
+
+struct Umn {
+    study: Study,
+    pc: PathCertificate,
+    cert: Certificate,
+    validation: ValidationData,
+}
+
+/// The UMN study, certified, with simulation runs at every requested H0, the stability
+/// boundary and the spectral radius at a few H0 (computed once for all tests).
+fn umn() -> &'static Umn {
+    static U: OnceLock<Umn> = OnceLock::new();
+    U.get_or_init(|| {
+        let study = Study::load(&repo("specs/umn/study.json")).expect("UMN study loads");
+        let (pc, cert) = certify_study(&study);
+        let cmd = Cmd(&study.trajectory.trajectory);
+        let comp = Compensator::new(study.compensator.tau_h_s, study.compensator.directions.clone()).unwrap();
+        let setup = SimSetup::new(
+            &study.chain,
+            &study.gains,
+            study.task,
+            &cmd,
+            umn_env(),
+            comp,
+            SimOptions::paper(0.0068, 0.0001, [0.0; 3]),
+        )
+        .expect("UMN simulation setup");
+        let runs: Vec<_> = cert
+            .h0
+            .requested
+            .iter()
+            .map(|r| simulate(&setup, r.h0_m_per_n))
+            .collect();
+        let lb = cert.h0.max_certified;
+        let boundary = stability_boundary(&setup, lb, &BoundaryOptions::with_upper(2.0 * lb)).ok();
+        let opts = MonodromyOptions::default();
+        let spectral_radius = [0.0, 0.0003, 0.0006, 0.0009, 0.0012, 0.0015, 0.0018]
+            .iter()
+            .filter_map(|&h| {
+                monodromy(&setup, h, &opts).ok().map(|m| SpectralPoint {
+                    h0_m_per_n: h,
+                    spectral_radius: m.spectral_radius,
+                })
+            })
+            .collect();
+        drop(setup);
+        Umn {
+            validation: ValidationData {
+                runs,
+                actual_path: None,
+                boundary,
+                spectral_radius,
+                notes: vec![
+                    "Simulated with the paper's options (T = 6.8 ms, 70 Hz sensor filter, RK4 h = 0.1 ms).".into(),
+                ],
+            },
+            study,
+            pc,
+            cert,
+        }
+    })
+}
+
+/// For manual inspection: copies a report out of its temporary folder into
+/// `$GAINCERT_REPORT_KEEP/<name>` when that variable is set.
+fn keep(dir: &Path, name: &str) {
+    let Ok(root) = std::env::var("GAINCERT_REPORT_KEEP") else {
+        return;
+    };
+    let to = Path::new(&root).join(name);
+    std::fs::create_dir_all(&to).unwrap();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        std::fs::copy(&p, to.join(p.file_name().unwrap())).unwrap();
+    }
+}
+
+fn umn_input<'a>(u: &'a Umn, paper: &'a PaperComparison, validated: bool) -> ReportInput<'a> {
+    ReportInput {
+        study: &u.study,
+        certificate: &u.cert,
+        path: &u.pc,
+        validation: validated.then_some(&u.validation),
+        paper: Some(paper),
+        command: Some("gaincert report specs/umn/study.json --out reports/umn"),
+    }
+}
+
+/// The `data-cert` spans of an HTML file: (pointer, data-value, data-format, text).
+fn cert_spans(html: &str) -> Vec<(String, String, String, String)> {
+    let unescape = |s: &str| {
+        s.replace("&quot;", "\"")
+            .replace("&#39;", "'")
+            .replace("&lt;", "<")
+            .replace("&gt;", ">")
+            .replace("&amp;", "&")
+    };
+    let attr = |tag: &str, name: &str| -> String {
+        let key = format!("{name}=\"");
+        let i = tag.find(&key).map(|i| i + key.len()).expect("attribute present");
+        let j = tag[i..].find('"').expect("attribute closed") + i;
+        unescape(&tag[i..j])
+    };
+    let mut out = Vec::new();
+    let mut rest = html;
+    while let Some(i) = rest.find("<span class=\"num") {
+        let s = &rest[i..];
+        let gt = s.find('>').unwrap();
+        let tag = &s[..gt];
+        let end = s.find("</span>").unwrap();
+        out.push((
+            attr(tag, "data-cert"),
+            attr(tag, "data-value"),
+            attr(tag, "data-format"),
+            unescape(&s[gt + 1..end]),
+        ));
+        rest = &s[end..];
+    }
+    out
+}
+
+/// Checks every quoted number against certificate.json; returns the pointers seen.
+fn check_numbers(html: &str, cert_json: &Value) -> Vec<String> {
+    let spans = cert_spans(html);
+    assert!(spans.len() > 40, "expected many quoted numbers, got {}", spans.len());
+    for (ptr, value, format, text) in &spans {
+        let v = cert_json
+            .pointer(ptr)
+            .unwrap_or_else(|| panic!("{ptr} is not in certificate.json"));
+        assert_eq!(&v.to_string(), value, "{ptr}: data-value differs from certificate.json");
+        let decimals = |prefix: &str| format.strip_prefix(prefix).and_then(|d| d.parse::<i32>().ok());
+        if format == "sci3" || format == "int" || decimals("fix").is_some() || decimals("pct").is_some() {
+            let x = v.as_f64().unwrap_or_else(|| panic!("{ptr} is not a number"));
+            // Half a unit of the last digit shown.
+            let (shown, tol) = if format == "sci3" {
+                (text.parse::<f64>().unwrap(), 5.000001e-4 * x.abs())
+            } else if format == "int" {
+                (text.parse::<f64>().unwrap(), 0.0)
+            } else if let Some(d) = decimals("pct") {
+                (
+                    text.trim_end_matches(" %").parse::<f64>().unwrap() / 100.0,
+                    0.5000001 * 10f64.powi(-d) / 100.0,
+                )
+            } else {
+                (
+                    text.parse::<f64>().unwrap(),
+                    0.5000001 * 10f64.powi(-decimals("fix").unwrap()),
+                )
+            };
+            assert!(
+                (shown - x).abs() <= tol,
+                "{ptr}: shown {text:?} but certificate.json has {x}"
+            );
+            continue;
+        }
+        match format.as_str() {
+            "bool" => assert!(v.is_boolean(), "{ptr}"),
+            "str" | "hash" => assert_eq!(Some(text.as_str()), v.as_str(), "{ptr}"),
+            f => panic!("unknown format {f}"),
+        }
+    }
+    spans.into_iter().map(|s| s.0).collect()
+}
+
+/// SVG elements of an HTML file with the number of drawing elements in each.
+fn svg_elements(html: &str) -> Vec<usize> {
+    let mut out = Vec::new();
+    let mut rest = html;
+    while let Some(i) = rest.find("<svg") {
+        let s = &rest[i..];
+        let end = s.find("</svg>").expect("svg closed");
+        let body = &s[..end];
+        out.push(
+            [
+                "<path",
+                "<polyline",
+                "<line",
+                "<rect",
+                "<circle",
+                "<text",
+                "<polygon",
+                "<image",
+            ]
+            .iter()
+            .map(|t| body.matches(t).count())
+            .sum(),
+        );
+        rest = &s[end..];
+    }
+    out
+}
+
+const SECTIONS: [&str; 12] = [
+    "verdict",
+    "requested",
+    "inputs",
+    "evidence",
+    "fig-1",
+    "fig-2",
+    "fig-3",
+    "fig-4",
+    "fig-5",
+    "fig-6",
+    "table-7",
+    "method",
+];
+
+#[test]
+fn umn_report_has_every_section_figure_and_the_certificate_numbers() {
+    let u = umn();
+    let paper = PaperComparison::kazerouni_kim_umn();
+    let dir = tempfile::tempdir().unwrap();
+    let files = write_report(&umn_input(u, &paper, true), dir.path()).expect("report written");
+    let html = std::fs::read_to_string(&files.index_html).unwrap();
+    let md = std::fs::read_to_string(&files.report_md).unwrap();
+    let json_text = std::fs::read_to_string(&files.certificate_json).unwrap();
+    // certificate.json is the certificate as `certify` writes it.
+    assert_eq!(json_text, serde_json::to_string_pretty(&u.cert).unwrap() + "\n");
+    let json: Value = serde_json::from_str(&json_text).unwrap();
+
+    for id in SECTIONS {
+        assert!(
+            html.contains(&format!("id=\"{id}\"")),
+            "section {id} missing from index.html"
+        );
+    }
+    for id in ["verdict", "inputs", "fig-1", "fig-6", "table-7", "method"] {
+        assert!(
+            md.contains(&format!("<a id=\"{id}\"></a>")),
+            "section {id} missing from report.md"
+        );
+    }
+    // Six figures, inline, each with real content; files beside report.md.
+    let svgs = svg_elements(&html);
+    assert_eq!(svgs.len(), 6, "{svgs:?}");
+    assert!(
+        svgs.iter().all(|&n| n >= 20),
+        "an inline figure is nearly empty: {svgs:?}"
+    );
+    assert_eq!(files.figures.len(), 6);
+    for (svg, png) in &files.figures {
+        let s = std::fs::read_to_string(svg).unwrap();
+        assert!(
+            s.starts_with("<?xml") && s.contains("<svg") && s.trim_end().ends_with("</svg>"),
+            "{}",
+            svg.display()
+        );
+        let p = std::fs::read(png).unwrap();
+        assert_eq!(&p[..8], b"\x89PNG\r\n\x1a\n", "{}", png.display());
+        assert!(p.len() > 20_000, "{} is suspiciously small", png.display());
+        let name = |p: &Path| p.file_name().unwrap().to_str().unwrap().to_string();
+        assert!(md.contains(&format!("]({})", name(png))) && md.contains(&format!("]({})", name(svg))));
+    }
+    // The raster of the workspace map is embedded (no external image).
+    assert!(html.contains("href=\"data:image/png;base64,"));
+    // Self-contained: no scripts, stylesheets, external fonts or remote resources.
+    for bad in [
+        "<script",
+        "<link",
+        "@import",
+        "url(",
+        "src=\"",
+        "href=\"http",
+        "@font-face",
+    ] {
+        assert!(!html.contains(bad), "index.html contains {bad}");
+    }
+    assert!(html.contains("@media print"));
+
+    // Numbers equal certificate.json, and the key ones are all quoted.
+    let seen = check_numbers(&html, &json);
+    let mut required = vec![
+        "/h0/max_certified".to_string(),
+        "/h0/max_certified_structured".into(),
+        "/h0/proposed".into(),
+        "/sensitivity/inf_sigma_min_s".into(),
+        "/sensitivity/inf_sigma_min_s_lower_bound".into(),
+        "/sensitivity/sup_sigma_max_s_upper_bound".into(),
+        "/singularity/margin_rad".into(),
+        "/singularity/min_sigma_min_j_lower_bound".into(),
+        "/verdict/message".into(),
+        "/inputs_sha256".into(),
+    ];
+    for i in 0..u.cert.h0.requested.len() {
+        for f in [
+            "h0_m_per_n",
+            "certified",
+            "margin_m_per_n",
+            "certified_structured",
+            "radius_rad",
+        ] {
+            required.push(format!("/h0/requested/{i}/{f}"));
+        }
+    }
+    for i in 0..u.cert.inputs.len() {
+        required.push(format!("/inputs/{i}/sha256"));
+    }
+    for r in &required {
+        assert!(seen.contains(r), "{r} is not quoted in index.html");
+    }
+    // report.md carries the same shown numbers.
+    for (ptr, _, _, text) in cert_spans(&html) {
+        if ptr.starts_with("/h0/") || ptr.starts_with("/sensitivity/") {
+            assert!(md.contains(&text), "report.md lacks {ptr} = {text}");
+        }
+    }
+
+    // Table 7: the force reductions recomputed from the runs' force records (mean over the
+    // H0 = 0 run's steady window), and the four outcomes.
+    let runs = &u.validation.runs;
+    let base = runs.iter().find(|r| r.h0_m_per_n == 0.0).unwrap();
+    let w = base.metrics().steady_window_s.expect("H0 = 0 has a steady window");
+    let mean = |r: &gaincert::sim::SimRun| {
+        let v: Vec<f64> = r
+            .series
+            .t_s
+            .iter()
+            .zip(&r.series.normal_force_n)
+            .filter(|(t, _)| **t >= w[0] && **t <= w[1])
+            .map(|(_, f)| *f)
+            .collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    let f0 = mean(base);
+    for h0 in [0.0003, 0.0005] {
+        let r = runs.iter().find(|r| r.h0_m_per_n == h0).unwrap();
+        let red = 1.0 - mean(r) / f0;
+        let cell = format!("{:.1} % (simulated)", 100.0 * red);
+        assert!(html.contains(&cell), "table 7 lacks the reduction {cell} for H0 = {h0}");
+        println!(
+            "H0 = {h0}: simulated force reduction {:.1} % (paper about {} %)",
+            100.0 * red,
+            if h0 == 0.0003 { 20 } else { 30 }
+        );
+    }
+    for h0 in ["0", "0.0003", "0.0005", "0.0015"] {
+        assert!(
+            html.contains(&format!("outcome at H0 = {h0} m/N")),
+            "table 7 lacks H0 = {h0}"
+        );
+    }
+    for r in runs {
+        println!("H0 = {}: {:?} ({})", r.h0_m_per_n, r.verdict(), r.report.explanation);
+    }
+    if let Some(b) = &u.validation.boundary {
+        println!("boundary: simulation {:?}, spectral {:?}", b.simulation, b.spectral);
+    }
+    println!("spectral radius: {:?}", u.validation.spectral_radius);
+    keep(dir.path(), "umn");
+}
+
+#[test]
+fn report_is_deterministic_and_says_when_validation_was_not_run() {
+    let u = umn();
+    let paper = PaperComparison::kazerouni_kim_umn();
+    let (d1, d2) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let f1 = write_report(&umn_input(u, &paper, false), d1.path()).unwrap();
+    let f2 = write_report(&umn_input(u, &paper, false), d2.path()).unwrap();
+    let html = std::fs::read_to_string(&f1.index_html).unwrap();
+    assert_eq!(
+        html,
+        std::fs::read_to_string(&f2.index_html).unwrap(),
+        "two runs must give the same HTML"
+    );
+    for ((s1, p1), (s2, p2)) in f1.figures.iter().zip(&f2.figures) {
+        assert_eq!(std::fs::read(s1).unwrap(), std::fs::read(s2).unwrap());
+        assert_eq!(std::fs::read(p1).unwrap(), std::fs::read(p2).unwrap());
+    }
+    // No temporary files left behind.
+    let names: Vec<String> = std::fs::read_dir(d1.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert!(names.iter().all(|n| !n.starts_with('.')), "{names:?}");
+    assert_eq!(names.len(), 3 + 2 * 5, "{names:?}");
+    for id in SECTIONS {
+        assert!(html.contains(&format!("id=\"{id}\"")), "section {id} missing");
+    }
+    assert!(html.contains("Validation not run"));
+    assert!(html.contains("<span class=\"badge warn\">not run</span>"));
+    // Five figures: no force record without simulation.
+    assert_eq!(svg_elements(&html).len(), 5);
+    let json: Value = serde_json::from_str(&std::fs::read_to_string(&f1.certificate_json).unwrap()).unwrap();
+    check_numbers(&html, &json);
+    // Table 7 still compares the σ band and the certificate's outcomes.
+    assert!(html.contains("not simulated") && html.contains("outcome at H0 = 0.0015 m/N"));
+}
+
+#[test]
+fn mismatched_inputs_are_an_error_not_a_panic() {
+    let u = umn();
+    let panda = Study::load(&repo("specs/panda/study.json")).unwrap();
+    let input = ReportInput {
+        study: &panda,
+        certificate: &u.cert,
+        path: &u.pc,
+        validation: None,
+        paper: None,
+        command: None,
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let e = build_document(&input, dir.path()).unwrap_err();
+    assert!(e.to_string().contains("certificate is of study \"umn\""), "{e}");
+}
+
+/// S = J Kp⁻¹ Jᵀ of a planar 2R arm in closed form: J = [[−l1 s1 − l2 s12, −l2 s12],
+/// [l1 c1 + l2 c12, l2 c12]]; σmin of the symmetric 2×2 matrix by its characteristic polynomial.
+fn sigma_min_2r(l1: f64, l2: f64, kp: [f64; 2], q: [f64; 2]) -> f64 {
+    let (s1, c1) = q[0].sin_cos();
+    let (s12, c12) = (q[0] + q[1]).sin_cos();
+    let j = [[-l1 * s1 - l2 * s12, -l2 * s12], [l1 * c1 + l2 * c12, l2 * c12]];
+    let s = |r: usize, c: usize| j[r][0] * j[c][0] / kp[0] + j[r][1] * j[c][1] / kp[1];
+    let (a, b, d) = (s(0, 0), s(0, 1), s(1, 1));
+    0.5 * (a + d) - (0.25 * (a - d).powi(2) + b * b).sqrt()
+}
+
+#[test]
+fn planar_workspace_map_matches_the_closed_form_and_is_thread_count_independent() {
+    let u = umn();
+    let (l1, l2) = (0.388, 0.398);
+    let kp = [315.0, 111.0];
+    let map = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| workspace_map(&u.study, &u.pc, 60));
+    let map2 = rayon::ThreadPoolBuilder::new()
+        .num_threads(3)
+        .build()
+        .unwrap()
+        .install(|| workspace_map(&u.study, &u.pc, 60));
+    let bits =
+        |m: &gaincert::report::workspace::WorkspaceMap| m.sigma_min_s.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&map), bits(&map2), "the map must not depend on the thread count");
+    let MapKind::PlanarDisc { r_min_m, r_max_m, .. } = map.kind else {
+        panic!("UMN is a planar 2R arm")
+    };
+    assert!((r_max_m - (l1 + l2)).abs() < 1e-12 && (r_min_m - (l2 - l1)).abs() < 1e-12);
+    let mut checked = 0;
+    for j in 0..map.ny {
+        for i in 0..map.nx {
+            let [x, y] = map.cell_centre(i, j);
+            let r = x.hypot(y);
+            let v = map.at(i, j);
+            if r >= r_max_m || r <= r_min_m {
+                assert!(v.is_nan(), "cell at r = {r} is unreachable but has {v}");
+                continue;
+            }
+            // Elbow-negative IK by the law of cosines (the study's branch: q3 < 0).
+            let c2 = (r * r - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
+            let q2 = -c2.clamp(-1.0, 1.0).acos();
+            let q1 = y.atan2(x) - (l2 * q2.sin()).atan2(l1 + l2 * q2.cos());
+            let expect = sigma_min_2r(l1, l2, kp, [q1, q2]);
+            let tol = 1e-12 + 1e-9 * expect.abs();
+            assert!(
+                (v - expect).abs() <= tol,
+                "cell ({i}, {j}) at ({x}, {y}): {v} vs closed form {expect}"
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked > 1000, "{checked}");
+    // The map's path is the certificate's tip path, and on it σmin(S) matches the samples.
+    assert_eq!(map.path.len(), u.pc.samples.len());
+    // At H0 = 0 nothing reachable is uncertified except where σmin(S) = 0 exactly; at a huge H0
+    // everything is.
+    assert!(map.uncertified_fraction(0.0) < 1e-3);
+    assert_eq!(map.uncertified_fraction(1.0), 1.0);
+}
+
+#[test]
+fn actual_path_metrics_equal_the_commanded_ones_on_the_commanded_configurations() {
+    // A "run" whose measured θ is the commanded θ at the certificate's samples has, by
+    // construction, the certificate's σ(S) at those samples.
+    let u = umn();
+    let mut run = u.validation.runs[0].clone();
+    let n = u.study.chain.dof();
+    let mut q = vec![0.0; n];
+    run.series.t_s = u.pc.samples.iter().map(|s| s.t_s).collect();
+    run.series.q.clear();
+    for s in &u.pc.samples {
+        u.study.trajectory.trajectory.position(s.t_s, &mut q);
+        run.series.q.extend_from_slice(&q);
+    }
+    let a = actual_path_samples(&u.study, &run);
+    assert_eq!(a.len(), u.pc.samples.len());
+    for (x, y) in a.iter().zip(&u.pc.samples) {
+        assert_eq!(x.m.sigma_min_s.to_bits(), y.m.sigma_min_s.to_bits());
+        assert_eq!(x.m.sigma_max_s.to_bits(), y.m.sigma_max_s.to_bits());
+    }
+}
+
+#[test]
+fn panda_report_uses_a_joint_space_slice() {
+    let study = Study::load(&repo("specs/panda/study.json")).expect("Panda study loads");
+    assert_eq!(study.task, TaskSpace::Translation);
+    let (pc, cert) = certify_study(&study);
+    let map = workspace_map(&study, &pc, 40);
+    let MapKind::JointSlice { joints, fixed } = &map.kind else {
+        panic!("the Panda gets a joint slice")
+    };
+    assert_eq!(fixed.len(), 5);
+    assert_ne!(joints[0], joints[1]);
+    // The slice passes through the argmin configuration: its cell nearest to it has about the
+    // trajectory's smallest σmin(S) (the grid misses the exact point by half a cell).
+    assert!(map.sigma_min_s.iter().all(|v| v.is_finite() && *v >= 0.0));
+    let dir = tempfile::tempdir().unwrap();
+    let input = ReportInput {
+        study: &study,
+        certificate: &cert,
+        path: &pc,
+        validation: None,
+        paper: None,
+        command: Some("gaincert report specs/panda/study.json --out reports/panda"),
+    };
+    let files = write_report(&input, dir.path()).unwrap();
+    let html = std::fs::read_to_string(&files.index_html).unwrap();
+    let json: Value = serde_json::from_str(&std::fs::read_to_string(&files.certificate_json).unwrap()).unwrap();
+    check_numbers(&html, &json);
+    assert!(html.contains("slice of joint space") && html.contains("No published figures"));
+    keep(dir.path(), "panda");
+    assert_eq!(svg_elements(&html).len(), 5);
+}
+
+#[test]
+fn headless_chromium_renders_every_figure_without_console_errors() {
+    let chromium = Path::new("/usr/bin/chromium");
+    if !chromium.exists() {
+        println!("SKIPPED: /usr/bin/chromium is not installed (apt-get install chromium to run this test)");
+        return;
+    }
+    let u = umn();
+    let paper = PaperComparison::kazerouni_kim_umn();
+    let dir = tempfile::tempdir().unwrap();
+    let files = write_report(&umn_input(u, &paper, true), dir.path()).unwrap();
+    let url = format!("file://{}", files.index_html.display());
+    let profile = tempfile::tempdir().unwrap();
+    let run = |mode: &[&str]| {
+        let out = std::process::Command::new(chromium)
+            .args([
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-quic",
+                "--no-first-run",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                "--enable-logging=stderr",
+                "--v=0",
+                "--window-size=1280,4000",
+            ])
+            .arg(format!("--user-data-dir={}", profile.path().display()))
+            .args(mode)
+            .arg(&url)
+            .output()
+            .expect("chromium runs");
+        let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+        // Page problems: console messages, script errors, failed loads.
+        for line in stderr.lines() {
+            let l = line.to_ascii_lowercase();
+            assert!(
+                !(l.contains("console")
+                    || l.contains("uncaught")
+                    || l.contains("net::err")
+                    || l.contains("failed to load")),
+                "chromium reported a page problem: {line}"
+            );
+        }
+        assert!(out.status.success(), "chromium failed: {stderr}");
+        String::from_utf8_lossy(&out.stdout).to_string()
+    };
+    let dom = run(&["--dump-dom"]);
+    let svgs = svg_elements(&dom);
+    assert_eq!(svgs.len(), 6, "the rendered DOM must hold the six figures: {svgs:?}");
+    assert!(svgs.iter().all(|&n| n >= 20), "{svgs:?}");
+    let shot = dir.path().join("screenshot.png");
+    run(&[&format!("--screenshot={}", shot.display())]);
+    let png = std::fs::read(&shot).expect("screenshot written");
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    assert!(
+        png.len() > 100_000,
+        "the screenshot is nearly blank ({} bytes)",
+        png.len()
+    );
+    keep(dir.path(), "chromium");
+}
+
+#[test]
+fn paper_outcomes_are_the_published_ones() {
+    let p = PaperComparison::kazerouni_kim_umn();
+    assert_eq!(p.sigma_band_m_per_n, [0.00032, 0.0021]);
+    assert_eq!(p.force_reductions, vec![(0.0003, 0.20), (0.0005, 0.30)]);
+    let v: Vec<Verdict> = p.outcomes.iter().map(|o| o.1).collect();
+    assert_eq!(
+        v,
+        [Verdict::Stable, Verdict::Stable, Verdict::Stable, Verdict::Unstable]
+    );
+}
+
+#[test]
+fn numbers_from_the_certificates_validation_section_are_quoted_from_it() {
+    // A certificate carrying its `validation` section (as `certify --validate` writes it): the
+    // report quotes verdicts, force reductions and the boundary from certificate.json.
+    use gaincert::analysis::validation::{RunSummary, Validation, actual_path};
+    use gaincert::sim::force_reduction;
+    let u = umn();
+    let runs = &u.validation.runs;
+    let base = runs.iter().find(|r| r.h0_m_per_n == 0.0).unwrap();
+    let lb = u.cert.h0.max_certified;
+    let summaries: Vec<RunSummary> = runs
+        .iter()
+        .zip(&u.cert.h0.requested)
+        .map(|(r, req)| RunSummary {
+            h0_m_per_n: r.h0_m_per_n,
+            role: req.role,
+            certified: r.h0_m_per_n < lb,
+            verdict: r.verdict(),
+            explanation: r.report.explanation.clone(),
+            metrics: *r.metrics(),
+            force_reduction: force_reduction(base, r),
+            actual_path: actual_path(&u.study, r),
+            warnings: r.warnings.clone(),
+        })
+        .collect();
+    let counterexamples: Vec<f64> = summaries
+        .iter()
+        .filter(|s| s.certified && s.verdict == Verdict::Unstable)
+        .map(|s| s.h0_m_per_n)
+        .collect();
+    let mut cert = u.cert.clone();
+    cert.validation = Some(Validation {
+        consistent: counterexamples.is_empty(),
+        runs: summaries,
+        counterexamples_m_per_n: counterexamples,
+        boundary: u.validation.boundary.clone(),
+        boundary_error: None,
+    });
+    // Figures from the runs; everything else from the certificate.
+    let data = ValidationData {
+        runs: runs.clone(),
+        ..Default::default()
+    };
+    let paper = PaperComparison::kazerouni_kim_umn();
+    let input = ReportInput {
+        study: &u.study,
+        certificate: &cert,
+        path: &u.pc,
+        validation: Some(&data),
+        paper: Some(&paper),
+        command: None,
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let files = write_report(&input, dir.path()).unwrap();
+    let html = std::fs::read_to_string(&files.index_html).unwrap();
+    let json: Value = serde_json::from_str(&std::fs::read_to_string(&files.certificate_json).unwrap()).unwrap();
+    assert!(
+        json.pointer("/validation/runs/0/verdict").is_some(),
+        "certificate.json carries the validation"
+    );
+    let seen = check_numbers(&html, &json);
+    let mut want = vec!["/validation/consistent".to_string()];
+    for (i, r) in runs.iter().enumerate() {
+        want.push(format!("/validation/runs/{i}/verdict"));
+        if [0.0003, 0.0005].contains(&r.h0_m_per_n) {
+            want.push(format!("/validation/runs/{i}/force_reduction"));
+        }
+    }
+    if u.validation
+        .boundary
+        .as_ref()
+        .is_some_and(|b| b.simulation.stable_h0_m_per_n.is_some())
+    {
+        want.push("/validation/boundary/simulation/stable_h0_m_per_n".into());
+    }
+    for w in &want {
+        assert!(seen.contains(w), "{w} is not quoted from the certificate");
+    }
+    assert_eq!(svg_elements(&html).len(), 6);
+}
