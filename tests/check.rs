@@ -803,12 +803,11 @@ fn the_controller_is_chosen_by_name() {
 }
 
 #[test]
-fn command_line_values_and_unavailable_validation_are_bad_input() {
+fn command_line_values_are_bad_input() {
     for (args, needle) in [
         (vec!["--margin=-1"], "--margin"),
         (vec!["--h0", "NaN"], "--h0"),
         (vec!["--min-singular-margin=-0.1"], "--min-singular-margin"),
-        (vec!["--validate"], "closed-loop validation is not available yet"),
     ] {
         let o = check(&[&["--study", STUDY, "--gains", PASSING][..], &args[..]].concat());
         assert_eq!(code(&o), Some(2), "{args:?}");
@@ -837,4 +836,48 @@ fn command_line_values_and_unavailable_validation_are_bad_input() {
         b["trajectories"][0]["certificate"]["h0"]
     );
     assert_eq!(a["gains"]["format"], "gaincert_json");
+}
+
+/// `--validate` adds the closed-loop check on the main trajectory. With the paper's gains the
+/// certified H0 = 0.0003 m/N is unstable in the sampled-data simulation (the README's
+/// reproduction table), so the check must fail there although eq. 19 passes; an H0 well below
+/// the simulated boundary (about 1e-4 m/N) passes both.
+#[test]
+fn validation_adds_a_closed_loop_check_that_can_fail_a_certified_gain() {
+    let o = check(&["--study", STUDY, "--gains", PASSING, "--validate", "--format", "json"]);
+    assert_eq!(code(&o), Some(1), "{}", stderr(&o));
+    let v = json(&o);
+    let checks = v["trajectories"][0]["checks"].as_array().unwrap();
+    let by_id = |id: &str| {
+        checks
+            .iter()
+            .find(|c| c["id"] == id)
+            .unwrap_or_else(|| panic!("no {id}"))
+    };
+    assert_eq!(by_id("h0_certified")["passed"], true);
+    assert_eq!(by_id("closed_loop")["passed"], false);
+    assert!(by_id("closed_loop")["message"].as_str().unwrap().contains("unstable"));
+    assert!(by_id("closed_loop")["value"].as_f64().unwrap() > 0.0);
+    let o = check(&["--study", STUDY, "--gains", PASSING, "--validate", "--h0", "0.00005"]);
+    assert_eq!(code(&o), Some(0), "{}\n{}", stdout(&o), stderr(&o));
+    assert!(stdout(&o).contains("PASS  closed_loop"), "{}", stdout(&o));
+    // A study without a contact environment cannot be validated: bad input.
+    let d = tmp();
+    for f in ["robot.json", "gains.json", "controllers.yaml"] {
+        std::fs::copy(Path::new("specs/umn").join(f), d.path().join(f)).unwrap();
+    }
+    let mut study: Value = serde_json::from_str(&std::fs::read_to_string(STUDY).unwrap()).unwrap();
+    study.as_object_mut().unwrap().remove("environment");
+    let sp = d.path().join("study.json");
+    std::fs::write(&sp, serde_json::to_string(&study).unwrap()).unwrap();
+    let g = d.path().join("controllers.yaml");
+    let o = check(&[
+        "--study",
+        sp.to_str().unwrap(),
+        "--gains",
+        g.to_str().unwrap(),
+        "--validate",
+    ]);
+    assert_eq!(code(&o), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("environment"), "{}", stderr(&o));
 }

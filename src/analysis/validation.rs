@@ -139,6 +139,83 @@ pub fn actual_path(study: &Study, run: &SimRun) -> ActualPath {
     out
 }
 
+/// Simulates every (H0, role) job in parallel (results in job order, identical for any thread
+/// count); `certified_below` is the largest certified H0 (a run is certified if H0 is below it).
+/// Force reductions are against the job with H0 = 0, so callers add one if they want them.
+fn run_jobs(
+    study: &Study,
+    setup: &SimSetup,
+    jobs: &[(f64, &'static str)],
+    certified_below: f64,
+) -> (Vec<RunSummary>, Vec<SimRun>) {
+    let runs: Vec<SimRun> = jobs.par_iter().map(|&(h, _)| simulate(setup, h)).collect();
+    let base = runs.iter().zip(jobs).find(|(_, (h, _))| *h == 0.0).map(|(r, _)| r);
+    let summaries = runs
+        .iter()
+        .zip(jobs)
+        .map(|(r, &(h, role))| RunSummary {
+            h0_m_per_n: h,
+            role,
+            certified: h < certified_below,
+            verdict: r.report.verdict,
+            explanation: r.report.explanation.clone(),
+            metrics: r.report.metrics,
+            force_reduction: base.and_then(|b| force_reduction(b, r)),
+            actual_path: actual_path(study, r),
+            warnings: r.warnings.clone(),
+        })
+        .collect();
+    (summaries, runs)
+}
+
+/// Simulations of a study for a list of H0 (`gaincert simulate --h0 H…`).
+#[derive(Debug, Clone, Serialize)]
+pub struct H0Sweep {
+    /// The requested runs in order, then an H0 = 0 `baseline` run if 0 was not requested.
+    pub runs: Vec<RunSummary>,
+    /// Largest H0 certified by eq. (19) on the commanded trajectory (m/N).
+    pub max_certified_h0_m_per_n: f64,
+    /// The actual stability boundary, if requested.
+    pub boundary: Option<StabilityBoundary>,
+    /// Why the requested boundary is missing.
+    pub boundary_error: Option<String>,
+}
+
+/// Simulates `h0s_m_per_n` (each ≥ 0, finite) in parallel with an H0 = 0 baseline for the force
+/// reductions, and the stability boundary if `with_boundary`.
+pub fn sweep_h0(
+    study: &Study,
+    cert: &Certificate,
+    h0s_m_per_n: &[f64],
+    with_boundary: bool,
+) -> Result<(H0Sweep, Vec<SimRun>), InputError> {
+    let setup = sim_setup(study)?;
+    let lb = cert.h0.max_certified;
+    let mut jobs: Vec<(f64, &'static str)> = h0s_m_per_n.iter().map(|&h| (h, "requested")).collect();
+    if !jobs.iter().any(|(h, _)| *h == 0.0) {
+        jobs.push((0.0, "baseline"));
+    }
+    let (summaries, runs) = run_jobs(study, &setup, &jobs, lb);
+    let (boundary, boundary_error) = if with_boundary {
+        let upper = h0s_m_per_n.iter().copied().fold(lb, f64::max).max(1e-6);
+        match stability_boundary(&setup, lb, &BoundaryOptions::with_upper(upper)) {
+            Ok(b) => (Some(b), None),
+            Err(e) => (None, Some(e.to_string())),
+        }
+    } else {
+        (None, None)
+    };
+    Ok((
+        H0Sweep {
+            runs: summaries,
+            max_certified_h0_m_per_n: lb,
+            boundary,
+            boundary_error,
+        },
+        runs,
+    ))
+}
+
 /// Runs the validation of a certificate; returns the section and the runs (for reports).
 pub fn validate(study: &Study, cert: &Certificate) -> Result<(Validation, Vec<SimRun>), InputError> {
     let setup = sim_setup(study)?;
@@ -151,23 +228,7 @@ pub fn validate(study: &Study, cert: &Certificate) -> Result<(Validation, Vec<Si
     if !jobs.iter().any(|(h, _)| *h == 0.0) {
         jobs.push((0.0, "baseline"));
     }
-    let runs: Vec<SimRun> = jobs.par_iter().map(|&(h, _)| simulate(&setup, h)).collect();
-    let base = runs.iter().zip(&jobs).find(|(_, (h, _))| *h == 0.0).map(|(r, _)| r);
-    let summaries: Vec<RunSummary> = runs
-        .iter()
-        .zip(&jobs)
-        .map(|(r, &(h, role))| RunSummary {
-            h0_m_per_n: h,
-            role,
-            certified: h < lb,
-            verdict: r.report.verdict,
-            explanation: r.report.explanation.clone(),
-            metrics: r.report.metrics,
-            force_reduction: base.and_then(|b| force_reduction(b, r)),
-            actual_path: actual_path(study, r),
-            warnings: r.warnings.clone(),
-        })
-        .collect();
+    let (summaries, runs) = run_jobs(study, &setup, &jobs, lb);
     let counterexamples: Vec<f64> = summaries
         .iter()
         .filter(|s| s.certified && s.verdict == Verdict::Unstable)

@@ -46,6 +46,9 @@ pub const SINGULAR_MARGIN: &str = "singular_margin";
 pub const BASELINE_H0: &str = "baseline_h0";
 /// Check id: the singular margin did not fall too far against the baseline.
 pub const BASELINE_SINGULAR_MARGIN: &str = "baseline_singular_margin";
+/// Check id: the closed-loop simulation at the requested H0 is stable (`--validate`; the study's
+/// main trajectory, which is the one the simulation runs).
+pub const CLOSED_LOOP: &str = "closed_loop";
 
 /// What to check.
 #[derive(Debug, Clone, Default)]
@@ -58,7 +61,7 @@ pub struct CheckOptions {
     pub structured: bool,
     /// Singular-margin threshold (rad); the study's `certificate.singular_distance_rad` when `None`.
     pub min_singular_margin_rad: Option<f64>,
-    /// Closed-loop validation by simulation (not available yet: an error).
+    /// Closed-loop validation by simulation of the main trajectory at the requested H0.
     pub validate: bool,
     /// A baseline to compare against.
     pub baseline: Option<Baseline>,
@@ -209,14 +212,6 @@ pub struct CheckReport {
 /// margin, baseline). The gain file must have been loaded for this study's chain.
 pub fn run(mut study: Study, gf: &GainFile, opts: &CheckOptions) -> Result<CheckReport, InputError> {
     opts.validate_values()?;
-    if opts.validate {
-        // The simulation library has no study-level validation entry point yet.
-        return Err(InputError::new(
-            "--validate",
-            None,
-            "closed-loop validation is not available yet; run the check without --validate",
-        ));
-    }
     let dof = study.chain.dof();
     if gf.gains.kp_nm_per_rad.len() != dof {
         return Err(InputError::new(
@@ -260,6 +255,14 @@ pub fn run(mut study: Study, gf: &GainFile, opts: &CheckOptions) -> Result<Check
         .map(|(_, t)| certify_trajectory(&study, t).1)
         .collect();
 
+    // The simulation runs the study's main trajectory (the first) with the proposed gains.
+    let closed_loop = if opts.validate {
+        let (sweep, _) = crate::analysis::validation::sweep_h0(&study, &certs[0], &[h0], false)?;
+        Some(closed_loop_check(&sweep.runs[0]))
+    } else {
+        None
+    };
+
     let mut notes = gf.notes.clone();
     if let Some(b) = &opts.baseline {
         for (name, _) in &trajectories {
@@ -294,8 +297,10 @@ pub fn run(mut study: Study, gf: &GainFile, opts: &CheckOptions) -> Result<Check
         gf,
     };
     let mut reports = Vec::with_capacity(certs.len());
+    let mut closed_loop = closed_loop;
     for ((name, _), cert) in trajectories.iter().zip(certs) {
         let mut checks = Vec::new();
+        checks.extend(closed_loop.take());
         let bound = if opts.structured {
             cert.h0.max_certified_structured
         } else {
@@ -445,6 +450,30 @@ fn h0_check(ctx: &Ctx, cert: &Certificate, h0: f64, opts: &CheckOptions, bound: 
         attach(ctx, cert, &mut c);
     }
     c
+}
+
+/// `--validate`: the simulated run at the requested H0 must be stable; value = contact losses
+/// after the impact transient (threshold 0 is the classifier's default).
+fn closed_loop_check(run: &crate::analysis::validation::RunSummary) -> CheckResult {
+    let passed = run.verdict == crate::sim::Verdict::Stable;
+    CheckResult {
+        id: CLOSED_LOOP,
+        passed,
+        value: run.metrics.contact_losses_after_transient as f64,
+        threshold: 0.0,
+        unit: "contact losses",
+        baseline: None,
+        change_percent: None,
+        message: format!(
+            "{}closed-loop simulation at H0 = {} m/N (rigid-body dynamics, sampled controller of eq. 8, spring wall): {} — {}",
+            if passed { "" } else { "NOT met: " },
+            run.h0_m_per_n,
+            format!("{:?}", run.verdict).to_lowercase(),
+            run.explanation
+        ),
+        joint: None,
+        pos: None,
+    }
 }
 
 fn singular_check(cert: &Certificate, threshold_rad: f64) -> CheckResult {

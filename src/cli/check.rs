@@ -31,7 +31,8 @@ pub struct CheckArgs {
     /// study's certificate.singular_distance_rad.
     #[arg(long, value_name = "R")]
     pub min_singular_margin: Option<f64>,
-    /// Closed-loop validation by simulation (not available yet).
+    /// Also run the closed-loop simulation at the requested H0 (needs the study's
+    /// `environment` and `simulation`); an unstable run fails the check.
     #[arg(long)]
     pub validate: bool,
     /// Baseline: a certificate (`certify --json`) or a previous `check --format json` report.

@@ -54,7 +54,7 @@ pub struct CertifyArgs {
     pub study: PathBuf,
     /// H0 values (m/N) replacing the study's: the first is the proposed one (decides the exit
     /// code), the others are compared.
-    #[arg(long = "h0", num_args = 1.., value_name = "H")]
+    #[arg(long = "h0", num_args = 1.., value_name = "H", allow_negative_numbers = true)]
     pub h0: Vec<f64>,
     /// Print the certificate JSON on stdout instead of the summary.
     #[arg(long)]
@@ -68,20 +68,27 @@ pub struct CertifyArgs {
     pub validate: bool,
 }
 
-/// `gaincert simulate STUDY.json --h0 H [--out DIR] [--json]`.
+/// `gaincert simulate STUDY.json --h0 H… [--out DIR] [--json] [--boundary] [--markdown]`.
 #[derive(Debug, clap::Args)]
 pub struct SimulateArgs {
     /// The study file (needs `environment` and `simulation`).
     pub study: PathBuf,
-    /// Compensator gain H0 (m/N).
-    #[arg(long = "h0", value_name = "H")]
-    pub h0: f64,
-    /// Output folder for timeseries.csv and summary.json (default: out/<study name>/sim_h0_<H>).
+    /// Compensator gains H0 (m/N); several run in parallel and print a table.
+    #[arg(long = "h0", value_name = "H", num_args = 1.., required = true, allow_negative_numbers = true)]
+    pub h0: Vec<f64>,
+    /// Output folder (default: out/<study name>); each H0 writes sim_h0_<H>/timeseries.csv and
+    /// summary.json in it.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Print the summary JSON on stdout.
+    /// Print the summary JSON on stdout (one H0: the run's summary; several: the sweep).
     #[arg(long)]
     pub json: bool,
+    /// Also compute the actual stability boundary in H0 (bisection and spectral radius).
+    #[arg(long)]
+    pub boundary: bool,
+    /// Print the table as Markdown (with the study's `reference` outcomes beside it).
+    #[arg(long)]
+    pub markdown: bool,
 }
 
 /// `gaincert scan`.

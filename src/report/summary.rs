@@ -1,6 +1,10 @@
 //! The readable summary `certify` prints.
 
 use crate::analysis::certificate::Certificate;
+use crate::analysis::validation::H0Sweep;
+use crate::sim::Verdict;
+use crate::sim::monodromy::{Bracket, StabilityBoundary};
+use crate::spec::study::{Reference, ReferenceOutcome};
 use std::fmt::Write;
 
 /// Formats a certificate for a terminal.
@@ -133,24 +137,7 @@ pub fn certificate_text(c: &Certificate) -> String {
             );
         }
         if let Some(b) = &v.boundary {
-            let est = |br: &crate::sim::monodromy::Bracket| {
-                br.estimate_m_per_n()
-                    .map(|e| format!("{e:.4e} m/N"))
-                    .unwrap_or_else(|| "not bracketed".into())
-            };
-            let _ = writeln!(
-                s,
-                "  actual stability boundary in H0: simulation bisection {}, spectral radius of the sampled map {}",
-                est(&b.simulation),
-                est(&b.spectral)
-            );
-            let r = |x: Option<f64>| x.map(|x| format!("{x:.3}")).unwrap_or_else(|| "—".into());
-            let _ = writeln!(
-                s,
-                "  conservatism (certified H0 / boundary H0): {} (simulation), {} (spectral)",
-                r(b.conservatism_simulation),
-                r(b.conservatism_spectral)
-            );
+            boundary_lines(&mut s, b);
         } else if let Some(e) = &v.boundary_error {
             let _ = writeln!(s, "  stability boundary not computed: {e}");
         }
@@ -163,6 +150,142 @@ pub fn certificate_text(c: &Certificate) -> String {
                 v.counterexamples_m_per_n
             );
         }
+    }
+    s
+}
+
+fn bracket_estimate(br: &Bracket) -> String {
+    br.estimate_m_per_n()
+        .map(|e| format!("{e:.4e} m/N"))
+        .unwrap_or_else(|| "not bracketed".into())
+}
+
+fn boundary_lines(s: &mut String, b: &StabilityBoundary) {
+    let _ = writeln!(
+        s,
+        "  actual stability boundary in H0: simulation bisection {}, spectral radius of the sampled map {}",
+        bracket_estimate(&b.simulation),
+        bracket_estimate(&b.spectral)
+    );
+    let r = |x: Option<f64>| x.map(|x| format!("{x:.3}")).unwrap_or_else(|| "—".into());
+    let _ = writeln!(
+        s,
+        "  conservatism (certified H0 / boundary H0): {} (simulation), {} (spectral)",
+        r(b.conservatism_simulation),
+        r(b.conservatism_spectral)
+    );
+}
+
+fn verdict_word(v: Verdict) -> String {
+    format!("{v:?}").to_lowercase()
+}
+
+fn reference_word(o: ReferenceOutcome) -> &'static str {
+    match o {
+        ReferenceOutcome::Stable => "stable",
+        ReferenceOutcome::Unstable => "unstable",
+    }
+}
+
+/// Whether a simulated verdict agrees with a reference outcome (`None`: inconclusive run).
+fn agrees(v: Verdict, o: ReferenceOutcome) -> Option<bool> {
+    match v {
+        Verdict::Stable => Some(o == ReferenceOutcome::Stable),
+        Verdict::Unstable => Some(o == ReferenceOutcome::Unstable),
+        Verdict::Inconclusive => None,
+    }
+}
+
+/// The table of a multi-H0 `simulate`: one row per requested H0 (mean steady normal force,
+/// reduction against H0 = 0, verdict) beside the study's reference outcomes, then the
+/// stability boundary. `markdown` gives a GitHub-flavoured Markdown table (README use).
+pub fn sweep_table(sweep: &H0Sweep, reference: Option<&Reference>, markdown: bool) -> String {
+    let mut s = String::new();
+    let f = |v: Option<f64>, d: usize| v.map(|x| format!("{x:.d$}")).unwrap_or_else(|| "—".into());
+    let rows: Vec<[String; 7]> = sweep
+        .runs
+        .iter()
+        .filter(|r| r.role != "baseline")
+        .map(|r| {
+            let rf = reference.and_then(|x| x.run_for(r.h0_m_per_n));
+            [
+                format!("{}", r.h0_m_per_n),
+                if r.certified { "certified" } else { "not certified" }.into(),
+                f(r.metrics.mean_steady_normal_force_n, 2),
+                r.force_reduction
+                    .map(|x| format!("{:.1} %", 100.0 * x))
+                    .unwrap_or_else(|| "—".into()),
+                verdict_word(r.verdict),
+                rf.map(|x| match x.force_reduction_percent {
+                    Some(p) => format!("{} (≈{p} %)", reference_word(x.outcome)),
+                    None => reference_word(x.outcome).to_string(),
+                })
+                .unwrap_or_else(|| "—".into()),
+                match rf.and_then(|x| agrees(r.verdict, x.outcome)) {
+                    Some(true) => "yes".into(),
+                    Some(false) => "**differs**".into(),
+                    None => "—".into(),
+                },
+            ]
+        })
+        .collect();
+    let head = [
+        "H0 (m/N)",
+        "eq. 19",
+        "mean steady f_n (N)",
+        "reduction vs H0 = 0",
+        "gaincert verdict",
+        "reference",
+        "agrees",
+    ];
+    if markdown {
+        let _ = writeln!(s, "| {} |", head.join(" | "));
+        let _ = writeln!(s, "|{}", "---|".repeat(head.len()));
+        for r in &rows {
+            let _ = writeln!(s, "| {} |", r.join(" | "));
+        }
+        if let Some(b) = &sweep.boundary {
+            let _ = writeln!(s);
+            let r = |x: Option<f64>| x.map(|x| format!("{x:.3}")).unwrap_or_else(|| "—".into());
+            let _ = writeln!(
+                s,
+                "Stability boundary in H0: {} (bisection on simulation verdicts), {} (spectral radius of the sampled map); largest certified H0 {:.4e} m/N, conservatism (certified / boundary) {} / {}.",
+                bracket_estimate(&b.simulation),
+                bracket_estimate(&b.spectral),
+                sweep.max_certified_h0_m_per_n,
+                r(b.conservatism_simulation),
+                r(b.conservatism_spectral)
+            );
+        }
+    } else {
+        let _ = writeln!(
+            s,
+            "  {:>10}  {:>13}  {:>19}  {:>19}  {:>16}  {:>22}  {}",
+            head[0], head[1], head[2], head[3], head[4], head[5], head[6]
+        );
+        for r in &rows {
+            let _ = writeln!(
+                s,
+                "  {:>10}  {:>13}  {:>19}  {:>19}  {:>16}  {:>22}  {}",
+                r[0],
+                r[1],
+                r[2],
+                r[3],
+                r[4],
+                r[5],
+                r[6].trim_matches('*')
+            );
+        }
+        if let Some(b) = &sweep.boundary {
+            boundary_lines(&mut s, b);
+        }
+    }
+    if let Some(e) = &sweep.boundary_error {
+        let _ = writeln!(s, "stability boundary not computed: {e}");
+    }
+    if let Some(x) = reference {
+        let _ = writeln!(s);
+        let _ = writeln!(s, "Reference: {}", x.source);
     }
     s
 }

@@ -13,7 +13,7 @@
 //!   "certificate": { "tolerance": 0.001 } }
 //! ```
 
-use super::input::{InputError, InputLog, parse_json, positive};
+use super::input::{InputError, InputLog, finite, non_negative, parse_json, positive};
 use crate::analysis::{CertifySettings, SensitivityProblem};
 use crate::kinematics::TaskSpace;
 use crate::model::{Chain, Gains, gains, robot_json, urdf};
@@ -55,6 +55,109 @@ pub struct StudyDto {
     /// Simulation and controller options (needed by `simulate` and `--validate`).
     #[serde(default)]
     pub simulation: Option<crate::sim::spec::SimulationDto>,
+    /// Published or experimental outcomes to compare the simulation with (`simulate` tables).
+    #[serde(default)]
+    pub reference: Option<ReferenceDto>,
+}
+
+/// The `reference` object: outcomes reported elsewhere (a paper, an experiment) for some H0.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceDto {
+    /// Free text.
+    #[serde(default)]
+    pub comment: Option<String>,
+    /// Where the outcomes come from (citation).
+    pub source: String,
+    /// One entry per H0.
+    pub runs: Vec<ReferenceRunDto>,
+}
+
+/// One reference outcome.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceRunDto {
+    /// Free text (e.g. the figure it is read from).
+    #[serde(default)]
+    pub comment: Option<String>,
+    /// The compensator gain (m/N), ≥ 0.
+    pub h0_m_per_n: f64,
+    /// `stable` or `unstable`.
+    pub outcome: ReferenceOutcome,
+    /// Reduction of the mean normal force against H0 = 0 (%), if reported.
+    #[serde(default)]
+    pub force_reduction_percent: Option<f64>,
+}
+
+/// A reference run's outcome.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReferenceOutcome {
+    /// Steady contact.
+    Stable,
+    /// Contact lost / growing oscillation.
+    Unstable,
+}
+
+/// Validated reference outcomes.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Reference {
+    /// Citation.
+    pub source: String,
+    /// (H0 m/N, outcome, force reduction % if reported), in file order.
+    pub runs: Vec<ReferenceRun>,
+}
+
+/// One validated reference outcome.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct ReferenceRun {
+    /// H0 (m/N).
+    pub h0_m_per_n: f64,
+    /// Outcome.
+    pub outcome: ReferenceOutcome,
+    /// Force reduction against H0 = 0 (%), if reported.
+    pub force_reduction_percent: Option<f64>,
+}
+
+impl Reference {
+    /// The reference run for `h0_m_per_n` (exact match: the values are copied between files).
+    pub fn run_for(&self, h0_m_per_n: f64) -> Option<&ReferenceRun> {
+        self.runs.iter().find(|r| r.h0_m_per_n == h0_m_per_n)
+    }
+}
+
+fn reference_from_dto(path: &Path, dto: &ReferenceDto) -> Result<Reference, InputError> {
+    if dto.runs.is_empty() {
+        return Err(InputError::new(
+            path,
+            Some("reference.runs"),
+            "expected at least one run",
+        ));
+    }
+    let mut runs = Vec::with_capacity(dto.runs.len());
+    for (i, r) in dto.runs.iter().enumerate() {
+        let field = format!("reference.runs[{i}]");
+        non_negative(path, &format!("{field}.h0_m_per_n"), r.h0_m_per_n)?;
+        if let Some(p) = r.force_reduction_percent {
+            finite(path, &format!("{field}.force_reduction_percent"), p)?;
+        }
+        if dto.runs[..i].iter().any(|o| o.h0_m_per_n == r.h0_m_per_n) {
+            return Err(InputError::new(
+                path,
+                Some(&format!("{field}.h0_m_per_n")),
+                format!("H0 = {} m/N appears twice", r.h0_m_per_n),
+            ));
+        }
+        runs.push(ReferenceRun {
+            h0_m_per_n: r.h0_m_per_n,
+            outcome: r.outcome,
+            force_reduction_percent: r.force_reduction_percent,
+        });
+    }
+    Ok(Reference {
+        source: dto.source.clone(),
+        runs,
+    })
 }
 
 /// A named trajectory.
@@ -177,6 +280,8 @@ pub struct Study {
     pub environment: Option<crate::sim::Environment>,
     /// Validated simulation options, if the study has them.
     pub simulation: Option<crate::sim::SimOptions>,
+    /// Reference outcomes, if the study has them.
+    pub reference: Option<Reference>,
     /// Every file read, with its SHA-256.
     pub inputs: InputLog,
 }
@@ -295,6 +400,11 @@ impl Study {
                 .simulation
                 .as_ref()
                 .map(|o| crate::sim::spec::options_from_dto(path, "simulation", o))
+                .transpose()?,
+            reference: dto
+                .reference
+                .as_ref()
+                .map(|r| reference_from_dto(path, r))
                 .transpose()?,
             inputs: log,
         })
