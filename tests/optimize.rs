@@ -756,9 +756,16 @@ fn the_solver_reports_primal_infeasibility() {
 
 // ---- LAPACK providers ----
 
+/// Set by `.ci/run` for its second run (`--features system-lapack`): the other provider's
+/// results must exist, so that the comparison cannot be skipped.
+const REQUIRE_OTHER_PROVIDER: &str = "GAINCERT_REQUIRE_OTHER_PROVIDER";
+
 /// Objectives of problems whose PSD cones reach LAPACK (n ≥ 4), written per provider to the
-/// target directory; when the other provider's file exists (`cargo test --features
-/// system-lapack` and without, same target dir) the objectives must agree to 1e-6 relative.
+/// target directory (`optimize_objectives_{faer,system}.json` in CARGO_TARGET_TMPDIR, the same
+/// for both feature sets): when the other provider's file exists (`cargo test --features
+/// system-lapack` and without, same target dir) the objectives must agree to 1e-6 relative. One
+/// process links one provider (clarabel calls the Fortran symbols), so the comparison is between
+/// two runs; with `GAINCERT_REQUIRE_OTHER_PROVIDER=1` a missing or same-provider file fails.
 #[test]
 fn lapack_providers_agree_on_the_objectives() {
     let (study, samples) = panda_samples(40);
@@ -796,20 +803,38 @@ fn lapack_providers_agree_on_the_objectives() {
             "optimize_objectives_faer.json"
         })
     };
-    std::fs::write(file(system), serde_json::to_string_pretty(&results).unwrap()).unwrap();
+    let mine = serde_json::json!({ "provider": LAPACK_PROVIDER, "results": results });
+    std::fs::write(file(system), serde_json::to_string_pretty(&mine).unwrap()).unwrap();
     println!("{LAPACK_PROVIDER}: {results:?}");
+    let required = std::env::var(REQUIRE_OTHER_PROVIDER).is_ok_and(|v| v == "1");
     match std::fs::read_to_string(file(!system)) {
         Ok(text) => {
-            let other: Vec<(String, f64)> = serde_json::from_str(&text).unwrap();
-            for ((na, a), (nb, b)) in results.iter().zip(&other) {
+            let other: serde_json::Value = serde_json::from_str(&text).unwrap();
+            let provider = other["provider"].as_str().unwrap_or("");
+            assert_ne!(
+                provider,
+                LAPACK_PROVIDER,
+                "{}: written by this provider",
+                file(!system).display()
+            );
+            let theirs: Vec<(String, f64)> = serde_json::from_value(other["results"].clone()).unwrap();
+            assert_eq!(theirs.len(), results.len(), "the same problems");
+            for ((na, a), (nb, b)) in results.iter().zip(&theirs) {
                 assert_eq!(na, nb);
                 println!(
-                    "{na}: {a:.12e} vs {b:.12e} (other provider), relative difference {:.2e}",
+                    "{na}: {a:.12e} ({LAPACK_PROVIDER}) vs {b:.12e} ({provider}), relative difference {:.2e}",
                     rel(*a, *b)
                 );
                 assert!(rel(*a, *b) <= 1e-6, "{na}: providers disagree: {a} vs {b}");
             }
         }
-        Err(_) => println!("no results of the other provider yet: run `cargo test --features system-lapack` too"),
+        Err(e) => {
+            assert!(
+                !required,
+                "{REQUIRE_OTHER_PROVIDER}=1 but {} cannot be read ({e}): run the other provider's tests first",
+                file(!system).display()
+            );
+            println!("no results of the other provider yet: run `cargo test --features system-lapack` too");
+        }
     }
 }

@@ -1,8 +1,10 @@
 //! The certificate report: the UMN reproduction regenerated into a temporary folder (every
 //! section and figure present, the numbers in the HTML equal to those in certificate.json, the
 //! paper table's force reductions recomputed from the runs), without validation, for a 7-DOF
-//! URDF arm (joint-space slice), the workspace map against the closed-form 2R sensitivity, and
-//! headless Chromium (skipped, saying so, when /usr/bin/chromium is absent).
+//! URDF arm (joint-space slice), the workspace map against the closed-form 2R sensitivity; the
+//! same through the real binary (`gaincert report`, `certify --report`: sections, figures,
+//! numbers, byte-identical regeneration, bad input); and headless Chromium on the reports
+//! (skipped, saying so, when /usr/bin/chromium, or $GAINCERT_CHROMIUM, is absent).
 
 use gaincert::analysis::certificate::{Certificate, certify_study};
 use gaincert::analysis::certify::PathCertificate;
@@ -579,68 +581,147 @@ fn panda_report_uses_a_joint_space_slice() {
     assert_eq!(svg_elements(&html).len(), 5);
 }
 
-#[test]
-fn headless_chromium_renders_every_figure_without_console_errors() {
-    let chromium = Path::new("/usr/bin/chromium");
-    if !chromium.exists() {
-        println!("SKIPPED: /usr/bin/chromium is not installed (apt-get install chromium to run this test)");
-        return;
+/// Runs headless Chromium on a page; fails on console messages, script errors and failed
+/// loads in its log; returns what it printed on stdout.
+fn chromium(chromium: &Path, profile: &Path, window: (u32, u32), mode: &[&str], url: &str) -> String {
+    let out = std::process::Command::new(chromium)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--hide-scrollbars",
+            "--enable-logging=stderr",
+            "--v=0",
+        ])
+        .arg(format!("--window-size={},{}", window.0, window.1))
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .args(mode)
+        .arg(url)
+        .output()
+        .expect("chromium runs");
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    for line in stderr.lines() {
+        let l = line.to_ascii_lowercase();
+        assert!(
+            !(l.contains("console")
+                || l.contains("uncaught")
+                || l.contains("net::err")
+                || l.contains("failed to load")),
+            "chromium reported a page problem with {url}: {line}"
+        );
     }
-    let u = umn();
-    let paper = PaperComparison::kazerouni_kim_umn();
-    let dir = tempfile::tempdir().unwrap();
-    let files = write_report(&umn_input(u, &paper, true), dir.path()).unwrap();
-    let url = format!("file://{}", files.index_html.display());
+    assert!(out.status.success(), "chromium failed on {url}: {stderr}");
+    String::from_utf8_lossy(&out.stdout).to_string()
+}
+
+/// Opens a report in headless Chromium: no console errors; the rendered DOM has every figure;
+/// a probe copy of the page (the report itself has no scripts) measures each figure's laid-out
+/// box and the page width at a 1280 px and a 1024 px wide window (every figure at a readable
+/// size, nothing wider than the window); a full screenshot is not blank.
+fn chromium_check(exe: &Path, index: &Path, figures: usize, tag: &str) {
     let profile = tempfile::tempdir().unwrap();
-    let run = |mode: &[&str]| {
-        let out = std::process::Command::new(chromium)
-            .args([
-                "--headless",
-                "--no-sandbox",
-                "--disable-gpu",
-                "--disable-quic",
-                "--no-first-run",
-                "--disable-background-networking",
-                "--disable-component-update",
-                "--disable-sync",
-                "--enable-logging=stderr",
-                "--v=0",
-                "--window-size=1280,4000",
-            ])
-            .arg(format!("--user-data-dir={}", profile.path().display()))
-            .args(mode)
-            .arg(&url)
-            .output()
-            .expect("chromium runs");
-        let stderr = String::from_utf8_lossy(&out.stderr).to_string();
-        // Page problems: console messages, script errors, failed loads.
-        for line in stderr.lines() {
-            let l = line.to_ascii_lowercase();
+    let url = format!("file://{}", index.display());
+    let dom = chromium(exe, profile.path(), (1280, 4000), &["--dump-dom"], &url);
+    let svgs = svg_elements(&dom);
+    assert_eq!(
+        svgs.len(),
+        figures,
+        "{tag}: the rendered DOM must hold every figure: {svgs:?}"
+    );
+    assert!(svgs.iter().all(|&n| n >= 20), "{tag}: {svgs:?}");
+
+    let html = std::fs::read_to_string(index).unwrap();
+    let probe_js = "<script>(function(){var f=[].slice.call(document.querySelectorAll('figure svg')).map(function(s){var r=s.getBoundingClientRect();return [Math.round(r.width),Math.round(r.height)];});var p=document.createElement('pre');p.id='probe';p.textContent=JSON.stringify({figs:f,scroll:document.documentElement.scrollWidth,inner:window.innerWidth});document.body.appendChild(p);})();</script></body>";
+    let probe = index.with_file_name("probe.html");
+    std::fs::write(&probe, html.replacen("</body>", probe_js, 1)).unwrap();
+    for width in [1280u32, 1024] {
+        let dom = chromium(
+            exe,
+            profile.path(),
+            (width, 2000),
+            &["--dump-dom"],
+            &format!("file://{}", probe.display()),
+        );
+        let i = dom.find("<pre id=\"probe\">").expect("the probe ran") + "<pre id=\"probe\">".len();
+        let j = dom[i..].find("</pre>").unwrap() + i;
+        let m: Value = serde_json::from_str(&dom[i..j]).unwrap();
+        let figs = m["figs"].as_array().unwrap();
+        assert_eq!(figs.len(), figures, "{tag} at {width} px: {m}");
+        for f in figs {
+            let (w, h) = (f[0].as_f64().unwrap(), f[1].as_f64().unwrap());
             assert!(
-                !(l.contains("console")
-                    || l.contains("uncaught")
-                    || l.contains("net::err")
-                    || l.contains("failed to load")),
-                "chromium reported a page problem: {line}"
+                w >= 600.0 && h >= 250.0,
+                "{tag} at {width} px: a figure is laid out at {w}×{h} px"
             );
         }
-        assert!(out.status.success(), "chromium failed: {stderr}");
-        String::from_utf8_lossy(&out.stdout).to_string()
-    };
-    let dom = run(&["--dump-dom"]);
-    let svgs = svg_elements(&dom);
-    assert_eq!(svgs.len(), 6, "the rendered DOM must hold the six figures: {svgs:?}");
-    assert!(svgs.iter().all(|&n| n >= 20), "{svgs:?}");
-    let shot = dir.path().join("screenshot.png");
-    run(&[&format!("--screenshot={}", shot.display())]);
+        assert!(
+            m["scroll"].as_f64().unwrap() <= m["inner"].as_f64().unwrap(),
+            "{tag} at {width} px: the page is wider than the window: {m}"
+        );
+    }
+    std::fs::remove_file(&probe).unwrap();
+
+    let shot = index.with_file_name(format!("screenshot-{tag}.png"));
+    chromium(
+        exe,
+        profile.path(),
+        (1280, 12000),
+        &[&format!("--screenshot={}", shot.display())],
+        &url,
+    );
     let png = std::fs::read(&shot).expect("screenshot written");
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     assert!(
-        png.len() > 100_000,
-        "the screenshot is nearly blank ({} bytes)",
+        png.len() > 200_000,
+        "{tag}: the screenshot is nearly blank ({} bytes)",
         png.len()
     );
-    keep(dir.path(), "chromium");
+}
+
+#[test]
+fn headless_chromium_renders_every_figure_without_console_errors() {
+    // GAINCERT_CHROMIUM names another browser binary (default Debian's /usr/bin/chromium).
+    let exe = std::env::var_os("GAINCERT_CHROMIUM")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("/usr/bin/chromium"));
+    let exe = exe.as_path();
+    if !exe.exists() {
+        println!(
+            "SKIPPED: {} is not installed (apt-get install chromium to run this test)",
+            exe.display()
+        );
+        return;
+    }
+    // The UMN report with validation (library), and the UMN and Panda reports as the CLI
+    // writes them (the committed ones are made so).
+    let u = umn();
+    let paper = PaperComparison::kazerouni_kim_umn();
+    let dir = tempfile::tempdir().unwrap();
+    let lib = dir.path().join("lib-umn");
+    let files = write_report(&umn_input(u, &paper, true), &lib).unwrap();
+    chromium_check(exe, &files.index_html, 6, "lib-umn");
+    keep(&lib, "chromium");
+    for (study, tag, paper) in [
+        ("specs/umn/study.json", "umn", Some("kazerouni-kim-umn")),
+        ("specs/panda/study.json", "panda", None),
+    ] {
+        let out = dir.path().join(tag);
+        let mut args = vec!["report", study, "--out", out.to_str().unwrap()];
+        if let Some(p) = paper {
+            args.extend(["--paper", p]);
+        }
+        let o = gaincert(&args);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        let n = svg_elements(&std::fs::read_to_string(out.join("index.html")).unwrap()).len();
+        assert!(n >= 5, "{tag}: {n} figures");
+        chromium_check(exe, &out.join("index.html"), n, tag);
+        keep(&out, &format!("chromium-{tag}"));
+    }
 }
 
 #[test]
@@ -734,4 +815,340 @@ fn numbers_from_the_certificates_validation_section_are_quoted_from_it() {
         assert!(seen.contains(w), "{w} is not quoted from the certificate");
     }
     assert_eq!(svg_elements(&html).len(), 6);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Through the command line: `gaincert report` and `certify --report`, as the committed reports
+// are made.
+
+/// Runs the real binary from the repository root (so that input paths are the committed ones),
+/// with `CI` set (no progress bar).
+fn gaincert(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_gaincert"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("CI", "1")
+        .args(args)
+        .output()
+        .expect("the gaincert binary runs")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// The names of the files in a folder, sorted.
+fn names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    v.sort();
+    v
+}
+
+/// Checks a report folder written by the CLI: the files, every section, every figure inline
+/// and beside report.md, the quoted numbers against certificate.json. Returns (html, md, json).
+fn check_cli_report(dir: &Path, figures: usize) -> (String, String, Value) {
+    let html = std::fs::read_to_string(dir.join("index.html")).expect("index.html written");
+    let md = std::fs::read_to_string(dir.join("report.md")).expect("report.md written");
+    let json: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("certificate.json")).expect("certificate.json written"))
+            .expect("certificate.json is JSON");
+    let files = names(dir);
+    assert_eq!(
+        files.len(),
+        3 + 2 * figures,
+        "unexpected files (temporaries left?): {files:?}"
+    );
+    for id in SECTIONS {
+        assert!(
+            html.contains(&format!("id=\"{id}\"")),
+            "section {id} missing from index.html"
+        );
+        // `requested` is the H0 table's id (report.md anchors headings only).
+        if id != "requested" {
+            assert!(
+                md.contains(&format!("<a id=\"{id}\"></a>")),
+                "section {id} missing from report.md"
+            );
+        }
+    }
+    let svgs = svg_elements(&html);
+    assert_eq!(svgs.len(), figures, "{svgs:?}");
+    assert!(
+        svgs.iter().all(|&n| n >= 20),
+        "an inline figure is nearly empty: {svgs:?}"
+    );
+    let stems: Vec<&String> = files.iter().filter(|f| f.ends_with(".svg")).collect();
+    assert_eq!(stems.len(), figures, "{files:?}");
+    for svg in stems {
+        let png = svg.replace(".svg", ".png");
+        assert!(files.contains(&png), "{png} missing beside {svg}");
+        assert!(
+            md.contains(&format!("]({png})")) && md.contains(&format!("]({svg})")),
+            "report.md lacks {svg}"
+        );
+        let p = std::fs::read(dir.join(&png)).unwrap();
+        assert_eq!(&p[..8], b"\x89PNG\r\n\x1a\n", "{png}");
+        let s = std::fs::read_to_string(dir.join(svg)).unwrap();
+        assert!(s.starts_with("<?xml") && s.trim_end().ends_with("</svg>"), "{svg}");
+    }
+    check_numbers(&html, &json);
+    (html, md, json)
+}
+
+#[test]
+fn cli_report_regenerates_the_umn_reproduction_with_validation() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("umn");
+    let args = [
+        "report",
+        "specs/umn/study.json",
+        "--out",
+        out.to_str().unwrap(),
+        "--paper",
+        "kazerouni-kim-umn",
+    ];
+    let o = gaincert(&args);
+    assert!(
+        o.status.success(),
+        "report failed: {}{}",
+        text(&o.stdout),
+        text(&o.stderr)
+    );
+    assert!(
+        o.stderr.is_empty(),
+        "no progress bar or noise without a terminal: {}",
+        text(&o.stderr)
+    );
+    let (html, md, json) = check_cli_report(&out, 6);
+
+    // certificate.json is the certificate `certify --validate` computes for the same study.
+    let c = gaincert(&[
+        "certify",
+        "specs/umn/study.json",
+        "--validate",
+        "--json",
+        "--out",
+        tmp.path().join("c").to_str().unwrap(),
+    ]);
+    assert_eq!(
+        text(&c.stdout),
+        std::fs::read_to_string(out.join("certificate.json")).unwrap(),
+        "the report's certificate.json differs from `certify --validate --json`"
+    );
+
+    // The key numbers, including the validation section, are quoted from certificate.json.
+    let seen = check_numbers(&html, &json);
+    let runs = json
+        .pointer("/validation/runs")
+        .and_then(Value::as_array)
+        .expect("validation ran");
+    let mut want: Vec<String> = vec![
+        "/h0/max_certified".into(),
+        "/h0/max_certified_structured".into(),
+        "/singularity/margin_rad".into(),
+        "/validation/consistent".into(),
+        "/inputs_sha256".into(),
+    ];
+    for i in 0..runs.len() {
+        want.push(format!("/validation/runs/{i}/verdict"));
+    }
+    for i in 0..json["h0"]["requested"].as_array().unwrap().len() {
+        want.push(format!("/h0/requested/{i}/certified"));
+        want.push(format!("/h0/requested/{i}/margin_m_per_n"));
+    }
+    for w in &want {
+        assert!(seen.contains(w), "{w} is not quoted in index.html");
+    }
+    // Each run's verdict appears in report.md too.
+    for r in runs {
+        let v = r["verdict"].as_str().unwrap();
+        assert!(md.contains(v), "report.md lacks the verdict {v}");
+    }
+    // A certified H0 that simulated unstable is stated up front, in a red verdict box.
+    let counter = json["validation"]["counterexamples_m_per_n"].as_array().unwrap();
+    let verdict_box = &html[html.find("id=\"verdict\"").unwrap()..html.find("id=\"requested\"").unwrap()];
+    if counter.is_empty() {
+        assert!(!verdict_box.contains("counterexample"));
+    } else {
+        assert!(
+            verdict_box.contains("<div class=\"callout bad\">"),
+            "a counterexample must not sit in a green box"
+        );
+        assert!(
+            verdict_box.contains(">counterexample<"),
+            "the counterexample is not stated in the verdict"
+        );
+        assert!(md.contains("counterexample"));
+    }
+    // The paper table and the command that regenerates the report.
+    assert!(html.contains("id=\"paper\"") && html.contains("Kazerouni &amp; Kim"));
+    assert!(html.contains(&format!(
+        "gaincert report specs/umn/study.json --out {} --paper kazerouni-kim-umn",
+        out.display()
+    )));
+
+    // Regenerating gives the same bytes, file by file.
+    let again = tmp.path().join("again");
+    let mut args2 = args;
+    args2[3] = again.to_str().unwrap();
+    let o = gaincert(&args2);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(names(&out), names(&again));
+    for f in names(&out) {
+        let (a, b) = (
+            std::fs::read(out.join(&f)).unwrap(),
+            std::fs::read(again.join(&f)).unwrap(),
+        );
+        if f == "index.html" || f == "report.md" {
+            // Only the regenerate command (its --out) differs.
+            let (a, b) = (text(&a), text(&b));
+            let out_s = out.display().to_string();
+            let again_s = again.display().to_string();
+            assert_eq!(
+                a.replace(&out_s, "DIR"),
+                b.replace(&again_s, "DIR"),
+                "{f} differs between runs"
+            );
+        } else {
+            assert!(a == b, "{f} differs between runs");
+        }
+    }
+    keep(&out, "cli-umn");
+}
+
+#[test]
+fn cli_report_of_the_panda_validates_the_seven_joint_arm() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("panda");
+    let o = gaincert(&["report", "specs/panda/study.json", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}{}", text(&o.stdout), text(&o.stderr));
+    let study = Study::load(&repo("specs/panda/study.json")).unwrap();
+    let (html, _, json) = check_cli_report(&out, if study.environment.is_some() { 6 } else { 5 });
+    assert_eq!(json["robot"]["joints"].as_array().unwrap().len(), 7);
+    assert!(html.contains("slice of joint space"));
+    assert_eq!(
+        json.pointer("/validation").is_some(),
+        study.environment.is_some() && study.simulation.is_some(),
+        "validation runs exactly when the study describes the contact"
+    );
+    keep(&out, "cli-panda");
+}
+
+#[test]
+fn cli_report_says_why_validation_was_not_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    // A study without `environment` and `simulation` (the Panda's, with absolute file paths).
+    let mut s: Value = serde_json::from_str(&std::fs::read_to_string(repo("specs/panda/study.json")).unwrap()).unwrap();
+    let o = s.as_object_mut().unwrap();
+    o.remove("environment");
+    o.remove("simulation");
+    o["robot"]["file"] = Value::from(repo("specs/panda/panda.urdf").to_str().unwrap());
+    o["gains"] = Value::from(repo("specs/panda/gains.json").to_str().unwrap());
+    let sp = tmp.path().join("study.json");
+    std::fs::write(&sp, serde_json::to_string(&s).unwrap()).unwrap();
+    let out = tmp.path().join("r");
+    let r = gaincert(&["report", sp.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(r.status.success(), "{}", text(&r.stderr));
+    assert!(text(&r.stdout).contains("validation not run"), "{}", text(&r.stdout));
+    let (html, md, json) = check_cli_report(&out, 5);
+    assert!(json.pointer("/validation").is_none());
+    for doc in [&html, &md] {
+        assert!(
+            doc.contains("Validation was not run: the study has no"),
+            "the reason is not given"
+        );
+    }
+    assert!(html.contains("<span class=\"badge warn\">not run</span>"));
+
+    // --no-validate on a study that could be simulated.
+    let out2 = tmp.path().join("r2");
+    let r = gaincert(&[
+        "report",
+        "specs/umn/study.json",
+        "--no-validate",
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", text(&r.stderr));
+    let (html, _, json) = check_cli_report(&out2, 5);
+    assert!(json.pointer("/validation").is_none());
+    assert!(html.contains("turned off for this report (--no-validate)"));
+}
+
+#[test]
+fn cli_report_rejects_bad_input_with_the_file_and_field() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("r");
+    let missing = gaincert(&["report", "specs/nope/study.json", "--out", out.to_str().unwrap()]);
+    assert_eq!(missing.status.code(), Some(2));
+    assert!(
+        text(&missing.stderr).contains("specs/nope/study.json"),
+        "{}",
+        text(&missing.stderr)
+    );
+    // A study with an environment but no simulation section: bad input naming the field.
+    let mut s: Value = serde_json::from_str(&std::fs::read_to_string(repo("specs/umn/study.json")).unwrap()).unwrap();
+    let o = s.as_object_mut().unwrap();
+    o.remove("simulation");
+    o["robot"]["file"] = Value::from(repo("specs/umn/robot.json").to_str().unwrap());
+    o["gains"] = Value::from(repo("specs/umn/gains.json").to_str().unwrap());
+    let sp = tmp.path().join("study.json");
+    std::fs::write(&sp, serde_json::to_string(&s).unwrap()).unwrap();
+    let half = gaincert(&["report", sp.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(half.status.code(), Some(2), "{}", text(&half.stderr));
+    let err = text(&half.stderr);
+    assert!(err.contains("study.json") && err.contains("simulation"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    let neg = gaincert(&[
+        "report",
+        "specs/umn/study.json",
+        "--h0=-1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(neg.status.code(), Some(2));
+    assert!(text(&neg.stderr).contains("--h0"), "{}", text(&neg.stderr));
+    assert!(!out.exists(), "nothing is written on bad input");
+}
+
+#[test]
+fn certify_report_writes_the_report_of_the_certificate_it_computed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (out, rep) = (tmp.path().join("c"), tmp.path().join("c/report"));
+    let o = gaincert(&[
+        "certify",
+        "specs/umn/study.json",
+        "--validate",
+        "--out",
+        out.to_str().unwrap(),
+        "--report",
+        rep.to_str().unwrap(),
+    ]);
+    // Exit 0 or 1 is the certificate's verdict; 2 would be an error.
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{}", text(&o.stderr));
+    let (html, _, _) = check_cli_report(&rep, 6);
+    assert_eq!(
+        std::fs::read(out.join("certificate.json")).unwrap(),
+        std::fs::read(rep.join("certificate.json")).unwrap(),
+        "the report's certificate is the one certify wrote"
+    );
+    assert!(html.contains("gaincert certify specs/umn/study.json --validate"));
+    // Without --validate, certify's certificate has no validation section; the report still
+    // validates (the study describes the contact) and its certificate.json says so.
+    let (out2, rep2) = (tmp.path().join("d"), tmp.path().join("d/report"));
+    let o = gaincert(&[
+        "certify",
+        "specs/umn/study.json",
+        "--out",
+        out2.to_str().unwrap(),
+        "--report",
+        rep2.to_str().unwrap(),
+    ]);
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{}", text(&o.stderr));
+    let plain: Value = serde_json::from_str(&std::fs::read_to_string(out2.join("certificate.json")).unwrap()).unwrap();
+    let (_, _, with) = check_cli_report(&rep2, 6);
+    assert!(plain.pointer("/validation").is_none() && with.pointer("/validation").is_some());
+    assert_eq!(plain["h0"], with["h0"]);
 }

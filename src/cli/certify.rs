@@ -62,6 +62,9 @@ pub(super) fn run(a: CertifyArgs) -> anyhow::Result<Outcome> {
     }
     atomic_write(&out.join("samples.csv"), csv.as_bytes())
         .with_context(|| format!("cannot write {}", out.join("samples.csv").display()))?;
+    if let Some(dir) = &a.report {
+        super::report::write_for_certify(&study, &pc, &cert, dir)?;
+    }
     if a.json {
         print!("{json}");
     } else {

@@ -5,6 +5,8 @@
 mod audit;
 mod certify;
 mod check;
+mod optimize;
+mod report;
 mod scan;
 mod simulate;
 
@@ -39,12 +41,19 @@ pub enum Command {
     /// Sensitivity metrics over configurations, a joint box grid or random sample, or a
     /// branch-and-bound lower bound over a box.
     Scan(ScanArgs),
+    /// Synthesise joint stiffness gains that certify a requested H0 (convex, clarabel), then
+    /// re-certify them over the trajectory and validate them in closed-loop simulation.
+    Optimize(optimize::OptimizeArgs),
     /// CI gate: check a proposed gain file against a study (exit 0 pass, 1 fail, 2 bad input).
     Check(check::CheckArgs),
     /// Audit many trajectories against a study's gains (parallel, resumable, shardable).
     Audit(audit::AuditArgs),
     /// Merge audit shard outputs into the file a single run would produce.
     Merge(audit::MergeArgs),
+    /// Write the certificate report: self-contained index.html, report.md with the figures as
+    /// SVG and PNG beside it, and certificate.json (with the closed-loop validation when the
+    /// study has `environment` and `simulation` sections).
+    Report(report::ReportArgs),
 }
 
 /// `gaincert certify STUDY.json [--h0 H ...] [--json] [--out DIR]`.
@@ -66,6 +75,11 @@ pub struct CertifyArgs {
     /// one; exit 1 if a certified H0 is unstable in simulation.
     #[arg(long)]
     pub validate: bool,
+    /// Also write the certificate report (index.html, report.md, figures, certificate.json)
+    /// into DIR; it includes the closed-loop validation when the study has `environment` and
+    /// `simulation` sections.
+    #[arg(long, value_name = "DIR")]
+    pub report: Option<PathBuf>,
 }
 
 /// `gaincert simulate STUDY.json --h0 H… [--out DIR] [--json] [--boundary] [--markdown]`.
@@ -165,9 +179,11 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
         Command::Certify(a) => certify::run(a),
         Command::Simulate(a) => simulate::run(a),
         Command::Scan(a) => scan::run(a),
+        Command::Optimize(a) => optimize::run(a),
         Command::Check(a) => check::run(a),
         Command::Audit(a) => audit::run(a),
         Command::Merge(a) => audit::merge(a),
+        Command::Report(a) => report::run(a),
     }
 }
 

@@ -40,6 +40,7 @@
 
 pub mod check;
 pub mod formulation;
+pub mod pipeline;
 pub mod solve;
 
 #[cfg(test)]
@@ -366,12 +367,7 @@ fn compliance_bounds(n: usize, r: &Request, names: Option<&[String]>) -> Result<
 }
 
 /// Validates everything but the samples; returns the compliance bounds.
-fn validate(
-    cols: &SampleColumns,
-    r: &Request,
-    names: Option<&[String]>,
-) -> Result<(Vec<f64>, Vec<f64>), OptimizeError> {
-    let n = cols.dof();
+fn validate(n: usize, r: &Request, names: Option<&[String]>) -> Result<(Vec<f64>, Vec<f64>), OptimizeError> {
     if !(r.h0_req_m_per_n.is_finite() && r.h0_req_m_per_n > 0.0) {
         return Err(OptimizeError::InvalidValue {
             field: "h0_req_m_per_n".into(),
@@ -463,6 +459,14 @@ pub fn optimize(
     optimize_impl(&cols, request, Some(&names))
 }
 
+/// Validates a request for `chain` without solving: H0, margin, w⁰, gain bounds (named by
+/// joint) and whether the objective and target match. The samples and the target's dimension
+/// are checked by [`optimize`].
+pub fn validate_request(chain: &Chain, request: &Request) -> Result<(), OptimizeError> {
+    let names: Vec<String> = chain.joint_names().iter().map(|s| s.to_string()).collect();
+    validate(chain.dof(), request, Some(&names)).map(|_| ())
+}
+
 /// [`optimize`] on precomputed task Jacobian columns.
 pub fn optimize_columns(cols: &SampleColumns, request: &Request) -> Result<Solution, OptimizeError> {
     optimize_impl(cols, request, None)
@@ -470,7 +474,7 @@ pub fn optimize_columns(cols: &SampleColumns, request: &Request) -> Result<Solut
 
 fn optimize_impl(cols: &SampleColumns, request: &Request, names: Option<&[String]>) -> Result<Solution, OptimizeError> {
     let start = Instant::now();
-    let (lo, hi) = validate(cols, request, names)?;
+    let (lo, hi) = validate(cols.dof(), request, names)?;
     let c = request.sigma_required_m_per_n();
     let target = match &request.target {
         Some(t) => Some(target_matrix(t, cols.task_dim())?),
@@ -758,7 +762,7 @@ fn max_certifiable_columns_impl(
         target: None,
         ..request.clone()
     };
-    let (lo, hi) = validate(cols, &probe, names)?;
+    let (lo, hi) = validate(cols.dof(), &probe, names)?;
     max_certifiable_impl(cols, request, &lo, &hi)
 }
 

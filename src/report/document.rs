@@ -160,6 +160,9 @@ pub enum ReportError {
     /// The certificate could not be serialised.
     #[error("certificate JSON: {0}")]
     Json(#[from] serde_json::Error),
+    /// Bad input: the study cannot be simulated as written (the message names file and field).
+    #[error(transparent)]
+    Input(#[from] crate::spec::InputError),
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -552,7 +555,8 @@ pub fn build_document(input: &ReportInput, tmp_dir: &Path) -> Result<Document, R
     let q = Quote {
         v: serde_json::to_value(cert)?,
     };
-    let val = input.validation;
+    // Validation data without runs or a boundary carries only notes (why it was not run).
+    let val = input.validation.filter(|v| !v.runs.is_empty() || v.boundary.is_some());
     let proposed = cert.h0.proposed;
     let env = environment(input);
     let mut blocks = Vec::new();
@@ -572,7 +576,15 @@ pub fn build_document(input: &ReportInput, tmp_dir: &Path) -> Result<Document, R
         t(" rad."),
     ]);
     headline.push(validation_headline(input));
-    blocks.push(Block::Callout(if pass { Tone::Good } else { Tone::Bad }, headline));
+    // A certified H0 that simulated unstable makes the verdict box red too: the certificate
+    // holds for the continuous-time model, but the validation contradicts it.
+    let counterexample = counterexample_h0(cert, val);
+    let tone = if pass && counterexample.is_empty() {
+        Tone::Good
+    } else {
+        Tone::Bad
+    };
+    blocks.push(Block::Callout(tone, headline));
     let comp_dirs: Vec<String> = cert
         .structured
         .directions
@@ -1157,10 +1169,10 @@ pub fn build_document(input: &ReportInput, tmp_dir: &Path) -> Result<Document, R
         t(format!(
             " · task {} · {} · gaincert {}",
             cert.task_space,
-            if pass {
-                "proposed H0 certified"
-            } else {
-                "proposed H0 NOT certified"
+            match (pass, counterexample.is_empty()) {
+                (true, true) => "proposed H0 certified",
+                (true, false) => "proposed H0 certified, but a certified H0 simulated UNSTABLE",
+                (false, _) => "proposed H0 NOT certified",
             },
             cert.tool_version
         )),
@@ -1252,10 +1264,9 @@ fn validation_headline(input: &ReportInput) -> Vec<Inline> {
         ];
     }
     let proposed = runs.iter().find(|r| same_h0(r.0, cert.h0.proposed)).map(|r| r.1);
-    let bad: Vec<String> = runs
-        .iter()
-        .filter(|r| r.0 < cert.h0.max_certified && r.1 == Verdict::Unstable)
-        .map(|r| h0_text(r.0))
+    let bad: Vec<String> = counterexample_h0(cert, input.validation)
+        .into_iter()
+        .map(h0_text)
         .collect();
     let mut out = vec![t("Validation: ")];
     match proposed {
@@ -1271,11 +1282,20 @@ fn validation_headline(input: &ReportInput) -> Vec<Inline> {
     } else {
         out.push(Inline::Badge(Tone::Bad, "counterexample".into()));
         out.push(t(format!(
-            " the certified H0 = {} m/N simulated unstable: eq. (19) is derived in continuous time and does not cover this sampled-data model; see figure 4.",
+            ": the certified H0 = {} m/N simulated unstable: eq. (19) is derived in continuous time and does not cover this sampled-data model; see figure 4.",
             bad.join(", ")
         )));
     }
     out
+}
+
+/// Certified H0 values (below the largest certified one) that simulated unstable.
+fn counterexample_h0(cert: &Certificate, val: Option<&ValidationData>) -> Vec<f64> {
+    sim_verdicts(cert, val)
+        .into_iter()
+        .filter(|r| r.0 < cert.h0.max_certified && r.1 == Verdict::Unstable)
+        .map(|r| r.0)
+        .collect()
 }
 
 /// Simulated verdicts: (H0, verdict, index in the certificate's validation runs), from the
@@ -1307,15 +1327,14 @@ fn validation_summary(input: &ReportInput, q: &Quote) -> Vec<Inline> {
     let runs = sim_verdicts(cert, val);
     let bd = boundary(cert, val);
     if runs.is_empty() && bd.is_none() {
-        let mut out = vec![
-            Inline::Badge(Tone::Warn, "not run".into()),
-            t(
-                ": no closed-loop simulation was supplied to this report; figures 1–4 show the commanded path and the certificate only.",
-            ),
-        ];
-        if let Some(v) = val {
-            out.extend(v.notes.iter().map(|n| t(format!(" {n}"))));
+        let mut out = vec![Inline::Badge(Tone::Warn, "not run".into())];
+        match val.filter(|v| !v.notes.is_empty()) {
+            Some(v) => out.extend(v.notes.iter().map(|n| t(format!(" {n}")))),
+            None => out.push(t(": no closed-loop simulation was supplied to this report.")),
         }
+        out.push(t(
+            " Figures 1 and 2 show the commanded path only; there is no force record, and figure 4 shows the certified bounds only.",
+        ));
         return out;
     }
     let mut out = Vec::new();
@@ -1571,10 +1590,21 @@ fn paper_table(p: &PaperComparison, cert: &Certificate, q: &Quote, val: Option<&
             (Some(b0), Some(r)) => force_reduction(b0, r).map(|x| (x, t(format!("{:.1} %", 100.0 * x)))),
             _ => None,
         });
+        let unstable = sim_verdicts(cert, val)
+            .iter()
+            .any(|r| same_h0(r.0, h0) && r.1 == Verdict::Unstable);
         let (cell, diff) = match ours {
             Some((x, shown)) => (
                 vec![shown, t(" (simulated)")],
-                format!("{:+.1} percentage points.", 100.0 * (x - red)),
+                format!(
+                    "{:+.1} percentage points.{}",
+                    100.0 * (x - red),
+                    if unstable {
+                        " The simulated run is unstable (it loses contact): this is the time average of the force over its impacts, not a steady force."
+                    } else {
+                        ""
+                    }
+                ),
             ),
             None => (
                 vec![t("not simulated")],

@@ -4,6 +4,7 @@ pub mod summary;
 
 pub mod document;
 pub mod fonts;
+pub mod generate;
 pub mod html;
 pub mod markdown;
 pub mod plots;

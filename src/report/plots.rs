@@ -17,8 +17,9 @@ use std::path::Path;
 
 /// Logical width of every figure (px).
 pub const WIDTH: u32 = 960;
-/// PNG resolution relative to the SVG's logical pixels.
-pub const PNG_SCALE: f64 = 2.0;
+/// PNG resolution relative to the SVG's logical pixels (1440 px wide: sharp on a laptop and
+/// in print, and the committed example reports stay small).
+pub const PNG_SCALE: f64 = 1.5;
 
 /// Placeholder colour of the raster in SVG output, replaced by an embedded PNG `<image>`.
 const RASTER_PLACEHOLDER: RGBColor = RGBColor(1, 2, 3);
@@ -1015,8 +1016,20 @@ impl Plot for ForcePlot {
         let ft = |x: &f64| dt.fmt(*x);
         for (i, (p, area)) in self.panels.iter().zip(areas.iter()).enumerate() {
             let last = i + 1 == n;
-            let (_, f1) = min_max(p.points.iter().map(|q| q.1));
-            let f1 = if f1.is_finite() && f1 > 0.0 { f1 * 1.25 } else { 1.0 };
+            let (_, f_all) = min_max(p.points.iter().map(|q| q.1));
+            // An impact peak far above everything after the transient (a start inside the wall)
+            // would flatten the steady force to a line at the bottom: the axis then ends above
+            // the force after the transient and the peak is stated, off scale.
+            let f_late = p
+                .steady_s
+                .map(|w| min_max(p.points.iter().filter(|q| q.0 >= w[0]).map(|q| q.1)).1)
+                .filter(|f| f.is_finite() && *f > 0.0);
+            let clip = f_late.filter(|fl| f_all > 2.5 * fl).map(|fl| fl * 1.6);
+            let f1 = match clip {
+                Some(c) => c,
+                None if f_all.is_finite() && f_all > 0.0 => f_all * 1.25,
+                None => 1.0,
+            };
             let mut chart = ChartBuilder::on(area)
                 .margin_left(sc.px(12.0))
                 .margin_right(sc.px(24.0))
@@ -1045,20 +1058,35 @@ impl Plot for ForcePlot {
                         colour::GOOD.mix(0.15).filled(),
                     )))
                     .map_err(err)?;
-                if let Some(mean) = p.mean_n {
-                    for seg in dashed_segments((w0, mean), (w1, mean), 30) {
-                        chart
-                            .draw_series(std::iter::once(PathElement::new(seg, sc.stroke(colour::TEXT, 1.5))))
-                            .map_err(err)?;
-                    }
-                }
             }
-            let pts = thin(&p.points, |q| chart.backend_coord(q));
+            let shown: Vec<(f64, f64)> = p.points.iter().map(|&(t, f)| (t, f.min(f1))).collect();
+            let pts = thin(&shown, |q| chart.backend_coord(q));
             chart
                 .draw_series(LineSeries::new(pts, sc.stroke(p.colour, 2.0)))
                 .map_err(err)?;
+            // The mean on top of the force (a steady force coincides with it).
+            if let (Some([w0, w1]), Some(mean)) = (p.steady_s, p.mean_n) {
+                for seg in dashed_segments((w0, mean), (w1, mean), 30) {
+                    chart
+                        .draw_series(std::iter::once(PathElement::new(seg, sc.stroke(colour::TEXT, 1.5))))
+                        .map_err(err)?;
+                }
+            }
             let (xr, yr) = chart.plotting_area().get_pixel_range();
             let (ax, ay) = area.get_base_pixel();
+            if clip.is_some()
+                && let Some(&(tp, fp)) = p.points.iter().max_by(|a, b| a.1.total_cmp(&b.1))
+            {
+                boxed_text(
+                    area,
+                    &format!("impact peak {fp:.1} N at t = {tp:.3} s (off scale)"),
+                    (xr.end - ax - sc.px(8.0), yr.start - ay + sc.px(8.0)),
+                    HPos::Right,
+                    VPos::Top,
+                    sc.text(LEGEND - 2.0, colour::TEXT),
+                    sc,
+                )?;
+            }
             area.draw(&Text::new(
                 p.title.clone(),
                 (xr.start - ax, yr.start - ay - sc.px(8.0)),
@@ -1123,7 +1151,9 @@ pub struct StabilityPlot {
     pub x_max: f64,
 }
 
-const ROW_H: f64 = 54.0;
+const ROW_H: f64 = 70.0;
+/// Half the bar thickness, in rows.
+const BAR_HALF: f64 = 0.22;
 const LEFT_W: f64 = 250.0;
 const RHO_H: f64 = 300.0;
 
@@ -1193,7 +1223,7 @@ impl Plot for StabilityPlot {
                 if b > a {
                     chart
                         .draw_series(std::iter::once(Rectangle::new(
-                            [(a, yc - 0.3), (b, yc + 0.3)],
+                            [(a, yc - BAR_HALF), (b, yc + BAR_HALF)],
                             band.colour().mix(0.85).filled(),
                         )))
                         .map_err(err)?;
@@ -1214,21 +1244,6 @@ impl Plot for StabilityPlot {
                 };
             }
             let (bx, by) = bars.get_base_pixel();
-            if let Some((x, text)) = &r.mark
-                && *x >= 0.0
-                && *x <= x_max
-            {
-                let (mx, my) = chart.backend_coord(&(*x, yc));
-                boxed_text(
-                    &bars,
-                    text,
-                    (mx - bx + sc.px(8.0), my - by),
-                    HPos::Left,
-                    VPos::Center,
-                    sc.text(LEGEND - 2.0, colour::TEXT),
-                    sc,
-                )?;
-            }
             let (px, py) = chart.backend_coord(&(0.0, yc));
             bars.draw(&Text::new(
                 r.label.clone(),
@@ -1242,6 +1257,34 @@ impl Plot for StabilityPlot {
                 chart
                     .draw_series(std::iter::once(PathElement::new(seg, sc.stroke(*c, 2.0))))
                     .map_err(err)?;
+            }
+        }
+        // Value labels last: above the lines.
+        let (bx, by) = bars.get_base_pixel();
+        for (i, r) in self.rows.iter().enumerate() {
+            let yc = n - i as f64 - 0.5;
+            if let Some((x, text)) = &r.mark
+                && *x >= 0.0
+                && *x <= x_max
+            {
+                // A tick across the bar at the value, and its label above the bar (in the gap
+                // between rows, so that it never covers the bar's markers).
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![(*x, yc - BAR_HALF - 0.06), (*x, yc + BAR_HALF + 0.06)],
+                        sc.stroke(colour::TEXT, 2.0),
+                    )))
+                    .map_err(err)?;
+                let (mx, my) = chart.backend_coord(&(*x, yc + BAR_HALF));
+                boxed_text(
+                    &bars,
+                    text,
+                    (mx - bx + sc.px(4.0), my - by - sc.px(6.0)),
+                    HPos::Left,
+                    VPos::Bottom,
+                    sc.text(LEGEND - 2.0, colour::TEXT),
+                    sc,
+                )?;
             }
         }
         if !self.rho.is_empty() {
@@ -1260,11 +1303,23 @@ impl Plot for StabilityPlot {
             let fy = |x: &f64| dy.fmt(*x);
             style(&mut c2.configure_mesh(), sc)
                 .x_desc("compensator gain H0 (m/N)")
-                .y_desc("spectral radius ρ")
                 .x_label_formatter(&fx)
                 .y_label_formatter(&fy)
                 .draw()
                 .map_err(err)?;
+            // The axis name beside the tick labels, like the row labels above (the wide label
+            // area keeps both H0 axes aligned, which would push a rotated name far left).
+            {
+                let (xr, yr) = c2.plotting_area().get_pixel_range();
+                let (bx, by) = rho_area.get_base_pixel();
+                rho_area
+                    .draw(&Text::new(
+                        "spectral radius ρ".to_string(),
+                        (xr.start - bx - sc.px(64.0), (yr.start + yr.end) / 2 - by),
+                        sc.text(LEGEND, colour::TEXT).pos(Pos::new(HPos::Right, VPos::Center)),
+                    ))
+                    .map_err(err)?;
+            }
             c2.draw_series(std::iter::once(Rectangle::new(
                 [(0.0, 1.0), (x_max, y1)],
                 colour::BAD.mix(0.08).filled(),

@@ -1,0 +1,153 @@
+//! `gaincert report` and the `--report DIR` of `certify`: argument handling only; the work is
+//! [`crate::report::generate`].
+
+use super::Outcome;
+use crate::analysis::certificate::Certificate;
+use crate::analysis::certify::PathCertificate;
+use crate::report::document::PaperComparison;
+use crate::report::generate::{GeneratedReport, ReportOptions, ValidationMode, generate_report, report_certificate};
+use crate::spec::{InputError, Study};
+use anyhow::Context;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+/// `gaincert report STUDY.json [--out DIR] [--h0 H ...] [--paper NAME] [--no-validate]`.
+#[derive(Debug, clap::Args)]
+pub struct ReportArgs {
+    /// The study file.
+    pub study: PathBuf,
+    /// Output folder for index.html, report.md, certificate.json and the figures (SVG and PNG)
+    /// (default: out/<study name>/report).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// H0 values (m/N) replacing the study's: the first is the proposed one, the others are
+    /// compared.
+    #[arg(long = "h0", num_args = 1.., value_name = "H")]
+    pub h0: Vec<f64>,
+    /// Published figures to set beside gaincert's (table 7).
+    #[arg(long, value_enum, value_name = "NAME")]
+    pub paper: Option<PaperArg>,
+    /// Do not run the closed-loop validation even if the study has `environment` and
+    /// `simulation` sections (the report then says validation was not run).
+    #[arg(long)]
+    pub no_validate: bool,
+}
+
+/// Published results the report can compare with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PaperArg {
+    /// Kazerouni & Kim, Part II: the UMN direct-drive arm (study specs/umn).
+    #[value(name = "kazerouni-kim-umn")]
+    KazerouniKimUmn,
+}
+
+/// Whether to show progress bars: on a terminal, and not when `CI` is set.
+pub(super) fn progress_wanted() -> bool {
+    std::io::stderr().is_terminal() && std::env::var_os("CI").is_none()
+}
+
+/// The command line as typed (program name `gaincert`), shell-quoted, for the report's
+/// "regenerate with" line. It depends only on the arguments, so reports stay reproducible.
+pub(super) fn command_line() -> String {
+    let quote = |s: String| {
+        let plain = !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || "_-./=:,+@%".contains(c));
+        if plain {
+            s
+        } else {
+            format!("'{}'", s.replace('\'', "'\\''"))
+        }
+    };
+    std::iter::once("gaincert".to_string())
+        .chain(
+            std::env::args_os()
+                .skip(1)
+                .map(|a| quote(a.to_string_lossy().into_owned())),
+        )
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// Checks and applies `--h0` values to a study.
+fn apply_h0(study: &mut Study, h0: &[f64]) -> Result<(), InputError> {
+    if let Some((first, rest)) = h0.split_first() {
+        if let Some(h) = h0.iter().find(|h| !(h.is_finite() && **h >= 0.0)) {
+            return Err(InputError::new(
+                "--h0",
+                None,
+                format!("expected a compensator gain H0 ≥ 0 in m/N, got {h}"),
+            ));
+        }
+        study.compensator.proposed_h0_m_per_n = *first;
+        study.compensator.compare_h0_m_per_n = rest.to_vec();
+    }
+    Ok(())
+}
+
+fn print_written(g: &GeneratedReport) {
+    println!("{}", g.certificate.verdict.message);
+    match (&g.certificate.validation, &g.validation_skipped) {
+        (Some(v), _) if !v.consistent => println!(
+            "validation: COUNTEREXAMPLE — certified H0 {:?} m/N simulated unstable (shown in the report)",
+            v.counterexamples_m_per_n
+        ),
+        (Some(_), _) => println!("validation: every certified H0 simulated stable"),
+        (None, Some(why)) => println!("validation not run: {why}"),
+        (None, None) => println!("validation not run"),
+    }
+    println!(
+        "wrote {} ({} and {} figures as SVG and PNG beside it, certificate.json)",
+        g.files.index_html.display(),
+        g.files
+            .report_md
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        g.files.figures.len()
+    );
+}
+
+pub(super) fn run(a: ReportArgs) -> anyhow::Result<Outcome> {
+    let mut study = Study::load(&a.study)?;
+    apply_h0(&mut study, &a.h0)?;
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(&study.name).join("report"));
+    let opts = ReportOptions {
+        validation: if a.no_validate {
+            ValidationMode::Skip
+        } else {
+            ValidationMode::IfConfigured
+        },
+        paper: a.paper.map(|p| match p {
+            PaperArg::KazerouniKimUmn => PaperComparison::kazerouni_kim_umn(),
+        }),
+        command: Some(command_line()),
+        progress: progress_wanted(),
+        ..Default::default()
+    };
+    let g = generate_report(&study, &opts, &out).with_context(|| format!("report into {}", out.display()))?;
+    print_written(&g);
+    // The report is the product: written means success, whatever it concludes (`certify` and
+    // `check` are the gates).
+    Ok(Outcome::Pass)
+}
+
+/// `certify --report DIR`: the report of the certificate `certify` computed.
+pub(super) fn write_for_certify(
+    study: &Study,
+    pc: &PathCertificate,
+    cert: &Certificate,
+    dir: &Path,
+) -> anyhow::Result<()> {
+    let opts = ReportOptions {
+        command: Some(command_line()),
+        progress: progress_wanted(),
+        ..Default::default()
+    };
+    let g = report_certificate(study, pc, cert.clone(), &opts, dir)
+        .with_context(|| format!("report into {}", dir.display()))?;
+    // stderr: `certify --json` keeps stdout for the certificate.
+    eprintln!("wrote report {}", g.files.index_html.display());
+    Ok(())
+}
