@@ -87,6 +87,58 @@ pub(crate) fn cholesky_n<const N: usize>(a: &mut SquareBuf) -> Result<(), NotPos
     Ok(())
 }
 
+/// Square-root-free factorisation A = L D Lᵀ in place (L unit lower triangular in the strict
+/// lower triangle of `a`, 1/D_jj in `inv_diag`), for the RK4 stages: the same positive-
+/// definiteness test as Cholesky (every pivot D_jj > 0 and finite) without its n square roots,
+/// which sit on the critical path of every dynamics evaluation.
+#[inline(always)]
+pub(crate) fn ldl_n<const N: usize>(a: &mut SquareBuf) -> Result<(), NotPositiveDefinite> {
+    let mut dd = [0.0; N];
+    for j in 0..N {
+        let mut d = a.a[j][j];
+        for k in 0..j {
+            d -= a.a[j][k] * a.a[j][k] * dd[k];
+        }
+        // Also rejects NaN and ∞.
+        if !(d.is_finite() && d > 0.0) {
+            return Err(NotPositiveDefinite);
+        }
+        dd[j] = d;
+        let inv = 1.0 / d;
+        a.inv_diag[j] = inv;
+        for i in (j + 1)..N {
+            let mut s = a.a[i][j];
+            for k in 0..j {
+                s -= a.a[i][k] * a.a[j][k] * dd[k];
+            }
+            a.a[i][j] = s * inv;
+        }
+    }
+    Ok(())
+}
+
+/// Solves L D Lᵀ x = b in place with the factors of [`ldl_n`].
+#[inline(always)]
+pub(crate) fn ldl_solve_n<const N: usize>(l: &SquareBuf, b: &mut [f64]) {
+    for i in 0..N {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l.a[i][k] * b[k];
+        }
+        b[i] = s;
+    }
+    for i in 0..N {
+        b[i] *= l.inv_diag[i];
+    }
+    for i in (0..N).rev() {
+        let mut s = b[i];
+        for k in (i + 1)..N {
+            s -= l.a[k][i] * b[k];
+        }
+        b[i] = s;
+    }
+}
+
 /// Solves L Lᵀ x = b in place (`b` becomes x), with L from [`cholesky_in_place`].
 pub fn cholesky_solve(l: &SquareBuf, b: &mut [f64]) {
     dispatch_n!(l.n, N => cholesky_solve_n::<N>(l, &mut b[..N]))
@@ -169,5 +221,56 @@ mod tests {
         assert_eq!(cholesky_in_place(&mut a.clone()), Err(NotPositiveDefinite));
         a.a[1][1] = f64::NAN;
         assert_eq!(cholesky_in_place(&mut a), Err(NotPositiveDefinite));
+    }
+
+    /// LDLᵀ solves what Cholesky solves (residual of A x = b at rounding level) on random SPD
+    /// matrices of every size, and rejects the same indefinite and NaN matrices.
+    #[test]
+    fn ldl_solves_spd_systems_and_rejects_indefinite() {
+        fn check<const N: usize>(seed: u64) {
+            let mut r = seed;
+            let mut next = || {
+                r = r.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((r >> 11) as f64) / ((1u64 << 53) as f64) - 0.5
+            };
+            let mut g = [[0.0; N]; N];
+            for row in g.iter_mut() {
+                for v in row.iter_mut() {
+                    *v = next();
+                }
+            }
+            let mut a = SquareBuf::zeros(N);
+            for i in 0..N {
+                for j in 0..N {
+                    a.a[i][j] = (0..N).map(|k| g[i][k] * g[j][k]).sum::<f64>() + if i == j { 0.1 } else { 0.0 };
+                }
+            }
+            let b: Vec<f64> = (0..N).map(|_| next()).collect();
+            let mut l = a;
+            ldl_n::<N>(&mut l).unwrap();
+            let mut x = b.clone();
+            ldl_solve_n::<N>(&l, &mut x);
+            let mut ax = vec![0.0; N];
+            a.mul_vec(&x, &mut ax);
+            let scale = 1.0 + x.iter().fold(0.0f64, |m, v| m.max(v.abs())) * N as f64;
+            for i in 0..N {
+                assert!((ax[i] - b[i]).abs() < 1e-12 * scale, "N={N}: {ax:?} vs {b:?}");
+            }
+        }
+        for seed in 0..20 {
+            check::<1>(seed);
+            check::<2>(seed);
+            check::<3>(seed);
+            check::<7>(seed);
+            check::<16>(seed);
+        }
+        let mut a = SquareBuf::zeros(2);
+        a.a[0][0] = 1.0;
+        a.a[0][1] = 2.0;
+        a.a[1][0] = 2.0;
+        a.a[1][1] = 1.0;
+        assert_eq!(ldl_n::<2>(&mut a.clone()), Err(NotPositiveDefinite));
+        a.a[1][1] = f64::NAN;
+        assert_eq!(ldl_n::<2>(&mut a), Err(NotPositiveDefinite));
     }
 }

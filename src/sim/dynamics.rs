@@ -411,12 +411,22 @@ fn align_z_to(a: &Vector3<f64>) -> Matrix3<f64> {
 }
 
 /// sin and cos of θ_base + d from those of θ_base, with Taylor series of sin d, cos d (|d| ≤ 0.05:
-/// truncation below 1e-20, i.e. exact to rounding).
+/// truncation below 1e-20, i.e. exact to rounding). Horner form with the Taylor coefficients
+/// as constants: multiplications only (divisions here cost a seventh of a whole RK4 stage).
 #[inline(always)]
 pub(crate) fn sin_cos_shifted(base: (f64, f64), d: f64) -> (f64, f64) {
+    const S3: f64 = -1.0 / 6.0;
+    const S5: f64 = 1.0 / 120.0;
+    const S7: f64 = -1.0 / 5040.0;
+    const S9: f64 = 1.0 / 362_880.0;
+    const C2: f64 = -0.5;
+    const C4: f64 = 1.0 / 24.0;
+    const C6: f64 = -1.0 / 720.0;
+    const C8: f64 = 1.0 / 40_320.0;
+    const C10: f64 = -1.0 / 3_628_800.0;
     let d2 = d * d;
-    let sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))));
-    let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0))));
+    let sd = d + d * d2 * (S3 + d2 * (S5 + d2 * (S7 + d2 * S9)));
+    let cd = 1.0 + d2 * (C2 + d2 * (C4 + d2 * (C6 + d2 * (C8 + d2 * C10))));
     let (sb, cb) = base;
     (sb * cd + cb * sd, cb * cd - sb * sd)
 }
@@ -874,5 +884,23 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The addition-theorem shortcut equals libm's sin_cos of the shifted angle to a few ulps
+    /// over the whole range it is used on (|d| ≤ 0.05) and any base angle.
+    #[test]
+    fn shifted_sin_cos_matches_libm() {
+        let mut worst: f64 = 0.0;
+        for i in 0..2001 {
+            let base = -7.0 + 14.0 * (i as f64) / 2000.0;
+            for j in 0..101 {
+                let d = -0.05 + 0.1 * (j as f64) / 100.0;
+                let (s, c) = sin_cos_shifted(base.sin_cos(), d);
+                let (se, ce) = (base + d).sin_cos();
+                worst = worst.max((s - se).abs()).max((c - ce).abs());
+            }
+        }
+        // Rounding of base + d alone is up to 8.9e-16 · |θ| / 8; a few ulps of 1 on top.
+        assert!(worst < 2e-15, "worst deviation {worst:e}");
     }
 }

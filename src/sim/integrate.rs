@@ -11,7 +11,7 @@
 
 use super::Commanded;
 use super::controller::{ControlOut, Controller, CtrlWs, Held, MAX_TASK, task_force};
-use super::dense::{SquareBuf, cholesky_n, cholesky_solve_n};
+use super::dense::{SquareBuf, ldl_n, ldl_solve_n};
 use super::dynamics::{Frames, RigidBodyModel, sin_cos_shifted};
 use super::environment::Environment;
 use crate::kinematics::TaskSpace;
@@ -165,13 +165,13 @@ impl Plant<'_> {
             rhs[i] = r;
         }
         self.model.crba_n::<N>(&ws.fr, &mut ws.mm);
-        if cholesky_n::<N>(&mut ws.mm).is_err() {
+        if ldl_n::<N>(&mut ws.mm).is_err() {
             info.singular_inertia = true;
             for v in rhs.iter_mut().take(N) {
                 *v = f64::NAN;
             }
         } else {
-            cholesky_solve_n::<N>(&ws.mm, &mut rhs[..N]);
+            ldl_solve_n::<N>(&ws.mm, &mut rhs[..N]);
         }
         // Constant-length copies (N is a compile-time size): no memcpy call.
         dx[..N].copy_from_slice(&x[N..2 * N]);
