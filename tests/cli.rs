@@ -488,3 +488,32 @@ fn scan_random_is_seeded_and_thread_independent() {
     assert_eq!(a, b);
     assert_eq!(a.iter().filter(|&&c| c == b'\n').count(), 70000);
 }
+
+/// Output into a pipe whose reader has gone (`gaincert … | head`) ends the process quietly,
+/// not with a panic.
+#[cfg(unix)]
+#[test]
+fn closed_stdout_pipe_is_not_a_panic() {
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::Stdio;
+    let c = Case::new();
+    let study = c.path("study.json");
+    let out = c.path("out");
+    let mut child = bin()
+        .args([
+            "certify",
+            study.to_str().unwrap(),
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let e = stderr(&o);
+    assert!(!e.contains("panicked"), "{e}");
+    assert_eq!(o.status.signal(), Some(13), "expected SIGPIPE, got {:?}: {e}", o.status);
+}
