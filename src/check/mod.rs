@@ -33,7 +33,6 @@ use rayon::prelude::*;
 use ros2::Pos;
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::path::Path;
 
 /// Schema name of the check report JSON.
 pub const SCHEMA: &str = "gaincert.check.v1";
@@ -237,9 +236,8 @@ pub fn run(mut study: Study, gf: &GainFile, opts: &CheckOptions) -> Result<Check
     }
     let reference = study.gains.compliance();
     // The certificate's input hash must cover the gains it analysed, not the study's file.
-    if let Some(p) = study_gains_path(&study) {
-        study.inputs.files.retain(|f| f.path != p);
-    }
+    let study_gains = study.gains_path.display().to_string();
+    study.inputs.files.retain(|f| f.path != study_gains);
     study.inputs.record(&gf.path, &gf.bytes);
     study.gains = gf.gains.clone();
     if let Some(h) = opts.h0_m_per_n {
@@ -374,16 +372,6 @@ pub fn run(mut study: Study, gf: &GainFile, opts: &CheckOptions) -> Result<Check
         failures,
         passed: failures == 0,
     })
-}
-
-/// The study's own gains file as the input log records it (re-read from the study file, which
-/// `Study` does not keep).
-fn study_gains_path(study: &Study) -> Option<String> {
-    let text = std::fs::read_to_string(&study.path).ok()?;
-    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
-    let g = v.get("gains")?.as_str()?;
-    let dir = study.path.parent().map(Path::to_path_buf).unwrap_or_default();
-    Some(dir.join(g).display().to_string())
 }
 
 struct Ctx<'a> {
@@ -679,7 +667,7 @@ mod tests {
     use crate::model::robot_json;
 
     fn umn() -> Chain {
-        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("specs/umn/robot.json");
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("specs/umn/robot.json");
         robot_json::load(&p, &std::fs::read_to_string(&p).unwrap()).unwrap()
     }
 

@@ -4,31 +4,21 @@ use super::{CertifyArgs, Outcome};
 use crate::analysis::certificate::certify_study;
 use crate::analysis::validation::validate;
 use crate::report::{atomic_write, summary};
-use crate::spec::{InputError, Study};
+use crate::spec::Study;
 use anyhow::Context;
 use std::fmt::Write;
 use std::path::PathBuf;
 
 pub(super) fn run(a: CertifyArgs) -> anyhow::Result<Outcome> {
     let mut study = Study::load(&a.study)?;
-    if let Some((first, rest)) = a.h0.split_first() {
-        for &h in &a.h0 {
-            if !(h.is_finite() && h >= 0.0) {
-                return Err(InputError::new(
-                    "--h0",
-                    None,
-                    format!("expected a compensator gain H0 ≥ 0 in m/N, got {h}"),
-                )
-                .into());
-            }
-        }
-        study.compensator.proposed_h0_m_per_n = *first;
-        study.compensator.compare_h0_m_per_n = rest.to_vec();
-    }
+    study.override_h0(&a.h0)?;
     let (pc, mut cert) = certify_study(&study);
+    // The runs are kept for --report, whose figures need their time series.
+    let mut runs = None;
     if a.validate {
-        let (v, _) = validate(&study, &cert)?;
+        let (v, r) = validate(&study, &cert)?;
         cert.validation = Some(v);
+        runs = Some(r);
     }
     let out = a.out.unwrap_or_else(|| PathBuf::from("out").join(&study.name));
     let json = serde_json::to_string_pretty(&cert)? + "\n";
@@ -63,7 +53,7 @@ pub(super) fn run(a: CertifyArgs) -> anyhow::Result<Outcome> {
     atomic_write(&out.join("samples.csv"), csv.as_bytes())
         .with_context(|| format!("cannot write {}", out.join("samples.csv").display()))?;
     if let Some(dir) = &a.report {
-        super::report::write_for_certify(&study, &pc, &cert, dir)?;
+        super::report::write_for_certify(&study, &pc, &cert, runs, dir)?;
     }
     if a.json {
         print!("{json}");

@@ -6,7 +6,8 @@ use crate::analysis::certificate::Certificate;
 use crate::analysis::certify::PathCertificate;
 use crate::report::document::PaperComparison;
 use crate::report::generate::{GeneratedReport, ReportOptions, ValidationMode, generate_report, report_certificate};
-use crate::spec::{InputError, Study};
+use crate::sim::SimRun;
+use crate::spec::Study;
 use anyhow::Context;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -67,22 +68,6 @@ pub(super) fn command_line() -> String {
         .join(" ")
 }
 
-/// Checks and applies `--h0` values to a study.
-fn apply_h0(study: &mut Study, h0: &[f64]) -> Result<(), InputError> {
-    if let Some((first, rest)) = h0.split_first() {
-        if let Some(h) = h0.iter().find(|h| !(h.is_finite() && **h >= 0.0)) {
-            return Err(InputError::new(
-                "--h0",
-                None,
-                format!("expected a compensator gain H0 ≥ 0 in m/N, got {h}"),
-            ));
-        }
-        study.compensator.proposed_h0_m_per_n = *first;
-        study.compensator.compare_h0_m_per_n = rest.to_vec();
-    }
-    Ok(())
-}
-
 fn print_written(g: &GeneratedReport) {
     println!("{}", g.certificate.verdict.message);
     match (&g.certificate.validation, &g.validation_skipped) {
@@ -108,7 +93,7 @@ fn print_written(g: &GeneratedReport) {
 
 pub(super) fn run(a: ReportArgs) -> anyhow::Result<Outcome> {
     let mut study = Study::load(&a.study)?;
-    apply_h0(&mut study, &a.h0)?;
+    study.override_h0(&a.h0)?;
     let out = a
         .out
         .clone()
@@ -138,6 +123,7 @@ pub(super) fn write_for_certify(
     study: &Study,
     pc: &PathCertificate,
     cert: &Certificate,
+    runs: Option<Vec<SimRun>>,
     dir: &Path,
 ) -> anyhow::Result<()> {
     let opts = ReportOptions {
@@ -145,7 +131,7 @@ pub(super) fn write_for_certify(
         progress: progress_wanted(),
         ..Default::default()
     };
-    let g = report_certificate(study, pc, cert.clone(), &opts, dir)
+    let g = report_certificate(study, pc, cert.clone(), runs, &opts, dir)
         .with_context(|| format!("report into {}", dir.display()))?;
     // stderr: `certify --json` keeps stdout for the certificate.
     eprintln!("wrote report {}", g.files.index_html.display());

@@ -80,7 +80,7 @@ pub fn generate_report(study: &Study, opts: &ReportOptions, out_dir: &Path) -> R
     pb.set_message("certifying the trajectory");
     let (pc, cert) = certify_study(study);
     pb.finish_and_clear();
-    report_certificate(study, &pc, cert, opts, out_dir)
+    report_certificate(study, &pc, cert, None, opts, out_dir)
 }
 
 /// H0 values at which the spectral radius is sampled: an even grid over [0, x_hi], the
@@ -173,13 +173,15 @@ fn settings_note(run: &SimRun) -> String {
 }
 
 /// Writes the report of an existing certificate (e.g. from `certify`): runs the validation
-/// when `opts` ask for it and the certificate has no `validation` section yet, or re-simulates
-/// the runs of the section it has (for the time series of figures 1–3; the simulation is
-/// deterministic, so they are the runs the section summarises).
+/// when `opts` ask for it and the certificate has no `validation` section yet. When it has one,
+/// `runs` are the simulations that section summarises (as [`validate`] returned them, for the
+/// time series of figures 1–3); without them they are simulated again (deterministic, so the
+/// same runs).
 pub fn report_certificate(
     study: &Study,
     pc: &PathCertificate,
     mut cert: Certificate,
+    runs: Option<Vec<SimRun>>,
     opts: &ReportOptions,
     out_dir: &Path,
 ) -> Result<GeneratedReport, ReportError> {
@@ -205,12 +207,13 @@ pub fn report_certificate(
         let setup = sim_setup(study)?;
         let pb = bar(opts.progress, 2 + 20);
         pb.set_message("closed-loop simulations and the stability boundary");
-        let runs = match &cert.validation {
-            Some(v) => {
+        let runs = match (&cert.validation, runs) {
+            (Some(v), Some(runs)) if runs.len() == v.runs.len() => runs,
+            (Some(v), _) => {
                 let hs: Vec<f64> = v.runs.iter().map(|r| r.h0_m_per_n).collect();
                 hs.par_iter().map(|&h| simulate(&setup, h)).collect()
             }
-            None => {
+            (None, _) => {
                 let (v, runs) = validate(study, &cert)?;
                 cert.validation = Some(v);
                 runs

@@ -264,6 +264,8 @@ pub struct Study {
     pub chain: Chain,
     /// The gains.
     pub gains: Gains,
+    /// The gains file the gains were read from (as recorded in `inputs`).
+    pub gains_path: PathBuf,
     /// Task space.
     pub task: TaskSpace,
     /// The commanded trajectory.
@@ -310,7 +312,8 @@ impl Study {
             ));
         }
         let chain = load_robot(path, &dir, &dto.robot, &mut log)?;
-        let gains = load_gains(&dir.join(&dto.gains), &chain, &mut log)?;
+        let gains_path = dir.join(&dto.gains);
+        let gains = load_gains(&gains_path, &chain, &mut log)?;
         let task = task_space(path, dto.task_space)?;
         let compensator = compensator(path, &dto.compensator, task.dim())?;
         let c = dto.certificate.unwrap_or_default();
@@ -381,6 +384,7 @@ impl Study {
             name: dto.name,
             chain,
             gains,
+            gains_path,
             task,
             trajectory,
             additional_trajectories,
@@ -421,6 +425,27 @@ fn rename_trajectory_field(mut e: InputError, prefix: &str) -> InputError {
         });
     }
     e
+}
+
+impl Study {
+    /// Replaces the compensator's H0 values with command-line ones (`--h0`): the first is the
+    /// proposed one, the rest are compared; an empty list keeps the study's. Each must be a
+    /// finite H0 ≥ 0 (m/N).
+    pub fn override_h0(&mut self, h0_m_per_n: &[f64]) -> Result<(), InputError> {
+        let Some((first, rest)) = h0_m_per_n.split_first() else {
+            return Ok(());
+        };
+        if let Some(h) = h0_m_per_n.iter().find(|h| !(h.is_finite() && **h >= 0.0)) {
+            return Err(InputError::new(
+                "--h0",
+                None,
+                format!("expected a compensator gain H0 ≥ 0 in m/N, got {h}"),
+            ));
+        }
+        self.compensator.proposed_h0_m_per_n = *first;
+        self.compensator.compare_h0_m_per_n = rest.to_vec();
+        Ok(())
+    }
 }
 
 impl Study {
