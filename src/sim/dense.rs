@@ -87,12 +87,33 @@ pub(crate) fn cholesky_n<const N: usize>(a: &mut SquareBuf) -> Result<(), NotPos
     Ok(())
 }
 
+/// A symmetric N×N matrix of compile-time size and, after [`ldl_n`], its L D Lᵀ factors: the
+/// RK4 stages keep it as a local value (in registers, never stored).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct SmallSym<const N: usize> {
+    /// Entries `a[i][j]`; after [`ldl_n`], L in the strict lower triangle.
+    pub a: [[f64; N]; N],
+    /// After [`ldl_n`]: 1 / D_jj.
+    pub inv_diag: [f64; N],
+}
+
+impl<const N: usize> SmallSym<N> {
+    /// The zero matrix.
+    #[inline(always)]
+    pub(crate) fn zeros() -> Self {
+        Self {
+            a: [[0.0; N]; N],
+            inv_diag: [0.0; N],
+        }
+    }
+}
+
 /// Square-root-free factorisation A = L D Lᵀ in place (L unit lower triangular in the strict
 /// lower triangle of `a`, 1/D_jj in `inv_diag`), for the RK4 stages: the same positive-
 /// definiteness test as Cholesky (every pivot D_jj > 0 and finite) without its n square roots,
 /// which sit on the critical path of every dynamics evaluation.
 #[inline(always)]
-pub(crate) fn ldl_n<const N: usize>(a: &mut SquareBuf) -> Result<(), NotPositiveDefinite> {
+pub(crate) fn ldl_n<const N: usize>(a: &mut SmallSym<N>) -> Result<(), NotPositiveDefinite> {
     let mut dd = [0.0; N];
     for j in 0..N {
         let mut d = a.a[j][j];
@@ -119,7 +140,7 @@ pub(crate) fn ldl_n<const N: usize>(a: &mut SquareBuf) -> Result<(), NotPositive
 
 /// Solves L D Lᵀ x = b in place with the factors of [`ldl_n`].
 #[inline(always)]
-pub(crate) fn ldl_solve_n<const N: usize>(l: &SquareBuf, b: &mut [f64]) {
+pub(crate) fn ldl_solve_n<const N: usize>(l: &SmallSym<N>, b: &mut [f64; N]) {
     for i in 0..N {
         let mut s = b[i];
         for k in 0..i {
@@ -240,15 +261,16 @@ mod tests {
                 }
             }
             let mut a = SquareBuf::zeros(N);
+            let mut l = SmallSym::<N>::zeros();
             for i in 0..N {
                 for j in 0..N {
                     a.a[i][j] = (0..N).map(|k| g[i][k] * g[j][k]).sum::<f64>() + if i == j { 0.1 } else { 0.0 };
+                    l.a[i][j] = a.a[i][j];
                 }
             }
-            let b: Vec<f64> = (0..N).map(|_| next()).collect();
-            let mut l = a;
+            let b: [f64; N] = std::array::from_fn(|_| next());
             ldl_n::<N>(&mut l).unwrap();
-            let mut x = b.clone();
+            let mut x = b;
             ldl_solve_n::<N>(&l, &mut x);
             let mut ax = vec![0.0; N];
             a.mul_vec(&x, &mut ax);
@@ -264,7 +286,7 @@ mod tests {
             check::<7>(seed);
             check::<16>(seed);
         }
-        let mut a = SquareBuf::zeros(2);
+        let mut a = SmallSym::<2>::zeros();
         a.a[0][0] = 1.0;
         a.a[0][1] = 2.0;
         a.a[1][0] = 2.0;

@@ -70,13 +70,20 @@ impl V4 {
         a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
     }
 
-    /// Cross product, as lane permutations: a.yzx ⊙ b.zxy − a.zxy ⊙ b.yzx.
+    /// Cross product with three lane rotations: t = a ⊙ b.yzx − a.yzx ⊙ b holds
+    /// (c_z, c_x, c_y), so a × b = t.yzx. Each component is the same two products and one
+    /// difference as the textbook form; the rotations of a shared operand are computed once.
     #[inline(always)]
     pub fn cross(self, o: V4) -> V4 {
-        let (a, b) = (self.0, o.0);
-        let l = V4([a[1], a[2], a[0], a[3]]).mul(V4([b[2], b[0], b[1], b[3]]));
-        let r = V4([a[2], a[0], a[1], a[3]]).mul(V4([b[1], b[2], b[0], b[3]]));
-        l.sub(r)
+        let t = self.mul(o.yzx()).sub(self.yzx().mul(o));
+        t.yzx()
+    }
+
+    /// Lanes rotated: (y, z, x, w).
+    #[inline(always)]
+    fn yzx(self) -> V4 {
+        let a = self.0;
+        V4([a[1], a[2], a[0], a[3]])
     }
 
     /// Squared norm.
@@ -210,10 +217,12 @@ impl SpatialVec {
         }
     }
 
-    /// Pairing of a motion with a force (power).
+    /// Pairing of a motion with a force (power): the six products summed lane-wise first,
+    /// then across the three lanes (one vector multiply-add and one horizontal sum).
     #[inline(always)]
     pub fn dot(&self, f: &SpatialVec) -> f64 {
-        self.ang.dot(f.ang) + self.lin.dot(f.lin)
+        let t = self.ang.mul(f.ang).add(self.lin.mul(f.lin)).0;
+        t[0] + t[1] + t[2]
     }
 
     /// Sum.
@@ -332,20 +341,24 @@ pub struct RigidBodyModel {
 
 /// World-frame kinematics of every body at one configuration (the workspace of the
 /// recursions). Create once with [`Frames::new`], refill with [`RigidBodyModel::update_frames`].
+///
+/// `C` is the capacity in bodies. The public API uses [`MAX_JOINTS`]; the integrator keeps a
+/// `Frames<N>` of exactly the chain's size on the stack of its step loop, which is smaller and
+/// lets the compiler forward stored values within a stage.
 #[derive(Debug, Clone)]
-pub struct Frames {
+pub struct Frames<const C: usize = MAX_JOINTS> {
     /// Number of bodies in use.
     pub n: usize,
     /// World position of the tip point (m).
     pub tip_m: Vector3<f64>,
     /// Motion subspace of each joint in world Plücker coordinates.
-    s: [SpatialVec; MAX_JOINTS],
+    s: [SpatialVec; C],
     /// World spatial inertia of each body.
-    inertia: [SpatialInertia; MAX_JOINTS],
+    inertia: [SpatialInertia; C],
     /// Spatial velocity of each body (filled by the velocity pass of the RNEA).
-    velocity: [SpatialVec; MAX_JOINTS],
+    velocity: [SpatialVec; C],
     /// Per-body forces of the RNEA (scratch).
-    force: [SpatialVec; MAX_JOINTS],
+    force: [SpatialVec; C],
 }
 
 impl Default for Frames {
@@ -357,13 +370,21 @@ impl Default for Frames {
 impl Frames {
     /// An empty workspace.
     pub fn new() -> Self {
+        Self::zeroed()
+    }
+}
+
+impl<const C: usize> Frames<C> {
+    /// An empty workspace of capacity `C`.
+    #[inline(always)]
+    pub(crate) fn zeroed() -> Self {
         Self {
             n: 0,
             tip_m: Vector3::zeros(),
-            s: [SpatialVec::ZERO; MAX_JOINTS],
-            inertia: [SpatialInertia::ZERO; MAX_JOINTS],
-            velocity: [SpatialVec::ZERO; MAX_JOINTS],
-            force: [SpatialVec::ZERO; MAX_JOINTS],
+            s: [SpatialVec::ZERO; C],
+            inertia: [SpatialInertia::ZERO; C],
+            velocity: [SpatialVec::ZERO; C],
+            force: [SpatialVec::ZERO; C],
         }
     }
 
@@ -517,11 +538,11 @@ impl RigidBodyModel {
     /// [`Self::update_frames`] with sin θ_i, cos θ_i supplied (`sc[i]`, ignored for prismatic
     /// joints): the integrator reuses them across RK4 stages.
     pub fn update_frames_trig(&self, q: &[f64], sc: &[(f64, f64)], fr: &mut Frames) {
-        dispatch_n!(self.n, N => self.frames_n::<N>(q, sc, fr))
+        dispatch_n!(self.n, N => self.frames_n::<N, MAX_JOINTS>(q, sc, fr))
     }
 
     #[inline(always)]
-    pub(crate) fn frames_n<const N: usize>(&self, q: &[f64], sc: &[(f64, f64)], fr: &mut Frames) {
+    pub(crate) fn frames_n<const N: usize, const C: usize>(&self, q: &[f64], sc: &[(f64, f64)], fr: &mut Frames<C>) {
         let (q, sc) = (&q[..N], &sc[..N]);
         let mut r = M3::IDENTITY;
         let mut p = V4::ZERO;
@@ -574,12 +595,13 @@ impl RigidBodyModel {
 
     /// Joint-space inertia M(θ) by the CRBA from frames filled by [`Self::update_frames`].
     pub fn mass_matrix_frames(&self, fr: &Frames, m: &mut SquareBuf) {
-        dispatch_n!(self.n, N => self.crba_n::<N>(fr, m))
+        m.n = self.n;
+        dispatch_n!(self.n, N => self.crba_n::<N, MAX_JOINTS>(fr, &mut m.a))
     }
 
+    /// The CRBA into the leading N×N block of `m` (both triangles).
     #[inline(always)]
-    pub(crate) fn crba_n<const N: usize>(&self, fr: &Frames, m: &mut SquareBuf) {
-        m.n = N;
+    pub(crate) fn crba_n<const N: usize, const C: usize>(&self, fr: &Frames<C>, m: &mut [[f64; C]; C]) {
         let mut ic = SpatialInertia::ZERO;
         for i in (0..N).rev() {
             ic = if i + 1 == N {
@@ -590,10 +612,10 @@ impl RigidBodyModel {
             let f = ic.apply(&fr.s[i]);
             for j in 0..i {
                 let v = fr.s[j].dot(&f);
-                m.a[i][j] = v;
-                m.a[j][i] = v;
+                m[i][j] = v;
+                m[j][i] = v;
             }
-            m.a[i][i] = fr.s[i].dot(&f) + self.bodies[i].armature;
+            m[i][i] = fr.s[i].dot(&f) + self.bodies[i].armature;
         }
     }
 
@@ -601,17 +623,17 @@ impl RigidBodyModel {
     /// C alone). Gravity is included when `with_gravity`. Stores the body velocities in `fr`.
     pub fn rnea_frames(&self, fr: &mut Frames, qd: &[f64], qdd: Option<&[f64]>, with_gravity: bool, tau: &mut [f64]) {
         dispatch_n!(self.n, N => match qdd {
-            Some(qdd) => self.rnea_impl::<N, true>(fr, qd, qdd, with_gravity, tau),
-            None => self.rnea_impl::<N, false>(fr, qd, &[], with_gravity, tau),
+            Some(qdd) => self.rnea_impl::<N, true, MAX_JOINTS>(fr, qd, qdd, with_gravity, tau),
+            None => self.rnea_impl::<N, false, MAX_JOINTS>(fr, qd, &[], with_gravity, tau),
         })
     }
 
     /// The RNEA passes; `ACC` = whether θ̈ is given (monomorphised: the bias path used at every
     /// integration stage has no branches on it).
     #[inline(always)]
-    pub(crate) fn rnea_impl<const N: usize, const ACC: bool>(
+    pub(crate) fn rnea_impl<const N: usize, const ACC: bool, const C: usize>(
         &self,
-        fr: &mut Frames,
+        fr: &mut Frames<C>,
         qd: &[f64],
         qdd: &[f64],
         with_gravity: bool,

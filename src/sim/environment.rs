@@ -107,7 +107,9 @@ impl Environment {
         let (tanh_over_x, th) = if x < 1e-4 {
             (1.0 - x * x / 3.0, x)
         } else {
-            let th = x.tanh();
+            // tanh(x) rounds to 1 for x > 19.1; libm's own branch returns exactly 1 from 22 on,
+            // so this shortcut is bit-identical and skips the call while sliding.
+            let th = if x >= 22.0 { 1.0 } else { x.tanh() };
             (th / x, th)
         };
         let mu_fn = self.friction_coefficient * f_n;

@@ -11,7 +11,7 @@
 
 use super::Commanded;
 use super::controller::{ControlOut, Controller, CtrlWs, Held, MAX_TASK, task_force};
-use super::dense::{SquareBuf, ldl_n, ldl_solve_n};
+use super::dense::{SmallSym, ldl_n, ldl_solve_n};
 use super::dynamics::{Frames, RigidBodyModel, sin_cos_shifted};
 use super::environment::Environment;
 use crate::kinematics::TaskSpace;
@@ -38,13 +38,16 @@ pub(crate) struct Plant<'a> {
     pub has_cont: bool,
 }
 
-/// Scratch space of the plant.
+/// Scratch space of the plant: the sin/cos anchor of the joint angles. Everything else an RK4
+/// step needs (body frames, M(θ) and its factors, the stage states) is a local value of
+/// compile-time size, kept in registers or on the stack of the step loop.
 #[derive(Debug, Clone)]
 pub(crate) struct PlantWs {
-    pub fr: Frames,
-    pub mm: SquareBuf,
-    /// θ at the first stage of the current RK4 step and sin/cos of it: later stages get theirs
-    /// by the addition theorem (the stage offsets are tiny), saving three sin_cos per joint.
+    /// The anchor θ_a (the first stage of the current controller period, or the last stage that
+    /// moved more than 0.05 rad away from it) and sin/cos of it: every other stage gets its
+    /// sin/cos by the addition theorem from the anchor, exact to rounding for offsets up to
+    /// 0.05 rad. One libm sin_cos per joint and period instead of one per stage; because the
+    /// anchor is reset at every sample, the sampled map stays a function of the sample state.
     trig_q: [f64; MAX_JOINTS],
     trig: [(f64, f64); MAX_JOINTS],
     trig_valid: bool,
@@ -53,17 +56,15 @@ pub(crate) struct PlantWs {
 impl PlantWs {
     pub(crate) fn new() -> Self {
         Self {
-            fr: Frames::new(),
-            mm: SquareBuf::zeros(0),
             trig_q: [0.0; MAX_JOINTS],
             trig: [(0.0, 1.0); MAX_JOINTS],
             trig_valid: false,
         }
     }
 
-    /// Forgets the stored sin/cos base (a new RK4 step or an unrelated state follows).
+    /// Forgets the sin/cos anchor (a new controller period or an unrelated state follows).
     #[inline]
-    pub(crate) fn new_step(&mut self) {
+    pub(crate) fn reset_trig_anchor(&mut self) {
         self.trig_valid = false;
     }
 }
@@ -83,46 +84,112 @@ pub(crate) struct StageInfo {
     pub singular_inertia: bool,
 }
 
+/// The continuous state of one RK4 stage for an N-joint chain: θ, θ̇ and the sensor filter
+/// states (entries beyond the sensor's task dimension, or all of them without a sensor filter,
+/// stay zero).
+#[derive(Debug, Clone, Copy)]
+struct StageState<const N: usize> {
+    q: [f64; N],
+    qd: [f64; N],
+    fs: [f64; MAX_TASK],
+}
+
+impl<const N: usize> StageState<N> {
+    #[inline(always)]
+    fn zeros() -> Self {
+        Self {
+            q: [0.0; N],
+            qd: [0.0; N],
+            fs: [0.0; MAX_TASK],
+        }
+    }
+
+    /// From the first 2N + `ms` entries of a full state.
+    #[inline(always)]
+    fn load(x: &State, ms: usize) -> Self {
+        let mut s = Self::zeros();
+        s.q.copy_from_slice(&x[..N]);
+        s.qd.copy_from_slice(&x[N..2 * N]);
+        for r in 0..MAX_TASK {
+            if r < ms {
+                s.fs[r] = x[2 * N + r];
+            }
+        }
+        s
+    }
+
+    #[inline(always)]
+    fn store(&self, x: &mut State, ms: usize) {
+        x[..N].copy_from_slice(&self.q);
+        x[N..2 * N].copy_from_slice(&self.qd);
+        for r in 0..MAX_TASK {
+            if r < ms {
+                x[2 * N + r] = self.fs[r];
+            }
+        }
+    }
+
+    /// x + c k, entry by entry.
+    #[inline(always)]
+    fn axpy(&self, k: &Self, c: f64) -> Self {
+        Self {
+            q: std::array::from_fn(|i| self.q[i] + c * k.q[i]),
+            qd: std::array::from_fn(|i| self.qd[i] + c * k.qd[i]),
+            fs: std::array::from_fn(|i| self.fs[i] + c * k.fs[i]),
+        }
+    }
+}
+
 impl Plant<'_> {
     /// Number of continuous states.
     pub(crate) fn nx(&self) -> usize {
-        2 * self.n + if self.sensor_rate_per_s.is_some() { self.m } else { 0 }
+        2 * self.n + self.sensor_states()
     }
 
-    /// Kinematics, velocities and the contact force at state `x` (no dynamics); the bias
-    /// C(θ, θ̇) goes to `bias`. Returns the stage info, the contact point and the wall's force.
+    /// Number of sensor filter states (the task dimension, or 0 without the filter).
+    fn sensor_states(&self) -> usize {
+        if self.sensor_rate_per_s.is_some() { self.m } else { 0 }
+    }
+
+    /// Kinematics, velocities and the contact force at (θ, θ̇) (no dynamics) into the local
+    /// frames `fr`; the bias C(θ, θ̇) goes to `bias`. Returns the stage info, the contact point
+    /// and the wall's force.
     #[inline(always)]
     fn contact_n<const N: usize>(
         &self,
         ws: &mut PlantWs,
-        x: &State,
-        bias: &mut [f64; MAX_JOINTS],
+        fr: &mut Frames<N>,
+        q: &[f64; N],
+        qd: &[f64; N],
+        bias: &mut [f64; N],
     ) -> (StageInfo, Vector3<f64>, Vector3<f64>) {
-        let mut sc = [(0.0, 1.0); MAX_JOINTS];
+        let mut sc = [(0.0, 1.0); N];
         if ws.trig_valid {
             for i in 0..N {
-                let d = x[i] - ws.trig_q[i];
+                let d = q[i] - ws.trig_q[i];
                 sc[i] = if d.abs() <= 0.05 {
                     sin_cos_shifted(ws.trig[i], d)
                 } else {
-                    x[i].sin_cos()
+                    let t = q[i].sin_cos();
+                    ws.trig[i] = t;
+                    ws.trig_q[i] = q[i];
+                    t
                 };
             }
         } else {
             for i in 0..N {
-                sc[i] = x[i].sin_cos();
+                sc[i] = q[i].sin_cos();
                 ws.trig[i] = sc[i];
-                ws.trig_q[i] = x[i];
+                ws.trig_q[i] = q[i];
             }
             ws.trig_valid = true;
         }
-        self.model.frames_n::<N>(&x[..N], &sc[..N], &mut ws.fr);
+        self.model.frames_n::<N, N>(q, &sc, fr);
         // Bias C(θ, θ̇) and the body velocities in one RNEA pass.
-        self.model
-            .rnea_impl::<N, false>(&mut ws.fr, &x[N..2 * N], &[], true, &mut bias[..N]);
-        let tip = ws.fr.tip_m;
+        self.model.rnea_impl::<N, false, N>(fr, qd, &[], true, bias);
+        let tip = fr.tip_m;
         let xc = self.env.contact_point_m(&tip);
-        let vc = ws.fr.last_body_point_velocity(&xc);
+        let vc = fr.last_body_point_velocity(&xc);
         let cf = self.env.force(&tip, &vc);
         let f_env = -cf.force_world_n;
         let moment = (cf.point_world_m - tip).cross(&f_env);
@@ -142,115 +209,101 @@ impl Plant<'_> {
 
     /// Contact quantities at `x` without the dynamics (for recording samples).
     pub(crate) fn contact_at(&self, ws: &mut PlantWs, x: &State) -> StageInfo {
-        ws.new_step();
-        let mut c = [0.0; MAX_JOINTS];
-        dispatch_n!(self.n, N => self.contact_n::<N>(ws, x, &mut c).0)
+        ws.reset_trig_anchor();
+        dispatch_n!(self.n, N => {
+            let st = StageState::<N>::load(x, 0);
+            let mut fr = Frames::<N>::zeroed();
+            let mut c = [0.0; N];
+            self.contact_n::<N>(ws, &mut fr, &st.q, &st.qd, &mut c).0
+        })
     }
 
     /// ẋ = f(x) under the held controller outputs.
     #[inline(always)]
-    fn derivative_n<const N: usize>(&self, ws: &mut PlantWs, x: &State, held: &Held, dx: &mut State) -> StageInfo {
-        let mut rhs = [0.0; MAX_JOINTS];
-        let (mut info, xc, f) = self.contact_n::<N>(ws, x, &mut rhs);
+    fn derivative_n<const N: usize>(
+        &self,
+        ws: &mut PlantWs,
+        fr: &mut Frames<N>,
+        x: &StageState<N>,
+        held: &Held,
+        dx: &mut StageState<N>,
+    ) -> StageInfo {
+        let mut rhs = [0.0; N];
+        let (mut info, xc, f) = self.contact_n::<N>(ws, fr, &x.q, &x.qd, &mut rhs);
         // rhs = τ + α Kv (θ̇_ref − θ̇) + J_cᵀ f − C.
-        let mut tau_ext = [0.0; MAX_JOINTS];
+        let mut tau_ext = [0.0; N];
         if f != Vector3::zeros() {
-            ws.fr.generalized_force_of(&xc, &f, &mut tau_ext[..N]);
+            fr.generalized_force_of(&xc, &f, &mut tau_ext);
         }
         for i in 0..N {
             let mut r = held.tau[i] + tau_ext[i] - rhs[i];
             if self.has_cont {
-                r += self.kv_cont[i] * (held.qd_ref[i] - x[N + i]);
+                r += self.kv_cont[i] * (held.qd_ref[i] - x.qd[i]);
             }
             rhs[i] = r;
         }
-        self.model.crba_n::<N>(&ws.fr, &mut ws.mm);
-        if ldl_n::<N>(&mut ws.mm).is_err() {
+        let mut mm = SmallSym::<N>::zeros();
+        self.model.crba_n::<N, N>(fr, &mut mm.a);
+        if ldl_n::<N>(&mut mm).is_err() {
             info.singular_inertia = true;
-            for v in rhs.iter_mut().take(N) {
-                *v = f64::NAN;
-            }
+            rhs = [f64::NAN; N];
         } else {
-            ldl_solve_n::<N>(&ws.mm, &mut rhs[..N]);
+            ldl_solve_n::<N>(&mm, &mut rhs);
         }
-        // Constant-length copies (N is a compile-time size): no memcpy call.
-        dx[..N].copy_from_slice(&x[N..2 * N]);
-        dx[N..2 * N].copy_from_slice(&rhs[..N]);
-        if let Some(wc) = self.sensor_rate_per_s {
-            for r in 0..self.m {
-                dx[2 * N + r] = wc * (info.task_force[r] - x[2 * N + r]);
-            }
+        dx.q = x.qd;
+        dx.qd = rhs;
+        let ms = self.sensor_states();
+        let wc = self.sensor_rate_per_s.unwrap_or(0.0);
+        for r in 0..MAX_TASK {
+            dx.fs[r] = if r < ms {
+                wc * (info.task_force[r] - x.fs[r])
+            } else {
+                0.0
+            };
         }
         info
     }
 }
 
-/// Scratch space of one RK4 step.
-#[derive(Debug, Clone)]
-pub(crate) struct Rk4Ws {
-    k1: State,
-    k2: State,
-    k3: State,
-    k4: State,
-    tmp: State,
+/// One classical RK4 step of size h from a fresh sin/cos anchor; returns the contact
+/// quantities at the step's start.
+pub(crate) fn rk4_step(plant: &Plant, ws: &mut PlantWs, x: &mut State, held: &Held, h: f64) -> StageInfo {
+    ws.reset_trig_anchor();
+    dispatch_n!(plant.n, N => rk4_step_n::<N>(plant, ws, &mut Frames::<N>::zeroed(), x, held, h))
 }
 
-impl Rk4Ws {
-    pub(crate) fn new() -> Self {
-        Self {
-            k1: [0.0; MAX_STATE],
-            k2: [0.0; MAX_STATE],
-            k3: [0.0; MAX_STATE],
-            k4: [0.0; MAX_STATE],
-            tmp: [0.0; MAX_STATE],
-        }
-    }
-}
-
-/// One classical RK4 step of size h; returns the contact quantities at the step's start.
-pub(crate) fn rk4_step(
-    plant: &Plant,
-    ws: &mut PlantWs,
-    rk: &mut Rk4Ws,
-    x: &mut State,
-    held: &Held,
-    h: f64,
-) -> StageInfo {
-    dispatch_n!(plant.n, N => rk4_step_n::<N>(plant, ws, rk, x, held, h))
-}
-
+/// One RK4 step on the compile-time-sized stage states (the four slopes never leave
+/// registers); `x` is read once and written once. `fr` is the frames scratch of the stages,
+/// owned by the caller so that it is initialised once per period, not once per stage.
 #[inline(always)]
 fn rk4_step_n<const N: usize>(
     plant: &Plant,
     ws: &mut PlantWs,
-    rk: &mut Rk4Ws,
+    fr: &mut Frames<N>,
     x: &mut State,
     held: &Held,
     h: f64,
 ) -> StageInfo {
-    // The joint states (2N, a compile-time count) and the sensor states are combined in
-    // separate loops so that the first unrolls.
-    let nx = plant.nx();
-    let axpy = |out: &mut State, x: &State, k: &State, c: f64| {
-        for i in 0..2 * N {
-            out[i] = x[i] + c * k[i];
-        }
-        for i in 2 * N..nx {
-            out[i] = x[i] + c * k[i];
-        }
-    };
-    ws.new_step();
-    let info = plant.derivative_n::<N>(ws, x, held, &mut rk.k1);
-    axpy(&mut rk.tmp, x, &rk.k1, 0.5 * h);
-    plant.derivative_n::<N>(ws, &rk.tmp, held, &mut rk.k2);
-    axpy(&mut rk.tmp, x, &rk.k2, 0.5 * h);
-    plant.derivative_n::<N>(ws, &rk.tmp, held, &mut rk.k3);
-    axpy(&mut rk.tmp, x, &rk.k3, h);
-    plant.derivative_n::<N>(ws, &rk.tmp, held, &mut rk.k4);
+    let ms = plant.sensor_states();
+    let x0 = StageState::<N>::load(x, ms);
+    let (mut k1, mut k2, mut k3, mut k4) = (
+        StageState::<N>::zeros(),
+        StageState::<N>::zeros(),
+        StageState::<N>::zeros(),
+        StageState::<N>::zeros(),
+    );
+    let info = plant.derivative_n::<N>(ws, fr, &x0, held, &mut k1);
+    plant.derivative_n::<N>(ws, fr, &x0.axpy(&k1, 0.5 * h), held, &mut k2);
+    plant.derivative_n::<N>(ws, fr, &x0.axpy(&k2, 0.5 * h), held, &mut k3);
+    plant.derivative_n::<N>(ws, fr, &x0.axpy(&k3, h), held, &mut k4);
     let h6 = h / 6.0;
-    for i in 0..nx {
-        x[i] += h6 * (rk.k1[i] + 2.0 * (rk.k2[i] + rk.k3[i]) + rk.k4[i]);
-    }
+    let comb = |x: f64, a: f64, b: f64, c: f64, d: f64| x + h6 * (a + 2.0 * (b + c) + d);
+    let x1 = StageState::<N> {
+        q: std::array::from_fn(|i| comb(x0.q[i], k1.q[i], k2.q[i], k3.q[i], k4.q[i])),
+        qd: std::array::from_fn(|i| comb(x0.qd[i], k1.qd[i], k2.qd[i], k3.qd[i], k4.qd[i])),
+        fs: std::array::from_fn(|i| comb(x0.fs[i], k1.fs[i], k2.fs[i], k3.fs[i], k4.fs[i])),
+    };
+    x1.store(x, ms);
     info
 }
 
@@ -281,7 +334,6 @@ pub(crate) struct LoopState {
 pub(crate) struct LoopWs {
     pub plant: PlantWs,
     pub ctrl: CtrlWs,
-    pub rk: Rk4Ws,
 }
 
 impl LoopWs {
@@ -289,7 +341,6 @@ impl LoopWs {
         Self {
             plant: PlantWs::new(),
             ctrl: CtrlWs::new(),
-            rk: Rk4Ws::new(),
         }
     }
 }
@@ -387,9 +438,11 @@ impl ClosedLoop<'_> {
         let mut first = None;
         log.normal_max_n = 0.0;
         log.losses = 0;
+        ws.plant.reset_trig_anchor();
+        let mut fr = Frames::<N>::zeroed();
         for s in 0..self.substeps {
             let held = if s < self.delay_steps { &st.held_prev } else { &out.held };
-            let info = rk4_step_n::<N>(&self.plant, &mut ws.plant, &mut ws.rk, &mut st.x, held, self.h);
+            let info = rk4_step_n::<N>(&self.plant, &mut ws.plant, &mut fr, &mut st.x, held, self.h);
             let touching = info.normal_n > 0.0;
             if touching && log.first_contact_s.is_none() {
                 log.first_contact_s = Some(t_k + s as f64 * self.h);

@@ -1059,10 +1059,9 @@ pub fn free_motion(model: &RigidBodyModel, q0: &[f64], qd0: &[f64], h: f64, step
     x[..n].copy_from_slice(q0);
     x[n..2 * n].copy_from_slice(qd0);
     let mut ws = integrate::PlantWs::new();
-    let mut rk = integrate::Rk4Ws::new();
     let held = Held::zero();
     for _ in 0..steps {
-        integrate::rk4_step(&plant, &mut ws, &mut rk, &mut x, &held, h);
+        integrate::rk4_step(&plant, &mut ws, &mut x, &held, h);
     }
     (x[..n].to_vec(), x[n..2 * n].to_vec())
 }
