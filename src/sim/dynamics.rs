@@ -234,6 +234,15 @@ impl SpatialVec {
         }
     }
 
+    /// Difference.
+    #[inline(always)]
+    pub fn sub(&self, o: &SpatialVec) -> SpatialVec {
+        SpatialVec {
+            ang: self.ang.sub(o.ang),
+            lin: self.lin.sub(o.lin),
+        }
+    }
+
     /// Scaled copy.
     #[inline(always)]
     pub fn scale(&self, s: f64) -> SpatialVec {
@@ -431,11 +440,13 @@ fn align_z_to(a: &Vector3<f64>) -> Matrix3<f64> {
     }
 }
 
-/// sin and cos of θ_base + d from those of θ_base, with Taylor series of sin d, cos d (|d| ≤ 0.05:
-/// truncation below 1e-20, i.e. exact to rounding). Horner form with the Taylor coefficients
-/// as constants: multiplications only (divisions here cost a seventh of a whole RK4 stage).
+/// sin and cos of θ_base + d from those of θ_base for N angles at once (bases sin `sb`, cos
+/// `cb`, offsets `d`), with Taylor series of sin d, cos d (|d| ≤ 0.05: truncation below 1e-20,
+/// i.e. exact to rounding). Horner form with the Taylor coefficients as constants:
+/// multiplications only (divisions here cost a seventh of a whole RK4 stage), one coefficient
+/// at a time over all angles so that the N evaluations share vector instructions.
 #[inline(always)]
-pub(crate) fn sin_cos_shifted(base: (f64, f64), d: f64) -> (f64, f64) {
+pub(crate) fn sin_cos_shifted_n<const N: usize>(sb: &[f64; N], cb: &[f64; N], d: &[f64; N]) -> ([f64; N], [f64; N]) {
     const S3: f64 = -1.0 / 6.0;
     const S5: f64 = 1.0 / 120.0;
     const S7: f64 = -1.0 / 5040.0;
@@ -445,11 +456,25 @@ pub(crate) fn sin_cos_shifted(base: (f64, f64), d: f64) -> (f64, f64) {
     const C6: f64 = -1.0 / 720.0;
     const C8: f64 = 1.0 / 40_320.0;
     const C10: f64 = -1.0 / 3_628_800.0;
-    let d2 = d * d;
-    let sd = d + d * d2 * (S3 + d2 * (S5 + d2 * (S7 + d2 * S9)));
-    let cd = 1.0 + d2 * (C2 + d2 * (C4 + d2 * (C6 + d2 * (C8 + d2 * C10))));
-    let (sb, cb) = base;
-    (sb * cd + cb * sd, cb * cd - sb * sd)
+    let d2: [f64; N] = std::array::from_fn(|i| d[i] * d[i]);
+    let mut ps = [S9; N];
+    let mut pc = [C10; N];
+    for (cs, cc) in [(S7, C8), (S5, C6), (S3, C4)] {
+        for i in 0..N {
+            ps[i] = cs + d2[i] * ps[i];
+            pc[i] = cc + d2[i] * pc[i];
+        }
+    }
+    let mut s = [0.0; N];
+    let mut c = [0.0; N];
+    for i in 0..N {
+        // sin d = d + d·d²·(S3 + …), cos d = 1 + d²·(C2 + d²·(C4 + …)).
+        let sd = d[i] + d[i] * d2[i] * ps[i];
+        let cd = 1.0 + d2[i] * (C2 + d2[i] * pc[i]);
+        s[i] = sb[i] * cd + cb[i] * sd;
+        c[i] = cb[i] * cd - sb[i] * sd;
+    }
+    (s, c)
 }
 
 impl RigidBodyModel {
@@ -639,7 +664,21 @@ impl RigidBodyModel {
         with_gravity: bool,
         tau: &mut [f64],
     ) {
-        let (qd, tau) = (&qd[..N], &mut tau[..N]);
+        self.rnea_forward::<N, ACC, C>(fr, qd, qdd, with_gravity);
+        self.rnea_backward::<N, ACC, C>(fr, qdd, None, tau);
+    }
+
+    /// The RNEA's forward pass: body velocities and body forces f_i = I_i a_i + v_i ×* I_i v_i
+    /// into `fr`.
+    #[inline(always)]
+    pub(crate) fn rnea_forward<const N: usize, const ACC: bool, const C: usize>(
+        &self,
+        fr: &mut Frames<C>,
+        qd: &[f64],
+        qdd: &[f64],
+        with_gravity: bool,
+    ) {
+        let qd = &qd[..N];
         let mut v = SpatialVec::ZERO;
         let gravity = with_gravity && self.gravity_world_m_per_s2 != Vector3::zeros();
         let g = if gravity {
@@ -677,9 +716,29 @@ impl RigidBodyModel {
             };
             fr.velocity[i] = v;
         }
+    }
+
+    /// The RNEA's backward pass after [`Self::rnea_forward`]: τ_i = s_iᵀ Σ_{j ≥ i} f_j
+    /// (+ armature θ̈_i). An external spatial force `ext_on_last` on the last body (world
+    /// Plücker, about the origin) is subtracted from its force, so that τ becomes
+    /// M θ̈ + C − J_cᵀ f in the same pass instead of a separate Jᵀ f product.
+    #[inline(always)]
+    pub(crate) fn rnea_backward<const N: usize, const ACC: bool, const C: usize>(
+        &self,
+        fr: &Frames<C>,
+        qdd: &[f64],
+        ext_on_last: Option<&SpatialVec>,
+        tau: &mut [f64],
+    ) {
+        let tau = &mut tau[..N];
         let mut acc = SpatialVec::ZERO;
         for i in (0..N).rev() {
             acc = acc.add(&fr.force[i]);
+            if i + 1 == N
+                && let Some(w) = ext_on_last
+            {
+                acc = acc.sub(w);
+            }
             tau[i] = fr.s[i].dot(&acc);
             if ACC {
                 tau[i] += self.bodies[i].armature * qdd[i];
@@ -917,12 +976,22 @@ mod tests {
             let base = -7.0 + 14.0 * (i as f64) / 2000.0;
             for j in 0..101 {
                 let d = -0.05 + 0.1 * (j as f64) / 100.0;
-                let (s, c) = sin_cos_shifted(base.sin_cos(), d);
+                let (sb, cb) = base.sin_cos();
+                let (s, c) = sin_cos_shifted_n::<1>(&[sb], &[cb], &[d]);
+                let (s, c) = (s[0], c[0]);
                 let (se, ce) = (base + d).sin_cos();
                 worst = worst.max((s - se).abs()).max((c - ce).abs());
             }
         }
         // Rounding of base + d alone is up to 8.9e-16 · |θ| / 8; a few ulps of 1 on top.
         assert!(worst < 2e-15, "worst deviation {worst:e}");
+        // Lanes are independent: three angles at once give each angle's single-lane bits.
+        let (bases, ds) = ([0.3f64, -2.0, 5.5], [0.049, -1e-5, -0.03]);
+        let (sb, cb) = (bases.map(|b| b.sin()), bases.map(|b| b.cos()));
+        let (s3, c3) = sin_cos_shifted_n::<3>(&sb, &cb, &ds);
+        for k in 0..3 {
+            let (s1, c1) = sin_cos_shifted_n::<1>(&[sb[k]], &[cb[k]], &[ds[k]]);
+            assert_eq!((s3[k].to_bits(), c3[k].to_bits()), (s1[0].to_bits(), c1[0].to_bits()));
+        }
     }
 }

@@ -12,7 +12,7 @@
 use super::Commanded;
 use super::controller::{ControlOut, Controller, CtrlWs, Held, MAX_TASK, task_force};
 use super::dense::{SmallSym, ldl_n, ldl_solve_n};
-use super::dynamics::{Frames, RigidBodyModel, sin_cos_shifted};
+use super::dynamics::{Frames, RigidBodyModel, SpatialVec, V4, sin_cos_shifted_n};
 use super::environment::Environment;
 use crate::kinematics::TaskSpace;
 use crate::model::MAX_JOINTS;
@@ -49,7 +49,8 @@ pub(crate) struct PlantWs {
     /// 0.05 rad. One libm sin_cos per joint and period instead of one per stage; because the
     /// anchor is reset at every sample, the sampled map stays a function of the sample state.
     trig_q: [f64; MAX_JOINTS],
-    trig: [(f64, f64); MAX_JOINTS],
+    trig_sin: [f64; MAX_JOINTS],
+    trig_cos: [f64; MAX_JOINTS],
     trig_valid: bool,
 }
 
@@ -57,7 +58,8 @@ impl PlantWs {
     pub(crate) fn new() -> Self {
         Self {
             trig_q: [0.0; MAX_JOINTS],
-            trig: [(0.0, 1.0); MAX_JOINTS],
+            trig_sin: [0.0; MAX_JOINTS],
+            trig_cos: [1.0; MAX_JOINTS],
             trig_valid: false,
         }
     }
@@ -151,9 +153,9 @@ impl Plant<'_> {
         if self.sensor_rate_per_s.is_some() { self.m } else { 0 }
     }
 
-    /// Kinematics, velocities and the contact force at (θ, θ̇) (no dynamics) into the local
-    /// frames `fr`; the bias C(θ, θ̇) goes to `bias`. Returns the stage info, the contact point
-    /// and the wall's force.
+    /// Kinematics, body velocities and forces (the RNEA's forward pass) and the contact force at
+    /// (θ, θ̇) into the local frames `fr`. Returns the stage info, the contact point and the
+    /// wall's force.
     #[inline(always)]
     fn contact_n<const N: usize>(
         &self,
@@ -161,17 +163,20 @@ impl Plant<'_> {
         fr: &mut Frames<N>,
         q: &[f64; N],
         qd: &[f64; N],
-        bias: &mut [f64; N],
     ) -> (StageInfo, Vector3<f64>, Vector3<f64>) {
         let mut sc = [(0.0, 1.0); N];
         if ws.trig_valid {
+            // Shift every joint (one vectorised pass), then re-anchor the ones out of range.
+            let d: [f64; N] = std::array::from_fn(|i| q[i] - ws.trig_q[i]);
+            let sb: [f64; N] = std::array::from_fn(|i| ws.trig_sin[i]);
+            let cb: [f64; N] = std::array::from_fn(|i| ws.trig_cos[i]);
+            let (sn, cs) = sin_cos_shifted_n::<N>(&sb, &cb, &d);
             for i in 0..N {
-                let d = q[i] - ws.trig_q[i];
-                sc[i] = if d.abs() <= 0.05 {
-                    sin_cos_shifted(ws.trig[i], d)
+                sc[i] = if d[i].abs() <= 0.05 {
+                    (sn[i], cs[i])
                 } else {
                     let t = q[i].sin_cos();
-                    ws.trig[i] = t;
+                    (ws.trig_sin[i], ws.trig_cos[i]) = t;
                     ws.trig_q[i] = q[i];
                     t
                 };
@@ -179,14 +184,13 @@ impl Plant<'_> {
         } else {
             for i in 0..N {
                 sc[i] = q[i].sin_cos();
-                ws.trig[i] = sc[i];
+                (ws.trig_sin[i], ws.trig_cos[i]) = sc[i];
                 ws.trig_q[i] = q[i];
             }
             ws.trig_valid = true;
         }
         self.model.frames_n::<N, N>(q, &sc, fr);
-        // Bias C(θ, θ̇) and the body velocities in one RNEA pass.
-        self.model.rnea_impl::<N, false, N>(fr, qd, &[], true, bias);
+        self.model.rnea_forward::<N, false, N>(fr, qd, &[], true);
         let tip = fr.tip_m;
         let xc = self.env.contact_point_m(&tip);
         let vc = fr.last_body_point_velocity(&xc);
@@ -213,8 +217,7 @@ impl Plant<'_> {
         dispatch_n!(self.n, N => {
             let st = StageState::<N>::load(x, 0);
             let mut fr = Frames::<N>::zeroed();
-            let mut c = [0.0; N];
-            self.contact_n::<N>(ws, &mut fr, &st.q, &st.qd, &mut c).0
+            self.contact_n::<N>(ws, &mut fr, &st.q, &st.qd).0
         })
     }
 
@@ -228,15 +231,14 @@ impl Plant<'_> {
         held: &Held,
         dx: &mut StageState<N>,
     ) -> StageInfo {
+        let (mut info, xc, f) = self.contact_n::<N>(ws, fr, &x.q, &x.qd);
+        // C(θ, θ̇) − J_cᵀ f: the wall's force on the last body enters the RNEA's backward pass.
+        let wall = SpatialVec::force_at(V4::from_na(&xc), V4::from_na(&f));
         let mut rhs = [0.0; N];
-        let (mut info, xc, f) = self.contact_n::<N>(ws, fr, &x.q, &x.qd, &mut rhs);
-        // rhs = τ + α Kv (θ̇_ref − θ̇) + J_cᵀ f − C.
-        let mut tau_ext = [0.0; N];
-        if f != Vector3::zeros() {
-            fr.generalized_force_of(&xc, &f, &mut tau_ext);
-        }
+        self.model.rnea_backward::<N, false, N>(fr, &[], Some(&wall), &mut rhs);
+        // rhs = τ + α Kv (θ̇_ref − θ̇) − (C − J_cᵀ f).
         for i in 0..N {
-            let mut r = held.tau[i] + tau_ext[i] - rhs[i];
+            let mut r = held.tau[i] - rhs[i];
             if self.has_cont {
                 r += self.kv_cont[i] * (held.qd_ref[i] - x.qd[i]);
             }
@@ -469,5 +471,75 @@ impl ClosedLoop<'_> {
         let out = self.control(ws, cmd, t_k, st);
         let mut log = PeriodLog::default();
         self.integrate_period(ws, t_k, st, &out, &mut log);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::robot_json;
+    use std::path::Path;
+
+    /// The per-period sin/cos anchor, including its re-anchoring branch, gives the same motion
+    /// as a fresh libm anchor at every step: a fast free swing of the UMN arm (15 and −20 rad/s,
+    /// 0.10 and 0.14 rad per controller period of 68 steps) leaves the 0.05 rad shift range of
+    /// both joints twice.
+    /// Both integrate the same equations; only the rounding of sin/cos differs (a few ulps per
+    /// evaluation), so after 68 steps the states agree to well below 1e-10 rad, while a wrong
+    /// re-anchoring (a stale or shifted angle) would be off by the angle error itself.
+    #[test]
+    fn per_period_trig_anchor_matches_fresh_anchors_through_re_anchoring() {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("specs/umn/robot.json");
+        let chain = robot_json::load(&p, &std::fs::read_to_string(&p).unwrap()).unwrap();
+        let model = RigidBodyModel::new(&chain, Vector3::zeros());
+        let env = Environment {
+            point_world_m: Vector3::new(10.0, 0.0, 0.0),
+            normal_world: Vector3::new(-1.0, 0.0, 0.0),
+            stiffness_n_per_m: 1.0,
+            damping_n_s_per_m: 0.0,
+            friction_coefficient: 0.0,
+            friction_velocity_scale_m_per_s: 1.0,
+            contact_radius_m: 0.0,
+            surface_velocity_world_m_per_s: Vector3::zeros(),
+        };
+        let plant = Plant {
+            model: &model,
+            env,
+            task: TaskSpace::PlanarXy,
+            n: 2,
+            m: 2,
+            sensor_rate_per_s: None,
+            kv_cont: [0.0; MAX_JOINTS],
+            has_cont: false,
+        };
+        let mut x0 = [0.0; MAX_STATE];
+        x0[..4].copy_from_slice(&[0.3, -1.2, 15.0, -20.0]);
+        let held = Held::zero();
+        let h = 1e-4;
+        let (mut fresh, mut anchored) = (x0, x0);
+        let mut ws = PlantWs::new();
+        for _ in 0..68 {
+            rk4_step(&plant, &mut ws, &mut fresh, &held, h);
+        }
+        let mut ws = PlantWs::new();
+        ws.reset_trig_anchor();
+        let mut fr = Frames::<2>::zeroed();
+        let mut re_anchored = 0;
+        for _ in 0..68 {
+            let before = ws.trig_q;
+            rk4_step_n::<2>(&plant, &mut ws, &mut fr, &mut anchored, &held, h);
+            re_anchored += usize::from(ws.trig_q != before);
+        }
+        // The first step sets the anchor; joint 2 leaves the range every 0.05 / 20 s = 25 steps.
+        assert!(re_anchored >= 3, "re-anchored {re_anchored} times");
+        assert!((anchored[1] - x0[1]).abs() > 0.1, "the swing is fast: {}", anchored[1]);
+        for i in 0..4 {
+            assert!(
+                (anchored[i] - fresh[i]).abs() < 1e-10 * (1.0 + fresh[i].abs()),
+                "state {i}: {} vs {}",
+                anchored[i],
+                fresh[i]
+            );
+        }
     }
 }
