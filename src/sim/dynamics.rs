@@ -653,8 +653,8 @@ impl RigidBodyModel {
         })
     }
 
-    /// The RNEA passes; `ACC` = whether θ̈ is given (monomorphised: the bias path used at every
-    /// integration stage has no branches on it).
+    /// The RNEA's forward then backward pass; `ACC` = whether θ̈ is given (monomorphised: the
+    /// bias path has no branches on it).
     #[inline(always)]
     pub(crate) fn rnea_impl<const N: usize, const ACC: bool, const C: usize>(
         &self,

@@ -46,7 +46,7 @@ pub(crate) struct PlantWs {
     /// The anchor θ_a (the first stage of the current controller period, or the last stage that
     /// moved more than 0.05 rad away from it) and sin/cos of it: every other stage gets its
     /// sin/cos by the addition theorem from the anchor, exact to rounding for offsets up to
-    /// 0.05 rad. One libm sin_cos per joint and period instead of one per stage; because the
+    /// 0.05 rad. One libm sin_cos per joint and period instead of one per RK4 step; because the
     /// anchor is reset at every sample, the sampled map stays a function of the sample state.
     trig_q: [f64; MAX_JOINTS],
     trig_sin: [f64; MAX_JOINTS],
