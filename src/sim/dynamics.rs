@@ -404,16 +404,6 @@ impl<const C: usize> Frames<C> {
         v.lin.add(v.ang.cross(V4::from_na(x_m))).na()
     }
 
-    /// Generalised force τ = Jᵀ f of a world force `f_n` applied at the world point `x_m` of
-    /// the last body (τ_i = s_iᵀ (x × f, f)).
-    #[inline(always)]
-    pub fn generalized_force_of(&self, x_m: &Vector3<f64>, f_n: &Vector3<f64>, tau: &mut [f64]) {
-        let w = SpatialVec::force_at(V4::from_na(x_m), V4::from_na(f_n));
-        for i in 0..self.n {
-            tau[i] = self.s[i].dot(&w);
-        }
-    }
-
     /// Linear Jacobian column of joint i at the world point `x_m` of the last body (m/rad or m/m).
     #[inline(always)]
     pub fn point_jacobian_column(&self, i: usize, x_m: &Vector3<f64>) -> Vector3<f64> {

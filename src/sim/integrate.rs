@@ -142,6 +142,32 @@ impl<const N: usize> StageState<N> {
     }
 }
 
+impl<'a> Plant<'a> {
+    /// The chain alone: no wall within reach (a point at √f64::MAX m, zero stiffness), no sensor
+    /// filter, no continuous Kv. For torque-free motion checks of the integrator.
+    pub(crate) fn free(model: &'a RigidBodyModel) -> Self {
+        Plant {
+            model,
+            env: Environment {
+                point_world_m: Vector3::new(f64::MAX.sqrt(), 0.0, 0.0),
+                normal_world: Vector3::new(-1.0, 0.0, 0.0),
+                stiffness_n_per_m: 0.0,
+                damping_n_s_per_m: 0.0,
+                friction_coefficient: 0.0,
+                friction_velocity_scale_m_per_s: 1.0,
+                contact_radius_m: 0.0,
+                surface_velocity_world_m_per_s: Vector3::zeros(),
+            },
+            task: TaskSpace::Translation,
+            n: model.dof(),
+            m: 3,
+            sensor_rate_per_s: None,
+            kv_cont: [0.0; MAX_JOINTS],
+            has_cont: false,
+        }
+    }
+}
+
 impl Plant<'_> {
     /// Number of continuous states.
     pub(crate) fn nx(&self) -> usize {
@@ -492,26 +518,7 @@ mod tests {
         let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("specs/umn/robot.json");
         let chain = robot_json::load(&p, &std::fs::read_to_string(&p).unwrap()).unwrap();
         let model = RigidBodyModel::new(&chain, Vector3::zeros());
-        let env = Environment {
-            point_world_m: Vector3::new(10.0, 0.0, 0.0),
-            normal_world: Vector3::new(-1.0, 0.0, 0.0),
-            stiffness_n_per_m: 1.0,
-            damping_n_s_per_m: 0.0,
-            friction_coefficient: 0.0,
-            friction_velocity_scale_m_per_s: 1.0,
-            contact_radius_m: 0.0,
-            surface_velocity_world_m_per_s: Vector3::zeros(),
-        };
-        let plant = Plant {
-            model: &model,
-            env,
-            task: TaskSpace::PlanarXy,
-            n: 2,
-            m: 2,
-            sensor_rate_per_s: None,
-            kv_cont: [0.0; MAX_JOINTS],
-            has_cont: false,
-        };
+        let plant = Plant::free(&model);
         let mut x0 = [0.0; MAX_STATE];
         x0[..4].copy_from_slice(&[0.3, -1.2, 15.0, -20.0]);
         let held = Held::zero();

@@ -1035,26 +1035,7 @@ pub fn sweep(setup: &SimSetup, h0s_m_per_n: &[f64], stiffnesses_n_per_m: &[f64])
 /// `steps` steps of `h` seconds.
 pub fn free_motion(model: &RigidBodyModel, q0: &[f64], qd0: &[f64], h: f64, steps: usize) -> (Vec<f64>, Vec<f64>) {
     let n = model.dof();
-    let env = Environment {
-        point_world_m: Vector3::new(f64::MAX.sqrt(), 0.0, 0.0),
-        normal_world: Vector3::new(-1.0, 0.0, 0.0),
-        stiffness_n_per_m: 0.0,
-        damping_n_s_per_m: 0.0,
-        friction_coefficient: 0.0,
-        friction_velocity_scale_m_per_s: 1.0,
-        contact_radius_m: 0.0,
-        surface_velocity_world_m_per_s: Vector3::zeros(),
-    };
-    let plant = Plant {
-        model,
-        env,
-        task: TaskSpace::Translation,
-        n,
-        m: 3,
-        sensor_rate_per_s: None,
-        kv_cont: [0.0; MAX_JOINTS],
-        has_cont: false,
-    };
+    let plant = Plant::free(model);
     let mut x = [0.0; integrate::MAX_STATE];
     x[..n].copy_from_slice(q0);
     x[n..2 * n].copy_from_slice(qd0);
