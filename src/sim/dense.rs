@@ -118,7 +118,7 @@ pub(crate) fn ldl_n<const N: usize>(a: &mut SmallSym<N>) -> Result<(), NotPositi
     for j in 0..N {
         let mut d = a.a[j][j];
         for k in 0..j {
-            d -= a.a[j][k] * a.a[j][k] * dd[k];
+            d = (-(a.a[j][k] * a.a[j][k])).mul_add(dd[k], d);
         }
         // Also rejects NaN and ∞.
         if !(d.is_finite() && d > 0.0) {
@@ -130,7 +130,7 @@ pub(crate) fn ldl_n<const N: usize>(a: &mut SmallSym<N>) -> Result<(), NotPositi
         for i in (j + 1)..N {
             let mut s = a.a[i][j];
             for k in 0..j {
-                s -= a.a[i][k] * a.a[j][k] * dd[k];
+                s = (-(a.a[i][k] * a.a[j][k])).mul_add(dd[k], s);
             }
             a.a[i][j] = s * inv;
         }
@@ -144,7 +144,7 @@ pub(crate) fn ldl_solve_n<const N: usize>(l: &SmallSym<N>, b: &mut [f64; N]) {
     for i in 0..N {
         let mut s = b[i];
         for k in 0..i {
-            s -= l.a[i][k] * b[k];
+            s = (-l.a[i][k]).mul_add(b[k], s);
         }
         b[i] = s;
     }
@@ -154,7 +154,7 @@ pub(crate) fn ldl_solve_n<const N: usize>(l: &SmallSym<N>, b: &mut [f64; N]) {
     for i in (0..N).rev() {
         let mut s = b[i];
         for k in (i + 1)..N {
-            s -= l.a[k][i] * b[k];
+            s = (-l.a[k][i]).mul_add(b[k], s);
         }
         b[i] = s;
     }

@@ -17,19 +17,22 @@
 //! caller-owned [`Frames`] workspace and fixed-size buffers: no allocation.
 //!
 //! **Speed.** The recursions run at every RK4 stage, so they are written for it: 3-vectors are
-//! padded to four lanes ([`V4`], lane 3 always 0) so that each vector operation is one SIMD
-//! instruction, 3×3 matrices are three padded columns, joint frames are axis-aligned (each joint
-//! turns about its local z, so a frame step is one 3×3 product and a two-column rotation), body
-//! inertias are kept as rank-one sums of principal second moments, and the per-size code paths
-//! are compiled for each dof (1..=MAX_JOINTS) so that loops unroll. Results are the same IEEE
-//! operations whichever instruction set runs them.
+//! padded to four lanes, generic over the lane type ([`Lane`]: the portable [`V4`], or one AVX
+//! register in the integrator's AVX2/FMA copy) so that each vector operation is one SIMD
+//! instruction, products are accumulated with fused multiply-adds, 3×3 matrices are three padded
+//! columns, joint frames are axis-aligned (each joint turns about its local z, so a frame step is
+//! one 3×3 product and a two-column rotation), body inertias are kept as rank-one sums of
+//! principal second moments, and the per-size code paths are compiled for each dof
+//! (1..=MAX_JOINTS) so that loops unroll. Results are the same IEEE operations whichever lane
+//! type and instruction set run them (see [`super::lanes`]).
 
 use super::dense::{NotPositiveDefinite, SquareBuf, cholesky_in_place, cholesky_solve};
+use super::lanes::Lane;
 use crate::model::{Chain, JointKind, MAX_JOINTS};
 use nalgebra::{Matrix3, Rotation3, Vector3};
-use std::ops::{Add, Mul, Sub};
 
-/// A 3-vector padded to four lanes (lane 3 is always 0), so that its arithmetic vectorises.
+/// A 3-vector padded to four lanes (lane 3 is always 0), so that its arithmetic vectorises:
+/// the portable [`Lane`] and the storage form of every constant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C, align(32))]
 pub struct V4(pub [f64; 4]);
@@ -54,36 +57,6 @@ impl V4 {
     #[inline(always)]
     pub fn na(&self) -> Vector3<f64> {
         Vector3::new(self.0[0], self.0[1], self.0[2])
-    }
-
-    /// Scaled copy.
-    #[inline(always)]
-    pub fn scale(self, s: f64) -> V4 {
-        let a = self.0;
-        V4([a[0] * s, a[1] * s, a[2] * s, a[3] * s])
-    }
-
-    /// Dot product (three lanes, fixed order).
-    #[inline(always)]
-    pub fn dot(self, o: V4) -> f64 {
-        let (a, b) = (self.0, o.0);
-        a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-    }
-
-    /// Cross product with three lane rotations: t = a ⊙ b.yzx − a.yzx ⊙ b holds
-    /// (c_z, c_x, c_y), so a × b = t.yzx. Each component is the same two products and one
-    /// difference as the textbook form; the rotations of a shared operand are computed once.
-    #[inline(always)]
-    pub fn cross(self, o: V4) -> V4 {
-        let t = self.mul(o.yzx()).sub(self.yzx().mul(o));
-        t.yzx()
-    }
-
-    /// Lanes rotated: (y, z, x, w).
-    #[inline(always)]
-    fn yzx(self) -> V4 {
-        let a = self.0;
-        V4([a[1], a[2], a[0], a[3]])
     }
 
     /// Squared norm.
@@ -113,6 +86,16 @@ impl std::ops::Sub for V4 {
     }
 }
 
+impl std::ops::Neg for V4 {
+    type Output = V4;
+    /// Lane-wise negation (exact).
+    #[inline(always)]
+    fn neg(self) -> V4 {
+        let a = self.0;
+        V4([-a[0], -a[1], -a[2], -a[3]])
+    }
+}
+
 impl std::ops::Mul for V4 {
     type Output = V4;
     /// Lane-wise product.
@@ -125,7 +108,7 @@ impl std::ops::Mul for V4 {
 
 /// A 3×3 matrix as three padded columns.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct M3(pub [V4; 3]);
+pub struct M3<L = V4>(pub [L; 3]);
 
 impl M3 {
     /// The identity.
@@ -147,37 +130,70 @@ impl M3 {
     pub fn na(&self) -> Matrix3<f64> {
         Matrix3::from_fn(|i, j| self.0[j].0[i])
     }
+}
+
+impl<L: Lane> M3<L> {
+    /// The columns in the lane type `L`.
+    #[inline(always)]
+    pub(crate) fn load(m: &M3) -> Self {
+        M3([L::from_v4(m.0[0]), L::from_v4(m.0[1]), L::from_v4(m.0[2])])
+    }
 
     /// M v.
     #[inline(always)]
-    pub fn mul_v(&self, v: V4) -> V4 {
+    pub fn mul_v(&self, v: L) -> L {
         let c = &self.0;
-        c[0].scale(v.0[0]).add(c[1].scale(v.0[1])).add(c[2].scale(v.0[2]))
+        c[2].mul_add(v.bcast2(), c[1].mul_add(v.bcast1(), c[0] * v.bcast0()))
+    }
+
+    /// M v + a (fused).
+    #[inline(always)]
+    pub fn mul_v_add(&self, v: L, a: L) -> L {
+        let c = &self.0;
+        c[2].mul_add(v.bcast2(), c[1].mul_add(v.bcast1(), c[0].mul_add(v.bcast0(), a)))
     }
 
     /// M N.
     #[inline(always)]
-    pub fn mul_m(&self, o: &M3) -> M3 {
+    pub fn mul_m(&self, o: &M3<L>) -> M3<L> {
         M3([self.mul_v(o.0[0]), self.mul_v(o.0[1]), self.mul_v(o.0[2])])
     }
 
     /// Lane-wise sum.
     #[inline(always)]
-    pub fn add(&self, o: &M3) -> M3 {
-        M3([self.0[0].add(o.0[0]), self.0[1].add(o.0[1]), self.0[2].add(o.0[2])])
+    pub fn add(&self, o: &M3<L>) -> M3<L> {
+        M3([self.0[0] + o.0[0], self.0[1] + o.0[1], self.0[2] + o.0[2]])
     }
 
-    /// a bᵀ · s (outer product, scaled).
+    /// a aᵀ · s (a scaled outer product).
     #[inline(always)]
-    pub fn outer(a: V4, b: V4, s: f64) -> M3 {
-        let a = a.scale(s);
-        M3([a.scale(b.0[0]), a.scale(b.0[1]), a.scale(b.0[2])])
+    pub fn outer(a: L, s: f64) -> M3<L> {
+        let b = a.scale(s);
+        M3([b * a.bcast0(), b * a.bcast1(), b * a.bcast2()])
     }
 
-    /// Trace.
+    /// self + a aᵀ · s (a scaled outer product added, fused).
     #[inline(always)]
-    pub fn trace(&self) -> f64 {
-        self.0[0].0[0] + self.0[1].0[1] + self.0[2].0[2]
+    pub fn add_outer(&self, a: L, s: f64) -> M3<L> {
+        let b = a.scale(s);
+        let c = &self.0;
+        M3([
+            b.mul_add(a.bcast0(), c[0]),
+            b.mul_add(a.bcast1(), c[1]),
+            b.mul_add(a.bcast2(), c[2]),
+        ])
+    }
+
+    /// tr(J) 1 − J (the rotational inertia of the second moment J).
+    #[inline(always)]
+    pub fn trace_minus(&self) -> M3<L> {
+        let c = &self.0;
+        let tr = c[0].to_v4().0[0] + c[1].to_v4().0[1] + c[2].to_v4().0[2];
+        M3([
+            L::from_v4(V4([tr, 0.0, 0.0, 0.0])) - c[0],
+            L::from_v4(V4([0.0, tr, 0.0, 0.0])) - c[1],
+            L::from_v4(V4([0.0, 0.0, tr, 0.0])) - c[2],
+        ])
     }
 }
 
@@ -185,11 +201,11 @@ impl M3 {
 /// (angular velocity ω, velocity of the body point at the origin) or a force (moment about the
 /// origin, force).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SpatialVec {
+pub struct SpatialVec<L = V4> {
     /// Angular part: ω (rad/s) or the moment about the world origin (N·m).
-    pub ang: V4,
+    pub ang: L,
     /// Linear part: velocity of the point at the origin (m/s) or the force (N).
-    pub lin: V4,
+    pub lin: L,
 }
 
 impl SpatialVec {
@@ -198,63 +214,82 @@ impl SpatialVec {
         ang: V4::ZERO,
         lin: V4::ZERO,
     };
+}
+
+impl<L: Lane> SpatialVec<L> {
+    /// The zero vector.
+    #[inline(always)]
+    pub fn zero() -> Self {
+        SpatialVec {
+            ang: L::zero(),
+            lin: L::zero(),
+        }
+    }
 
     /// Motion cross product v ×ₘ m = (ω × m_ω, ω × m_v + v × m_ω).
     #[inline(always)]
-    pub fn cross_motion(&self, m: &SpatialVec) -> SpatialVec {
+    pub fn cross_motion(&self, m: &SpatialVec<L>) -> SpatialVec<L> {
         SpatialVec {
             ang: self.ang.cross(m.ang),
-            lin: self.ang.cross(m.lin).add(self.lin.cross(m.ang)),
+            lin: self.ang.cross_add(m.lin, self.lin, m.ang),
         }
     }
 
     /// Force cross product v ×* f = (ω × n + v × f, ω × f).
     #[inline(always)]
-    pub fn cross_force(&self, f: &SpatialVec) -> SpatialVec {
+    pub fn cross_force(&self, f: &SpatialVec<L>) -> SpatialVec<L> {
         SpatialVec {
-            ang: self.ang.cross(f.ang).add(self.lin.cross(f.lin)),
+            ang: self.ang.cross_add(f.ang, self.lin, f.lin),
             lin: self.ang.cross(f.lin),
         }
     }
 
     /// Pairing of a motion with a force (power): the six products summed lane-wise first,
-    /// then across the three lanes (one vector multiply-add and one horizontal sum).
+    /// then across the lanes (one vector multiply-add and one horizontal sum).
     #[inline(always)]
-    pub fn dot(&self, f: &SpatialVec) -> f64 {
-        let t = self.ang.mul(f.ang).add(self.lin.mul(f.lin)).0;
-        t[0] + t[1] + t[2]
+    pub fn dot(&self, f: &SpatialVec<L>) -> f64 {
+        self.lin.mul_add(f.lin, self.ang * f.ang).sum()
     }
 
     /// Sum.
     #[inline(always)]
-    pub fn add(&self, o: &SpatialVec) -> SpatialVec {
+    pub fn add(&self, o: &SpatialVec<L>) -> SpatialVec<L> {
         SpatialVec {
-            ang: self.ang.add(o.ang),
-            lin: self.lin.add(o.lin),
+            ang: self.ang + o.ang,
+            lin: self.lin + o.lin,
         }
     }
 
     /// Difference.
     #[inline(always)]
-    pub fn sub(&self, o: &SpatialVec) -> SpatialVec {
+    pub fn sub(&self, o: &SpatialVec<L>) -> SpatialVec<L> {
         SpatialVec {
-            ang: self.ang.sub(o.ang),
-            lin: self.lin.sub(o.lin),
+            ang: self.ang - o.ang,
+            lin: self.lin - o.lin,
         }
     }
 
     /// Scaled copy.
     #[inline(always)]
-    pub fn scale(&self, s: f64) -> SpatialVec {
+    pub fn scale(&self, s: f64) -> SpatialVec<L> {
         SpatialVec {
             ang: self.ang.scale(s),
             lin: self.lin.scale(s),
         }
     }
 
+    /// self · s + a (fused).
+    #[inline(always)]
+    pub fn scale_add(&self, s: f64, a: &SpatialVec<L>) -> SpatialVec<L> {
+        SpatialVec {
+            ang: self.ang.scale_add(s, a.ang),
+            lin: self.lin.scale_add(s, a.lin),
+        }
+    }
+
     /// The spatial force of a force `f` (N) applied at the world point `x` (m).
     #[inline(always)]
-    pub fn force_at(x: V4, f: V4) -> SpatialVec {
+    pub fn force_at(x: L, f: L) -> SpatialVec<L> {
         SpatialVec {
             ang: x.cross(f),
             lin: f,
@@ -270,41 +305,49 @@ impl SpatialVec {
 /// about its centre of mass, J_O = Σ_k μ_k (R u_k)(R u_k)ᵀ + m c cᵀ, which is cheaper to form than
 /// R I Rᵀ and skips the vanishing moments of slender links.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SpatialInertia {
+pub struct SpatialInertia<L = V4> {
     /// Mass (kg).
     pub mass_kg: f64,
     /// First moment m c (kg·m).
-    pub first_moment_kg_m: V4,
+    pub first_moment_kg_m: L,
     /// Rotational inertia about the world origin (kg·m²).
-    pub inertia_origin_kg_m2: M3,
+    pub inertia_origin_kg_m2: M3<L>,
 }
 
-impl SpatialInertia {
+impl<L: Lane> SpatialInertia<L> {
     /// A massless body.
-    pub const ZERO: SpatialInertia = SpatialInertia {
-        mass_kg: 0.0,
-        first_moment_kg_m: V4::ZERO,
-        inertia_origin_kg_m2: M3::ZERO,
-    };
+    #[inline(always)]
+    pub fn zero() -> Self {
+        SpatialInertia {
+            mass_kg: 0.0,
+            first_moment_kg_m: L::zero(),
+            inertia_origin_kg_m2: M3([L::zero(); 3]),
+        }
+    }
 
     /// Momentum I v of the body moving with spatial velocity v: linear m v_O + ω × h, angular
     /// I_O ω + h × v_O.
     #[inline(always)]
-    pub fn apply(&self, v: &SpatialVec) -> SpatialVec {
+    pub fn apply(&self, v: &SpatialVec<L>) -> SpatialVec<L> {
+        self.apply_add(v, &SpatialVec::zero())
+    }
+
+    /// I v + w (fused: the products accumulate onto w).
+    #[inline(always)]
+    pub fn apply_add(&self, v: &SpatialVec<L>, w: &SpatialVec<L>) -> SpatialVec<L> {
         let h = self.first_moment_kg_m;
-        let io_w = self.inertia_origin_kg_m2.mul_v(v.ang);
         SpatialVec {
-            ang: io_w.add(h.cross(v.lin)),
-            lin: v.lin.scale(self.mass_kg).add(v.ang.cross(h)),
+            ang: self.inertia_origin_kg_m2.mul_v_add(v.ang, w.ang + h.cross(v.lin)),
+            lin: v.lin.scale_add(self.mass_kg, w.lin + v.ang.cross(h)),
         }
     }
 
     /// Rigid union of two bodies (composite inertia): parameters add in a common frame.
     #[inline(always)]
-    pub fn add(&self, o: &SpatialInertia) -> SpatialInertia {
+    pub fn add(&self, o: &SpatialInertia<L>) -> SpatialInertia<L> {
         SpatialInertia {
             mass_kg: self.mass_kg + o.mass_kg,
-            first_moment_kg_m: self.first_moment_kg_m.add(o.first_moment_kg_m),
+            first_moment_kg_m: self.first_moment_kg_m + o.first_moment_kg_m,
             inertia_origin_kg_m2: self.inertia_origin_kg_m2.add(&o.inertia_origin_kg_m2),
         }
     }
@@ -351,23 +394,24 @@ pub struct RigidBodyModel {
 /// World-frame kinematics of every body at one configuration (the workspace of the
 /// recursions). Create once with [`Frames::new`], refill with [`RigidBodyModel::update_frames`].
 ///
-/// `C` is the capacity in bodies. The public API uses [`MAX_JOINTS`]; the integrator keeps a
-/// `Frames<N>` of exactly the chain's size on the stack of its step loop, which is smaller and
-/// lets the compiler forward stored values within a stage.
+/// `C` is the capacity in bodies and `L` the lane type of the vector algebra. The public API
+/// uses [`MAX_JOINTS`] and the portable [`V4`]; the integrator keeps a `Frames<N, L>` of exactly
+/// the chain's size on the stack of its step loop, which is smaller and lets the compiler
+/// forward stored values within a stage.
 #[derive(Debug, Clone)]
-pub struct Frames<const C: usize = MAX_JOINTS> {
+pub struct Frames<const C: usize = MAX_JOINTS, L = V4> {
     /// Number of bodies in use.
     pub n: usize,
     /// World position of the tip point (m).
     pub tip_m: Vector3<f64>,
     /// Motion subspace of each joint in world Plücker coordinates.
-    s: [SpatialVec; C],
+    s: [SpatialVec<L>; C],
     /// World spatial inertia of each body.
-    inertia: [SpatialInertia; C],
+    inertia: [SpatialInertia<L>; C],
     /// Spatial velocity of each body (filled by the velocity pass of the RNEA).
-    velocity: [SpatialVec; C],
+    velocity: [SpatialVec<L>; C],
     /// Per-body forces of the RNEA (scratch).
-    force: [SpatialVec; C],
+    force: [SpatialVec<L>; C],
 }
 
 impl Default for Frames {
@@ -383,17 +427,17 @@ impl Frames {
     }
 }
 
-impl<const C: usize> Frames<C> {
+impl<const C: usize, L: Lane> Frames<C, L> {
     /// An empty workspace of capacity `C`.
     #[inline(always)]
     pub(crate) fn zeroed() -> Self {
         Self {
             n: 0,
             tip_m: Vector3::zeros(),
-            s: [SpatialVec::ZERO; C],
-            inertia: [SpatialInertia::ZERO; C],
-            velocity: [SpatialVec::ZERO; C],
-            force: [SpatialVec::ZERO; C],
+            s: [SpatialVec::zero(); C],
+            inertia: [SpatialInertia::zero(); C],
+            velocity: [SpatialVec::zero(); C],
+            force: [SpatialVec::zero(); C],
         }
     }
 
@@ -401,20 +445,22 @@ impl<const C: usize> Frames<C> {
     #[inline(always)]
     pub fn last_body_point_velocity(&self, x_m: &Vector3<f64>) -> Vector3<f64> {
         let v = &self.velocity[self.n - 1];
-        v.lin.add(v.ang.cross(V4::from_na(x_m))).na()
+        (v.lin + v.ang.cross(L::from_v4(V4::from_na(x_m)))).to_v4().na()
     }
 
     /// Linear Jacobian column of joint i at the world point `x_m` of the last body (m/rad or m/m).
     #[inline(always)]
     pub fn point_jacobian_column(&self, i: usize, x_m: &Vector3<f64>) -> Vector3<f64> {
-        self.s[i].lin.add(self.s[i].ang.cross(V4::from_na(x_m))).na()
+        (self.s[i].lin + self.s[i].ang.cross(L::from_v4(V4::from_na(x_m))))
+            .to_v4()
+            .na()
     }
 
     /// World centre of mass of body i (m); the origin for a massless body.
     pub fn body_com_world_m(&self, i: usize) -> Vector3<f64> {
         let b = &self.inertia[i];
         if b.mass_kg > 0.0 {
-            b.first_moment_kg_m.scale(1.0 / b.mass_kg).na()
+            b.first_moment_kg_m.scale(1.0 / b.mass_kg).to_v4().na()
         } else {
             Vector3::zeros()
         }
@@ -451,18 +497,18 @@ pub(crate) fn sin_cos_shifted_n<const N: usize>(sb: &[f64; N], cb: &[f64; N], d:
     let mut pc = [C10; N];
     for (cs, cc) in [(S7, C8), (S5, C6), (S3, C4)] {
         for i in 0..N {
-            ps[i] = cs + d2[i] * ps[i];
-            pc[i] = cc + d2[i] * pc[i];
+            ps[i] = d2[i].mul_add(ps[i], cs);
+            pc[i] = d2[i].mul_add(pc[i], cc);
         }
     }
     let mut s = [0.0; N];
     let mut c = [0.0; N];
     for i in 0..N {
         // sin d = d + d·d²·(S3 + …), cos d = 1 + d²·(C2 + d²·(C4 + …)).
-        let sd = d[i] + d[i] * d2[i] * ps[i];
-        let cd = 1.0 + d2[i] * (C2 + d2[i] * pc[i]);
-        s[i] = sb[i] * cd + cb[i] * sd;
-        c[i] = cb[i] * cd - sb[i] * sd;
+        let sd = (d[i] * d2[i]).mul_add(ps[i], d[i]);
+        let cd = d2[i].mul_add(d2[i].mul_add(pc[i], C2), 1.0);
+        s[i] = sb[i].mul_add(cd, cb[i] * sd);
+        c[i] = cb[i].mul_add(cd, -(sb[i] * sd));
     }
     (s, c)
 }
@@ -553,51 +599,51 @@ impl RigidBodyModel {
     /// [`Self::update_frames`] with sin θ_i, cos θ_i supplied (`sc[i]`, ignored for prismatic
     /// joints): the integrator reuses them across RK4 stages.
     pub fn update_frames_trig(&self, q: &[f64], sc: &[(f64, f64)], fr: &mut Frames) {
-        dispatch_n!(self.n, N => self.frames_n::<N, MAX_JOINTS>(q, sc, fr))
+        dispatch_n!(self.n, N => self.frames_n::<N, MAX_JOINTS, V4>(q, sc, fr))
     }
 
     #[inline(always)]
-    pub(crate) fn frames_n<const N: usize, const C: usize>(&self, q: &[f64], sc: &[(f64, f64)], fr: &mut Frames<C>) {
+    pub(crate) fn frames_n<const N: usize, const C: usize, L: Lane>(
+        &self,
+        q: &[f64],
+        sc: &[(f64, f64)],
+        fr: &mut Frames<C, L>,
+    ) {
         let (q, sc) = (&q[..N], &sc[..N]);
-        let mut r = M3::IDENTITY;
-        let mut p = V4::ZERO;
+        let mut r = M3::<L>::load(&M3::IDENTITY);
+        let mut p = L::zero();
         for i in 0..N {
             let b = &self.bodies[i];
             let g = if i == 0 {
-                p = b.p0;
-                b.a
+                p = L::from_v4(b.p0);
+                M3::load(&b.a)
             } else {
-                p = p.add(r.mul_v(b.p0));
-                if b.a_is_identity { r } else { r.mul_m(&b.a) }
+                p = r.mul_v_add(L::from_v4(b.p0), p);
+                if b.a_is_identity { r } else { r.mul_m(&M3::load(&b.a)) }
             };
             let a = g.0[2];
             if b.prismatic {
                 r = g;
-                fr.s[i] = SpatialVec { ang: V4::ZERO, lin: a };
-                p = p.add(a.scale(q[i]));
+                fr.s[i] = SpatialVec { ang: L::zero(), lin: a };
+                p = a.scale_add(q[i], p);
             } else {
                 let (sn, cs) = sc[i];
                 let (g0, g1) = (g.0[0], g.0[1]);
-                r = M3([g0.scale(cs).add(g1.scale(sn)), g1.scale(cs).sub(g0.scale(sn)), a]);
+                r = M3([g1.scale_add(sn, g0.scale(cs)), g0.scale_add(-sn, g1.scale(cs)), a]);
                 fr.s[i] = SpatialVec {
                     ang: a,
                     lin: p.cross(a),
                 };
             }
             let m = b.mass_kg;
-            let c_w = p.add(r.mul_v(b.com_m));
+            let c_w = r.mul_v_add(L::from_v4(b.com_m), p);
             let h = c_w.scale(m);
-            let mut jo = M3::outer(c_w, c_w, m);
+            let mut jo = M3::outer(c_w, m);
             for k in 0..b.n_moments {
-                let w = r.mul_v(b.moments[k]);
-                jo = jo.add(&M3::outer(w, w, b.moment_signs[k]));
+                let w = r.mul_v(L::from_v4(b.moments[k]));
+                jo = jo.add_outer(w, b.moment_signs[k]);
             }
-            let tr = jo.trace();
-            let io = M3([
-                V4([tr, 0.0, 0.0, 0.0]).sub(jo.0[0]),
-                V4([0.0, tr, 0.0, 0.0]).sub(jo.0[1]),
-                V4([0.0, 0.0, tr, 0.0]).sub(jo.0[2]),
-            ]);
+            let io = jo.trace_minus();
             fr.inertia[i] = SpatialInertia {
                 mass_kg: m,
                 first_moment_kg_m: h,
@@ -605,19 +651,19 @@ impl RigidBodyModel {
             };
         }
         fr.n = N;
-        fr.tip_m = p.add(r.mul_v(self.tip_m)).na();
+        fr.tip_m = r.mul_v_add(L::from_v4(self.tip_m), p).to_v4().na();
     }
 
     /// Joint-space inertia M(θ) by the CRBA from frames filled by [`Self::update_frames`].
     pub fn mass_matrix_frames(&self, fr: &Frames, m: &mut SquareBuf) {
         m.n = self.n;
-        dispatch_n!(self.n, N => self.crba_n::<N, MAX_JOINTS>(fr, &mut m.a))
+        dispatch_n!(self.n, N => self.crba_n::<N, MAX_JOINTS, V4>(fr, &mut m.a))
     }
 
     /// The CRBA into the leading N×N block of `m` (both triangles).
     #[inline(always)]
-    pub(crate) fn crba_n<const N: usize, const C: usize>(&self, fr: &Frames<C>, m: &mut [[f64; C]; C]) {
-        let mut ic = SpatialInertia::ZERO;
+    pub(crate) fn crba_n<const N: usize, const C: usize, L: Lane>(&self, fr: &Frames<C, L>, m: &mut [[f64; C]; C]) {
+        let mut ic = SpatialInertia::zero();
         for i in (0..N).rev() {
             ic = if i + 1 == N {
                 fr.inertia[i]
@@ -638,38 +684,38 @@ impl RigidBodyModel {
     /// C alone). Gravity is included when `with_gravity`. Stores the body velocities in `fr`.
     pub fn rnea_frames(&self, fr: &mut Frames, qd: &[f64], qdd: Option<&[f64]>, with_gravity: bool, tau: &mut [f64]) {
         dispatch_n!(self.n, N => match qdd {
-            Some(qdd) => self.rnea_impl::<N, true, MAX_JOINTS>(fr, qd, qdd, with_gravity, tau),
-            None => self.rnea_impl::<N, false, MAX_JOINTS>(fr, qd, &[], with_gravity, tau),
+            Some(qdd) => self.rnea_impl::<N, true, MAX_JOINTS, V4>(fr, qd, qdd, with_gravity, tau),
+            None => self.rnea_impl::<N, false, MAX_JOINTS, V4>(fr, qd, &[], with_gravity, tau),
         })
     }
 
     /// The RNEA's forward then backward pass; `ACC` = whether θ̈ is given (monomorphised: the
     /// bias path has no branches on it).
     #[inline(always)]
-    pub(crate) fn rnea_impl<const N: usize, const ACC: bool, const C: usize>(
+    pub(crate) fn rnea_impl<const N: usize, const ACC: bool, const C: usize, L: Lane>(
         &self,
-        fr: &mut Frames<C>,
+        fr: &mut Frames<C, L>,
         qd: &[f64],
         qdd: &[f64],
         with_gravity: bool,
         tau: &mut [f64],
     ) {
-        self.rnea_forward::<N, ACC, C>(fr, qd, qdd, with_gravity);
-        self.rnea_backward::<N, ACC, C>(fr, qdd, None, tau);
+        self.rnea_forward::<N, ACC, C, L>(fr, qd, qdd, with_gravity);
+        self.rnea_backward::<N, ACC, C, L>(fr, qdd, None, tau);
     }
 
     /// The RNEA's forward pass: body velocities and body forces f_i = I_i a_i + v_i ×* I_i v_i
     /// into `fr`.
     #[inline(always)]
-    pub(crate) fn rnea_forward<const N: usize, const ACC: bool, const C: usize>(
+    pub(crate) fn rnea_forward<const N: usize, const ACC: bool, const C: usize, L: Lane>(
         &self,
-        fr: &mut Frames<C>,
+        fr: &mut Frames<C, L>,
         qd: &[f64],
         qdd: &[f64],
         with_gravity: bool,
     ) {
         let qd = &qd[..N];
-        let mut v = SpatialVec::ZERO;
+        let mut v = SpatialVec::zero();
         let gravity = with_gravity && self.gravity_world_m_per_s2 != Vector3::zeros();
         let g = if gravity {
             V4::from_na(&self.gravity_world_m_per_s2)
@@ -678,8 +724,8 @@ impl RigidBodyModel {
         };
         // The base's fictitious upward acceleration −g carries gravity to every body.
         let mut a = SpatialVec {
-            ang: V4::ZERO,
-            lin: V4::ZERO.sub(g),
+            ang: L::zero(),
+            lin: L::from_v4(V4::ZERO - g),
         };
         for i in 0..N {
             let s = fr.s[i];
@@ -693,7 +739,7 @@ impl RigidBodyModel {
                 v = sq;
             }
             if ACC {
-                a = a.add(&s.scale(qdd[i]));
+                a = s.scale_add(qdd[i], &a);
             }
             let inertia = &fr.inertia[i];
             let iv = inertia.apply(&v);
@@ -702,7 +748,7 @@ impl RigidBodyModel {
             fr.force[i] = if i == 0 && !ACC && !gravity {
                 gyro
             } else {
-                inertia.apply(&a).add(&gyro)
+                inertia.apply_add(&a, &gyro)
             };
             fr.velocity[i] = v;
         }
@@ -713,15 +759,15 @@ impl RigidBodyModel {
     /// Plücker, about the origin) is subtracted from its force, so that τ becomes
     /// M θ̈ + C − J_cᵀ f in the same pass instead of a separate Jᵀ f product.
     #[inline(always)]
-    pub(crate) fn rnea_backward<const N: usize, const ACC: bool, const C: usize>(
+    pub(crate) fn rnea_backward<const N: usize, const ACC: bool, const C: usize, L: Lane>(
         &self,
-        fr: &Frames<C>,
+        fr: &Frames<C, L>,
         qdd: &[f64],
-        ext_on_last: Option<&SpatialVec>,
+        ext_on_last: Option<&SpatialVec<L>>,
         tau: &mut [f64],
     ) {
         let tau = &mut tau[..N];
-        let mut acc = SpatialVec::ZERO;
+        let mut acc = SpatialVec::zero();
         for i in (0..N).rev() {
             acc = acc.add(&fr.force[i]);
             if i + 1 == N
@@ -777,7 +823,7 @@ impl RigidBodyModel {
 
     /// Kinetic energy ½ Σ v_iᵀ I_i v_i + ½ Σ armature_i θ̇_i² (J) at frames of the current θ.
     pub fn kinetic_energy(&self, fr: &mut Frames, qd: &[f64]) -> f64 {
-        let mut v = SpatialVec::ZERO;
+        let mut v = SpatialVec::<V4>::zero();
         let mut e = 0.0;
         for i in 0..self.n {
             v = v.add(&fr.s[i].scale(qd[i]));

@@ -14,6 +14,9 @@ use super::controller::{ControlOut, Controller, CtrlWs, Held, MAX_TASK, task_for
 use super::dense::{SmallSym, ldl_n, ldl_solve_n};
 use super::dynamics::{Frames, RigidBodyModel, SpatialVec, V4, sin_cos_shifted_n};
 use super::environment::Environment;
+#[cfg(target_arch = "x86_64")]
+use super::lanes::Avx4;
+use super::lanes::Lane;
 use crate::kinematics::TaskSpace;
 use crate::model::MAX_JOINTS;
 use nalgebra::Vector3;
@@ -135,9 +138,9 @@ impl<const N: usize> StageState<N> {
     #[inline(always)]
     fn axpy(&self, k: &Self, c: f64) -> Self {
         Self {
-            q: std::array::from_fn(|i| self.q[i] + c * k.q[i]),
-            qd: std::array::from_fn(|i| self.qd[i] + c * k.qd[i]),
-            fs: std::array::from_fn(|i| self.fs[i] + c * k.fs[i]),
+            q: std::array::from_fn(|i| c.mul_add(k.q[i], self.q[i])),
+            qd: std::array::from_fn(|i| c.mul_add(k.qd[i], self.qd[i])),
+            fs: std::array::from_fn(|i| c.mul_add(k.fs[i], self.fs[i])),
         }
     }
 }
@@ -183,10 +186,10 @@ impl Plant<'_> {
     /// (θ, θ̇) into the local frames `fr`. Returns the stage info, the contact point and the
     /// wall's force.
     #[inline(always)]
-    fn contact_n<const N: usize>(
+    fn contact_n<const N: usize, L: Lane>(
         &self,
         ws: &mut PlantWs,
-        fr: &mut Frames<N>,
+        fr: &mut Frames<N, L>,
         q: &[f64; N],
         qd: &[f64; N],
     ) -> (StageInfo, Vector3<f64>, Vector3<f64>) {
@@ -215,8 +218,8 @@ impl Plant<'_> {
             }
             ws.trig_valid = true;
         }
-        self.model.frames_n::<N, N>(q, &sc, fr);
-        self.model.rnea_forward::<N, false, N>(fr, qd, &[], true);
+        self.model.frames_n::<N, N, L>(q, &sc, fr);
+        self.model.rnea_forward::<N, false, N, L>(fr, qd, &[], true);
         let tip = fr.tip_m;
         let xc = self.env.contact_point_m(&tip);
         let vc = fr.last_body_point_velocity(&xc);
@@ -243,25 +246,26 @@ impl Plant<'_> {
         dispatch_n!(self.n, N => {
             let st = StageState::<N>::load(x, 0);
             let mut fr = Frames::<N>::zeroed();
-            self.contact_n::<N>(ws, &mut fr, &st.q, &st.qd).0
+            self.contact_n::<N, V4>(ws, &mut fr, &st.q, &st.qd).0
         })
     }
 
     /// ẋ = f(x) under the held controller outputs.
     #[inline(always)]
-    fn derivative_n<const N: usize>(
+    fn derivative_n<const N: usize, L: Lane>(
         &self,
         ws: &mut PlantWs,
-        fr: &mut Frames<N>,
+        fr: &mut Frames<N, L>,
         x: &StageState<N>,
         held: &Held,
         dx: &mut StageState<N>,
     ) -> StageInfo {
-        let (mut info, xc, f) = self.contact_n::<N>(ws, fr, &x.q, &x.qd);
+        let (mut info, xc, f) = self.contact_n::<N, L>(ws, fr, &x.q, &x.qd);
         // C(θ, θ̇) − J_cᵀ f: the wall's force on the last body enters the RNEA's backward pass.
-        let wall = SpatialVec::force_at(V4::from_na(&xc), V4::from_na(&f));
+        let wall = SpatialVec::force_at(L::from_v4(V4::from_na(&xc)), L::from_v4(V4::from_na(&f)));
         let mut rhs = [0.0; N];
-        self.model.rnea_backward::<N, false, N>(fr, &[], Some(&wall), &mut rhs);
+        self.model
+            .rnea_backward::<N, false, N, L>(fr, &[], Some(&wall), &mut rhs);
         // rhs = τ + α Kv (θ̇_ref − θ̇) − (C − J_cᵀ f).
         for i in 0..N {
             let mut r = held.tau[i] - rhs[i];
@@ -271,7 +275,7 @@ impl Plant<'_> {
             rhs[i] = r;
         }
         let mut mm = SmallSym::<N>::zeros();
-        self.model.crba_n::<N, N>(fr, &mut mm.a);
+        self.model.crba_n::<N, N, L>(fr, &mut mm.a);
         if ldl_n::<N>(&mut mm).is_err() {
             info.singular_inertia = true;
             rhs = [f64::NAN; N];
@@ -280,15 +284,11 @@ impl Plant<'_> {
         }
         dx.q = x.qd;
         dx.qd = rhs;
-        let ms = self.sensor_states();
+        // All MAX_TASK lanes without a branch: the lanes beyond the sensor's states hold 0 in
+        // both the force and the state, and ω_c = 0 without a sensor filter, so they get 0
+        // (those lanes are never stored, see `StageState::store`).
         let wc = self.sensor_rate_per_s.unwrap_or(0.0);
-        for r in 0..MAX_TASK {
-            dx.fs[r] = if r < ms {
-                wc * (info.task_force[r] - x.fs[r])
-            } else {
-                0.0
-            };
-        }
+        dx.fs = std::array::from_fn(|r| wc * (info.task_force[r] - x.fs[r]));
         info
     }
 }
@@ -297,17 +297,17 @@ impl Plant<'_> {
 /// quantities at the step's start.
 pub(crate) fn rk4_step(plant: &Plant, ws: &mut PlantWs, x: &mut State, held: &Held, h: f64) -> StageInfo {
     ws.reset_trig_anchor();
-    dispatch_n!(plant.n, N => rk4_step_n::<N>(plant, ws, &mut Frames::<N>::zeroed(), x, held, h))
+    dispatch_n!(plant.n, N => rk4_step_n::<N, V4>(plant, ws, &mut Frames::<N>::zeroed(), x, held, h))
 }
 
 /// One RK4 step on the compile-time-sized stage states (the four slopes never leave
 /// registers); `x` is read once and written once. `fr` is the frames scratch of the stages,
 /// owned by the caller so that it is initialised once per period, not once per stage.
 #[inline(always)]
-fn rk4_step_n<const N: usize>(
+fn rk4_step_n<const N: usize, L: Lane>(
     plant: &Plant,
     ws: &mut PlantWs,
-    fr: &mut Frames<N>,
+    fr: &mut Frames<N, L>,
     x: &mut State,
     held: &Held,
     h: f64,
@@ -320,12 +320,12 @@ fn rk4_step_n<const N: usize>(
         StageState::<N>::zeros(),
         StageState::<N>::zeros(),
     );
-    let info = plant.derivative_n::<N>(ws, fr, &x0, held, &mut k1);
-    plant.derivative_n::<N>(ws, fr, &x0.axpy(&k1, 0.5 * h), held, &mut k2);
-    plant.derivative_n::<N>(ws, fr, &x0.axpy(&k2, 0.5 * h), held, &mut k3);
-    plant.derivative_n::<N>(ws, fr, &x0.axpy(&k3, h), held, &mut k4);
+    let info = plant.derivative_n::<N, L>(ws, fr, &x0, held, &mut k1);
+    plant.derivative_n::<N, L>(ws, fr, &x0.axpy(&k1, 0.5 * h), held, &mut k2);
+    plant.derivative_n::<N, L>(ws, fr, &x0.axpy(&k2, 0.5 * h), held, &mut k3);
+    plant.derivative_n::<N, L>(ws, fr, &x0.axpy(&k3, h), held, &mut k4);
     let h6 = h / 6.0;
-    let comb = |x: f64, a: f64, b: f64, c: f64, d: f64| x + h6 * (a + 2.0 * (b + c) + d);
+    let comb = |x: f64, a: f64, b: f64, c: f64, d: f64| h6.mul_add(2.0f64.mul_add(b + c, a + d), x);
     let x1 = StageState::<N> {
         q: std::array::from_fn(|i| comb(x0.q[i], k1.q[i], k2.q[i], k3.q[i], k4.q[i])),
         qd: std::array::from_fn(|i| comb(x0.qd[i], k1.qd[i], k2.qd[i], k3.qd[i], k4.qd[i])),
@@ -418,10 +418,13 @@ impl ClosedLoop<'_> {
     /// Integrates one controller period from t_k with the controller output `out` computed at
     /// t_k; afterwards `st` is the state at t_{k+1}. Returns the contact at t_k.
     ///
-    /// The step loop is compiled twice, for the baseline target and with AVX2 enabled, and the
-    /// AVX2 copy runs when the CPU has it: three-operand vector instructions remove most of the
-    /// register copies of the 3-vector algebra. No fused multiply-add is enabled, and LLVM does
-    /// not reassociate floating point, so both copies give bit-identical results.
+    /// The step loop is compiled twice, for the baseline target and with AVX2 and FMA enabled,
+    /// and the AVX2/FMA copy runs when the CPU has both: three-operand vector instructions
+    /// remove most of the register copies of the 3-vector algebra, and the explicit fused
+    /// multiply-adds (`f64::mul_add`) of the dynamics become single instructions. `mul_add` is
+    /// correctly rounded by definition (the baseline copy calls libm's `fma`, slower but the same
+    /// bits), and LLVM neither contracts nor reassociates other floating point, so both copies
+    /// give bit-identical results.
     pub(crate) fn integrate_period(
         &self,
         ws: &mut LoopWs,
@@ -432,17 +435,18 @@ impl ClosedLoop<'_> {
     ) -> StageInfo {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of
-                // calling a function compiled with `target_feature(enable = "avx2")`.
+            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                // SAFETY: the CPU supports AVX2 and FMA (checked just above), the only
+                // requirement of calling a function compiled with
+                // `target_feature(enable = "avx2,fma")`.
                 return dispatch_n!(self.plant.n, N => unsafe { self.integrate_period_avx2::<N>(ws, t_k, st, out, log) });
             }
         }
-        dispatch_n!(self.plant.n, N => self.integrate_period_n::<N>(ws, t_k, st, out, log))
+        dispatch_n!(self.plant.n, N => self.integrate_period_n::<N, V4>(ws, t_k, st, out, log))
     }
 
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     unsafe fn integrate_period_avx2<const N: usize>(
         &self,
         ws: &mut LoopWs,
@@ -451,11 +455,25 @@ impl ClosedLoop<'_> {
         out: &ControlOut,
         log: &mut PeriodLog,
     ) -> StageInfo {
-        self.integrate_period_n::<N>(ws, t_k, st, out, log)
+        self.integrate_period_n::<N, Avx4>(ws, t_k, st, out, log)
+    }
+
+    /// [`Self::integrate_period`] on the portable lanes, whatever the CPU: the reference that
+    /// the AVX2/FMA copy must match bit for bit.
+    #[cfg(test)]
+    pub(crate) fn integrate_period_portable(
+        &self,
+        ws: &mut LoopWs,
+        t_k: f64,
+        st: &mut LoopState,
+        out: &ControlOut,
+        log: &mut PeriodLog,
+    ) -> StageInfo {
+        dispatch_n!(self.plant.n, N => self.integrate_period_n::<N, V4>(ws, t_k, st, out, log))
     }
 
     #[inline(always)]
-    fn integrate_period_n<const N: usize>(
+    fn integrate_period_n<const N: usize, L: Lane>(
         &self,
         ws: &mut LoopWs,
         t_k: f64,
@@ -467,10 +485,10 @@ impl ClosedLoop<'_> {
         log.normal_max_n = 0.0;
         log.losses = 0;
         ws.plant.reset_trig_anchor();
-        let mut fr = Frames::<N>::zeroed();
+        let mut fr = Frames::<N, L>::zeroed();
         for s in 0..self.substeps {
             let held = if s < self.delay_steps { &st.held_prev } else { &out.held };
-            let info = rk4_step_n::<N>(&self.plant, &mut ws.plant, &mut fr, &mut st.x, held, self.h);
+            let info = rk4_step_n::<N, L>(&self.plant, &mut ws.plant, &mut fr, &mut st.x, held, self.h);
             let touching = info.normal_n > 0.0;
             if touching && log.first_contact_s.is_none() {
                 log.first_contact_s = Some(t_k + s as f64 * self.h);
@@ -534,7 +552,7 @@ mod tests {
         let mut re_anchored = 0;
         for _ in 0..68 {
             let before = ws.trig_q;
-            rk4_step_n::<2>(&plant, &mut ws, &mut fr, &mut anchored, &held, h);
+            rk4_step_n::<2, V4>(&plant, &mut ws, &mut fr, &mut anchored, &held, h);
             re_anchored += usize::from(ws.trig_q != before);
         }
         // The first step sets the anchor; joint 2 leaves the range every 0.05 / 20 s = 25 steps.

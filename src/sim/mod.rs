@@ -104,6 +104,7 @@ pub mod dense;
 pub mod dynamics;
 pub mod environment;
 pub mod integrate;
+pub mod lanes;
 pub mod monodromy;
 pub mod spec;
 pub mod verdict;

@@ -707,6 +707,7 @@ mod tests {
     use super::*;
     use crate::kinematics::TaskSpace;
     use crate::model::{gains, robot_json};
+    use crate::sim::integrate::{PeriodLog, State};
     use crate::sim::{Compensator, SimOptions};
     use nalgebra::Vector3;
     use std::f64::consts::PI;
@@ -741,11 +742,8 @@ mod tests {
         }
     }
 
-    /// The monodromy matrix must predict what the exact nonlinear map does to a small
-    /// perturbation of the fixed point over many periods: Φ^K(z* + δ) − Φ^K(z*) ≈ A^K δ, and the
-    /// perturbation's growth per period tends to ρ(A).
-    #[test]
-    fn monodromy_predicts_the_nonlinear_perturbation_over_many_periods() {
+    /// Runs `f` on the UMN study's simulation setup (committed spec files, the paper's options).
+    fn with_umn_setup(f: impl FnOnce(&SimSetup)) {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
         let rp = root.join("specs/umn/robot.json");
         let chain = robot_json::load(&rp, &std::fs::read_to_string(&rp).unwrap()).unwrap();
@@ -772,56 +770,105 @@ mod tests {
             SimOptions::paper(0.0068, 0.0001, [0.0; 3]),
         )
         .unwrap();
-        let opts = MonodromyOptions::default();
-        let base = frozen_base(&setup, &opts).unwrap();
-        // (H0, initial relative size, first and last period of the growth measurement): long
-        // enough for the sub-dominant modes to fade; the perturbation stays far above the map's
-        // rounding noise (≈ 1e-12 relative) and small enough to stay linear while it grows.
-        for (h0, size, k1, k2) in [(0.0, 1e-6, 40, 80), (0.0003, 1e-9, 20, 40)] {
-            let mono = monodromy_from_base(&setup, &base, h0, &opts).unwrap();
-            let map = frozen_map(&setup, &base, h0);
-            let d = map.layout.dim();
-            let z = &mono.fixed_point;
-            let delta0: Vec<f64> = (0..d)
-                .map(|i| size * (1.0 + z[i].abs()) * ((i as f64 * 1.7).sin() + 0.3))
-                .collect();
-            let mut ws = LoopWs::new();
-            let mut zk: Vec<f64> = z.iter().zip(&delta0).map(|(a, b)| a + b).collect();
-            // The unperturbed orbit (z* is a fixed point only to the Newton tolerance).
-            let mut orbit = z.clone();
-            let mut lin = delta0.clone();
-            let mut next = vec![0.0; d];
-            let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
-            let mut n1 = 0.0;
-            let mut worst: f64 = 0.0;
-            for k in 1..=k2 {
-                map.apply(&mut ws, &zk, &mut next);
-                zk.copy_from_slice(&next);
-                map.apply(&mut ws, &orbit, &mut next);
-                orbit.copy_from_slice(&next);
-                lin = (0..d)
-                    .map(|i| (0..d).map(|j| mono.matrix[i * d + j] * lin[j]).sum())
-                    .collect();
-                let nl: Vec<f64> = zk.iter().zip(&orbit).map(|(a, b)| a - b).collect();
-                let diff: Vec<f64> = nl.iter().zip(&lin).map(|(a, b)| a - b).collect();
-                worst = worst.max(norm(&diff) / norm(&lin));
-                if k == k1 {
-                    n1 = norm(&nl);
-                }
-                if k == k2 {
-                    let rate = (norm(&nl) / n1).powf(1.0 / (k2 - k1) as f64);
-                    println!(
-                        "H0 = {h0}: ρ = {:.4}, nonlinear growth per period {rate:.4}, max |Φ^k − A^k δ| / |A^k δ| = {worst:.2e}",
-                        mono.spectral_radius
-                    );
-                    assert!(
-                        (rate / mono.spectral_radius - 1.0).abs() < 0.05,
-                        "growth {rate} vs ρ {}",
-                        mono.spectral_radius
-                    );
-                }
+        f(&setup);
+    }
+
+    /// The AVX2/FMA copy of the step loop (what `integrate_period` runs on this CPU, if it has
+    /// both) and the portable copy give the same bits over a whole UMN run at the paper's
+    /// unstable H0 = 0.0015, through impact, sliding and contact losses, where any difference in
+    /// rounding would grow. Every operation of the two is the same IEEE operation (fused
+    /// multiply-adds included: libm's `fma` in the portable copy is correctly rounded too).
+    #[test]
+    fn avx2_fma_and_portable_step_loops_are_bit_identical() {
+        with_umn_setup(|setup| {
+            let lp = setup.closed_loop(setup.environment(), 0.0015);
+            let n = 2;
+            let mut x0 = [0.0; MAX_STATE];
+            let (mut q, mut qd, mut qdd) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+            setup.commanded.eval(0.0, &mut q, &mut qd, &mut qdd);
+            x0[..n].copy_from_slice(&q);
+            x0[n..2 * n].copy_from_slice(&qd);
+            let start = LoopState {
+                x: x0,
+                xh: [0.0; MAX_TASK],
+                held_prev: Held::zero(),
+            };
+            let (mut a, mut b) = (start, start);
+            let (mut wa, mut wb) = (LoopWs::new(), LoopWs::new());
+            let mut touched = false;
+            for k in 0..setup.periods() {
+                let t = k as f64 * setup.options.controller_period_s;
+                let oa = lp.control(&mut wa, setup.commanded, t, &mut a);
+                let ob = lp.control(&mut wb, setup.commanded, t, &mut b);
+                let (mut la, mut lb) = (PeriodLog::default(), PeriodLog::default());
+                let ia = lp.integrate_period(&mut wa, t, &mut a, &oa, &mut la);
+                let ib = lp.integrate_period_portable(&mut wb, t, &mut b, &ob, &mut lb);
+                touched |= ia.normal_n > 0.0;
+                let bits = |x: &State| x[..lp.plant.nx()].iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&a.x), bits(&b.x), "period {k}");
+                assert_eq!(ia.normal_n.to_bits(), ib.normal_n.to_bits(), "period {k}");
             }
-            assert!(worst < 1e-3, "H0 = {h0}: linear prediction error {worst}");
-        }
+            assert!(touched, "the run reaches the wall");
+        });
+    }
+
+    /// The monodromy matrix must predict what the exact nonlinear map does to a small
+    /// perturbation of the fixed point over many periods: Φ^K(z* + δ) − Φ^K(z*) ≈ A^K δ, and the
+    /// perturbation's growth per period tends to ρ(A).
+    #[test]
+    fn monodromy_predicts_the_nonlinear_perturbation_over_many_periods() {
+        with_umn_setup(|setup| {
+            let opts = MonodromyOptions::default();
+            let base = frozen_base(&setup, &opts).unwrap();
+            // (H0, initial relative size, first and last period of the growth measurement): long
+            // enough for the sub-dominant modes to fade; the perturbation stays far above the map's
+            // rounding noise (≈ 1e-12 relative) and small enough to stay linear while it grows.
+            for (h0, size, k1, k2) in [(0.0, 1e-6, 40, 80), (0.0003, 1e-9, 20, 40)] {
+                let mono = monodromy_from_base(&setup, &base, h0, &opts).unwrap();
+                let map = frozen_map(&setup, &base, h0);
+                let d = map.layout.dim();
+                let z = &mono.fixed_point;
+                let delta0: Vec<f64> = (0..d)
+                    .map(|i| size * (1.0 + z[i].abs()) * ((i as f64 * 1.7).sin() + 0.3))
+                    .collect();
+                let mut ws = LoopWs::new();
+                let mut zk: Vec<f64> = z.iter().zip(&delta0).map(|(a, b)| a + b).collect();
+                // The unperturbed orbit (z* is a fixed point only to the Newton tolerance).
+                let mut orbit = z.clone();
+                let mut lin = delta0.clone();
+                let mut next = vec![0.0; d];
+                let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+                let mut n1 = 0.0;
+                let mut worst: f64 = 0.0;
+                for k in 1..=k2 {
+                    map.apply(&mut ws, &zk, &mut next);
+                    zk.copy_from_slice(&next);
+                    map.apply(&mut ws, &orbit, &mut next);
+                    orbit.copy_from_slice(&next);
+                    lin = (0..d)
+                        .map(|i| (0..d).map(|j| mono.matrix[i * d + j] * lin[j]).sum())
+                        .collect();
+                    let nl: Vec<f64> = zk.iter().zip(&orbit).map(|(a, b)| a - b).collect();
+                    let diff: Vec<f64> = nl.iter().zip(&lin).map(|(a, b)| a - b).collect();
+                    worst = worst.max(norm(&diff) / norm(&lin));
+                    if k == k1 {
+                        n1 = norm(&nl);
+                    }
+                    if k == k2 {
+                        let rate = (norm(&nl) / n1).powf(1.0 / (k2 - k1) as f64);
+                        println!(
+                            "H0 = {h0}: ρ = {:.4}, nonlinear growth per period {rate:.4}, max |Φ^k − A^k δ| / |A^k δ| = {worst:.2e}",
+                            mono.spectral_radius
+                        );
+                        assert!(
+                            (rate / mono.spectral_radius - 1.0).abs() < 0.05,
+                            "growth {rate} vs ρ {}",
+                            mono.spectral_radius
+                        );
+                    }
+                }
+                assert!(worst < 1e-3, "H0 = {h0}: linear prediction error {worst}");
+            }
+        });
     }
 }
