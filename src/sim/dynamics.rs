@@ -404,6 +404,8 @@ pub struct Frames<const C: usize = MAX_JOINTS, L = V4> {
     pub n: usize,
     /// World position of the tip point (m).
     pub tip_m: Vector3<f64>,
+    /// `tip_m` in lane form.
+    tip: L,
     /// Motion subspace of each joint in world Plücker coordinates.
     s: [SpatialVec<L>; C],
     /// World spatial inertia of each body.
@@ -434,6 +436,7 @@ impl<const C: usize, L: Lane> Frames<C, L> {
         Self {
             n: 0,
             tip_m: Vector3::zeros(),
+            tip: L::zero(),
             s: [SpatialVec::zero(); C],
             inertia: [SpatialInertia::zero(); C],
             velocity: [SpatialVec::zero(); C],
@@ -444,8 +447,22 @@ impl<const C: usize, L: Lane> Frames<C, L> {
     /// World linear velocity (m/s) of the point `x_m` of the last body, after an RNEA pass.
     #[inline(always)]
     pub fn last_body_point_velocity(&self, x_m: &Vector3<f64>) -> Vector3<f64> {
+        self.last_body_point_velocity_lanes(L::from_v4(V4::from_na(x_m)))
+            .to_v4()
+            .na()
+    }
+
+    /// [`Self::last_body_point_velocity`] in lane form.
+    #[inline(always)]
+    pub(crate) fn last_body_point_velocity_lanes(&self, x_m: L) -> L {
         let v = &self.velocity[self.n - 1];
-        (v.lin + v.ang.cross(L::from_v4(V4::from_na(x_m)))).to_v4().na()
+        v.lin + v.ang.cross(x_m)
+    }
+
+    /// The tip point in lane form (world, m).
+    #[inline(always)]
+    pub(crate) fn tip(&self) -> L {
+        self.tip
     }
 
     /// Linear Jacobian column of joint i at the world point `x_m` of the last body (m/rad or m/m).
@@ -651,7 +668,8 @@ impl RigidBodyModel {
             };
         }
         fr.n = N;
-        fr.tip_m = r.mul_v_add(L::from_v4(self.tip_m), p).to_v4().na();
+        fr.tip = r.mul_v_add(L::from_v4(self.tip_m), p);
+        fr.tip_m = fr.tip.to_v4().na();
     }
 
     /// Joint-space inertia M(θ) by the CRBA from frames filled by [`Self::update_frames`].

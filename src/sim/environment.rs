@@ -17,6 +17,8 @@
 //! `surface_velocity_world_m_per_s` is the tangential velocity of the wall surface itself: zero
 //! for a fixed wall; the monodromy analysis uses it to keep a frozen robot in steady sliding.
 
+use super::dynamics::V4;
+use super::lanes::Lane;
 use nalgebra::Vector3;
 
 /// A plane wall with a compressive spring-damper and regularised Coulomb friction.
@@ -70,38 +72,111 @@ impl Environment {
     /// Penetration of a tip point (m): positive inside the wall.
     #[inline(always)]
     pub fn penetration_m(&self, tip_world_m: &Vector3<f64>) -> f64 {
-        (self.point_world_m - tip_world_m).dot(&self.normal_world) + self.contact_radius_m
+        self.lanes().penetration_m(V4::from_na(tip_world_m))
     }
 
     /// Contact point on the end effector for a tip point (world, m).
     #[inline(always)]
     pub fn contact_point_m(&self, tip_world_m: &Vector3<f64>) -> Vector3<f64> {
-        tip_world_m - self.normal_world * self.contact_radius_m
+        self.lanes().contact_point_m(V4::from_na(tip_world_m)).na()
     }
 
     /// The contact force for a tip point at `tip_world_m` whose contact point moves with
     /// `contact_velocity_world_m_per_s` (m/s).
-    #[inline(always)]
     pub fn force(&self, tip_world_m: &Vector3<f64>, contact_velocity_world_m_per_s: &Vector3<f64>) -> ContactForce {
-        let n = self.normal_world;
-        let delta = self.penetration_m(tip_world_m);
-        let point = self.contact_point_m(tip_world_m);
+        let c = self
+            .lanes()
+            .force(V4::from_na(tip_world_m), V4::from_na(contact_velocity_world_m_per_s));
+        ContactForce {
+            penetration_m: c.penetration_m,
+            normal_n: c.normal_n,
+            tangential_world_n: c.tangential_world_n.na(),
+            force_world_n: c.force_world_n.na(),
+            point_world_m: c.point_world_m.na(),
+            friction_viscosity_n_s_per_m: c.friction_viscosity_n_s_per_m,
+        }
+    }
+
+    /// The wall in the padded-vector form of the dynamics, with 1/v_s precomputed: built once
+    /// per closed loop, evaluated at every RK4 stage.
+    pub(crate) fn lanes(&self) -> WallLanes {
+        WallLanes {
+            point_world_m: V4::from_na(&self.point_world_m),
+            normal_world: V4::from_na(&self.normal_world),
+            surface_velocity_world_m_per_s: V4::from_na(&self.surface_velocity_world_m_per_s),
+            stiffness_n_per_m: self.stiffness_n_per_m,
+            damping_n_s_per_m: self.damping_n_s_per_m,
+            friction_coefficient: self.friction_coefficient,
+            inv_velocity_scale_s_per_m: 1.0 / self.friction_velocity_scale_m_per_s,
+            contact_radius_m: self.contact_radius_m,
+        }
+    }
+}
+
+/// [`Environment`] with its vectors as [`V4`]: the one implementation of the contact law, for
+/// any [`Lane`] type (the integrator's stages and [`Environment::force`] alike).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct WallLanes {
+    point_world_m: V4,
+    normal_world: V4,
+    surface_velocity_world_m_per_s: V4,
+    stiffness_n_per_m: f64,
+    damping_n_s_per_m: f64,
+    friction_coefficient: f64,
+    inv_velocity_scale_s_per_m: f64,
+    contact_radius_m: f64,
+}
+
+/// [`ContactForce`] in lane form.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ContactLanes<L> {
+    pub penetration_m: f64,
+    pub normal_n: f64,
+    pub tangential_world_n: L,
+    pub force_world_n: L,
+    pub point_world_m: L,
+    pub friction_viscosity_n_s_per_m: f64,
+}
+
+impl WallLanes {
+    /// Penetration δ = (p_wall − x_tip)·n + r (m).
+    #[inline(always)]
+    pub(crate) fn penetration_m<L: Lane>(&self, tip: L) -> f64 {
+        (L::from_v4(self.point_world_m) - tip).dot(L::from_v4(self.normal_world)) + self.contact_radius_m
+    }
+
+    /// Contact point x_c = x_tip − r n (m).
+    #[inline(always)]
+    pub(crate) fn contact_point_m<L: Lane>(&self, tip: L) -> L {
+        L::from_v4(self.normal_world).scale_add(-self.contact_radius_m, tip)
+    }
+
+    /// The contact law of the module documentation at a tip point `tip` whose contact point
+    /// moves with `vc` (world, m and m/s).
+    #[inline(always)]
+    pub(crate) fn force<L: Lane>(&self, tip: L, vc: L) -> ContactLanes<L> {
+        let n = L::from_v4(self.normal_world);
+        let delta = self.penetration_m(tip);
+        let point = self.contact_point_m(tip);
         if delta <= 0.0 {
-            return ContactForce {
+            return ContactLanes {
                 penetration_m: delta,
                 normal_n: 0.0,
-                tangential_world_n: Vector3::zeros(),
-                force_world_n: Vector3::zeros(),
+                tangential_world_n: L::zero(),
+                force_world_n: L::zero(),
                 point_world_m: point,
                 friction_viscosity_n_s_per_m: 0.0,
             };
         }
-        let v_rel = contact_velocity_world_m_per_s - self.surface_velocity_world_m_per_s;
-        let vn = v_rel.dot(&n);
-        let f_n = (self.stiffness_n_per_m * delta - self.damping_n_s_per_m * vn).max(0.0);
-        let v_t = v_rel - n * vn;
-        let speed = v_t.norm();
-        let inv_vs = 1.0 / self.friction_velocity_scale_m_per_s;
+        let v_rel = vc - L::from_v4(self.surface_velocity_world_m_per_s);
+        let vn = v_rel.dot(n);
+        let f_n = self
+            .stiffness_n_per_m
+            .mul_add(delta, -(self.damping_n_s_per_m * vn))
+            .max(0.0);
+        let v_t = n.scale_add(-vn, v_rel);
+        let speed = v_t.dot(v_t).sqrt();
+        let inv_vs = self.inv_velocity_scale_s_per_m;
         let x = speed * inv_vs;
         // tanh(x)/x, with its series near 0 so that a sticking contact stays smooth.
         let (tanh_over_x, th) = if x < 1e-4 {
@@ -113,13 +188,13 @@ impl Environment {
             (th / x, th)
         };
         let mu_fn = self.friction_coefficient * f_n;
-        let f_t = -v_t * (mu_fn * tanh_over_x * inv_vs);
+        let f_t = v_t.scale(-(mu_fn * tanh_over_x * inv_vs));
         let viscosity = mu_fn * inv_vs * tanh_over_x.max(1.0 - th * th);
-        ContactForce {
+        ContactLanes {
             penetration_m: delta,
             normal_n: f_n,
             tangential_world_n: f_t,
-            force_world_n: n * f_n + f_t,
+            force_world_n: n.scale_add(f_n, f_t),
             point_world_m: point,
             friction_viscosity_n_s_per_m: viscosity,
         }

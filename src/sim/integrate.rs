@@ -13,7 +13,7 @@ use super::Commanded;
 use super::controller::{ControlOut, Controller, CtrlWs, Held, MAX_TASK, task_force};
 use super::dense::{SmallSym, ldl_n, ldl_solve_n};
 use super::dynamics::{Frames, RigidBodyModel, SpatialVec, V4, sin_cos_shifted_n};
-use super::environment::Environment;
+use super::environment::{Environment, WallLanes};
 #[cfg(target_arch = "x86_64")]
 use super::lanes::Avx4;
 use super::lanes::Lane;
@@ -30,7 +30,8 @@ pub(crate) type State = [f64; MAX_STATE];
 #[derive(Debug, Clone)]
 pub(crate) struct Plant<'a> {
     pub model: &'a RigidBodyModel,
-    pub env: Environment,
+    /// The wall, in the lane form of the stages ([`Environment::lanes`]).
+    pub wall: WallLanes,
     pub task: TaskSpace,
     pub n: usize,
     pub m: usize,
@@ -149,18 +150,19 @@ impl<'a> Plant<'a> {
     /// The chain alone: no wall within reach (a point at √f64::MAX m, zero stiffness), no sensor
     /// filter, no continuous Kv. For torque-free motion checks of the integrator.
     pub(crate) fn free(model: &'a RigidBodyModel) -> Self {
+        let env = Environment {
+            point_world_m: Vector3::new(f64::MAX.sqrt(), 0.0, 0.0),
+            normal_world: Vector3::new(-1.0, 0.0, 0.0),
+            stiffness_n_per_m: 0.0,
+            damping_n_s_per_m: 0.0,
+            friction_coefficient: 0.0,
+            friction_velocity_scale_m_per_s: 1.0,
+            contact_radius_m: 0.0,
+            surface_velocity_world_m_per_s: Vector3::zeros(),
+        };
         Plant {
             model,
-            env: Environment {
-                point_world_m: Vector3::new(f64::MAX.sqrt(), 0.0, 0.0),
-                normal_world: Vector3::new(-1.0, 0.0, 0.0),
-                stiffness_n_per_m: 0.0,
-                damping_n_s_per_m: 0.0,
-                friction_coefficient: 0.0,
-                friction_velocity_scale_m_per_s: 1.0,
-                contact_radius_m: 0.0,
-                surface_velocity_world_m_per_s: Vector3::zeros(),
-            },
+            wall: env.lanes(),
             task: TaskSpace::Translation,
             n: model.dof(),
             m: 3,
@@ -192,7 +194,7 @@ impl Plant<'_> {
         fr: &mut Frames<N, L>,
         q: &[f64; N],
         qd: &[f64; N],
-    ) -> (StageInfo, Vector3<f64>, Vector3<f64>) {
+    ) -> (StageInfo, L, L) {
         let mut sc = [(0.0, 1.0); N];
         if ws.trig_valid {
             // Shift every joint (one vectorised pass), then re-anchor the ones out of range.
@@ -220,21 +222,20 @@ impl Plant<'_> {
         }
         self.model.frames_n::<N, N, L>(q, &sc, fr);
         self.model.rnea_forward::<N, false, N, L>(fr, qd, &[], true);
-        let tip = fr.tip_m;
-        let xc = self.env.contact_point_m(&tip);
-        let vc = fr.last_body_point_velocity(&xc);
-        let cf = self.env.force(&tip, &vc);
+        let tip = fr.tip();
+        let vc = fr.last_body_point_velocity_lanes(self.wall.contact_point_m(tip));
+        let cf = self.wall.force(tip, vc);
         let f_env = -cf.force_world_n;
-        let moment = (cf.point_world_m - tip).cross(&f_env);
+        let moment = (cf.point_world_m - tip).cross(f_env);
         let mut tf = [0.0; MAX_TASK];
-        task_force(&self.task, &f_env, &moment, &mut tf);
+        task_force(&self.task, &f_env.to_v4().na(), &moment.to_v4().na(), &mut tf);
         let info = StageInfo {
             normal_n: cf.normal_n,
-            tangential_world_n: cf.tangential_world_n,
+            tangential_world_n: cf.tangential_world_n.to_v4().na(),
             penetration_m: cf.penetration_m,
             friction_viscosity_n_s_per_m: cf.friction_viscosity_n_s_per_m,
             task_force: tf,
-            tip_m: tip,
+            tip_m: fr.tip_m,
             singular_inertia: false,
         };
         (info, cf.point_world_m, cf.force_world_n)
@@ -262,7 +263,7 @@ impl Plant<'_> {
     ) -> StageInfo {
         let (mut info, xc, f) = self.contact_n::<N, L>(ws, fr, &x.q, &x.qd);
         // C(θ, θ̇) − J_cᵀ f: the wall's force on the last body enters the RNEA's backward pass.
-        let wall = SpatialVec::force_at(L::from_v4(V4::from_na(&xc)), L::from_v4(V4::from_na(&f)));
+        let wall = SpatialVec::force_at(xc, f);
         let mut rhs = [0.0; N];
         self.model
             .rnea_backward::<N, false, N, L>(fr, &[], Some(&wall), &mut rhs);

@@ -1,12 +1,14 @@
 //! Four-lane f64 vectors for the 3-vector algebra of the dynamics: the portable [`V4`] and,
-//! on x86-64, [`Avx4`], the same operations as AVX2/FMA instructions.
+//! on x86-64, `Avx4`, the same operations as AVX2/FMA instructions.
 //!
 //! The recursions are generic over [`Lane`]. The portable type is plain lane-wise arithmetic,
-//! which LLVM re-vectorises as it sees fit; at the sizes here it splits many four-lane
-//! operations into a two-lane and a scalar half and roughly doubles the instruction count.
-//! [`Avx4`] pins every operation to one 256-bit instruction. Both types perform the same IEEE
-//! operation in every lane (lane-wise add, subtract, multiply, fused multiply-add, negation,
-//! lane moves, and the same order of the horizontal sum), so they give bit-identical results.
+//! which LLVM re-vectorises as it sees fit: where a result feeds scalars (dot products, the
+//! joint torques, M(θ)) it splits the four-lane operations into a two-lane and a scalar half.
+//! `Avx4` (x86-64 only) pins every operation to one 256-bit instruction; in the AVX2/FMA copy of
+//! the UMN step loop it cut the instructions per RK4 stage from 825 to 698. Both types perform
+//! the same IEEE operation in every lane (lane-wise add, subtract, multiply, fused multiply-add,
+//! negation, lane moves, and the same order of the horizontal sum), so they give bit-identical
+//! results (tested over a whole UMN run in `monodromy::tests`).
 
 use super::dynamics::V4;
 use std::ops::{Add, Mul, Neg, Sub};

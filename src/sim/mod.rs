@@ -605,7 +605,7 @@ impl<'a> SimSetup<'a> {
         ClosedLoop {
             plant: Plant {
                 model: &self.model,
-                env: *env,
+                wall: env.lanes(),
                 task: self.task,
                 n,
                 m,

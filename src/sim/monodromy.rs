@@ -819,13 +819,13 @@ mod tests {
     fn monodromy_predicts_the_nonlinear_perturbation_over_many_periods() {
         with_umn_setup(|setup| {
             let opts = MonodromyOptions::default();
-            let base = frozen_base(&setup, &opts).unwrap();
+            let base = frozen_base(setup, &opts).unwrap();
             // (H0, initial relative size, first and last period of the growth measurement): long
             // enough for the sub-dominant modes to fade; the perturbation stays far above the map's
             // rounding noise (≈ 1e-12 relative) and small enough to stay linear while it grows.
             for (h0, size, k1, k2) in [(0.0, 1e-6, 40, 80), (0.0003, 1e-9, 20, 40)] {
-                let mono = monodromy_from_base(&setup, &base, h0, &opts).unwrap();
-                let map = frozen_map(&setup, &base, h0);
+                let mono = monodromy_from_base(setup, &base, h0, &opts).unwrap();
+                let map = frozen_map(setup, &base, h0);
                 let d = map.layout.dim();
                 let z = &mono.fixed_point;
                 let delta0: Vec<f64> = (0..d)
