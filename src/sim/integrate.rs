@@ -439,11 +439,11 @@ impl ClosedLoop<'_> {
             if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
                 // SAFETY: the CPU supports AVX2 and FMA (checked just above), the only
                 // requirement of calling a function compiled with
-                // `target_feature(enable = "avx2,fma")`.
+                // `target_feature(enable = "avx2,fma")` and of the `Avx4` lanes it runs on.
                 return dispatch_n!(self.plant.n, N => unsafe { self.integrate_period_avx2::<N>(ws, t_k, st, out, log) });
             }
         }
-        dispatch_n!(self.plant.n, N => self.integrate_period_n::<N, V4>(ws, t_k, st, out, log))
+        self.integrate_period_portable(ws, t_k, st, out, log)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -459,9 +459,8 @@ impl ClosedLoop<'_> {
         self.integrate_period_n::<N, Avx4>(ws, t_k, st, out, log)
     }
 
-    /// [`Self::integrate_period`] on the portable lanes, whatever the CPU: the reference that
-    /// the AVX2/FMA copy must match bit for bit.
-    #[cfg(test)]
+    /// [`Self::integrate_period`] on the portable lanes, whatever the CPU: the copy for CPUs
+    /// without AVX2/FMA, and the reference that the AVX2/FMA copy must match bit for bit.
     pub(crate) fn integrate_period_portable(
         &self,
         ws: &mut LoopWs,
