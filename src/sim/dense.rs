@@ -68,8 +68,8 @@ pub(crate) fn cholesky_n<const N: usize>(a: &mut SquareBuf) -> Result<(), NotPos
         for k in 0..j {
             d -= a.a[j][k] * a.a[j][k];
         }
-        // Also rejects NaN and ∞.
-        if !(d.is_finite() && d > 0.0) {
+        // Also rejects NaN and ±∞ (both comparisons are false for NaN).
+        if !(d > 0.0 && d < f64::INFINITY) {
             return Err(NotPositiveDefinite);
         }
         let l = d.sqrt();
@@ -114,24 +114,30 @@ impl<const N: usize> SmallSym<N> {
 /// which sit on the critical path of every dynamics evaluation.
 #[inline(always)]
 pub(crate) fn ldl_n<const N: usize>(a: &mut SmallSym<N>) -> Result<(), NotPositiveDefinite> {
-    let mut dd = [0.0; N];
+    // u[j][k] = L_jk D_kk, the entries before the division (a scratch lower triangle):
+    // D_jj = A_jj − Σ_k L_jk u_jk and L_ij D_jj = A_ij − Σ_k L_ik u_jk need
+    // one multiply-add per term, and no product sits between one pivot's reciprocal and the
+    // next pivot.
+    let mut u = [[0.0; N]; N];
     for j in 0..N {
         let mut d = a.a[j][j];
         for k in 0..j {
-            d = (-(a.a[j][k] * a.a[j][k])).mul_add(dd[k], d);
+            d = (-a.a[j][k]).mul_add(u[j][k], d);
         }
-        // Also rejects NaN and ∞.
-        if !(d.is_finite() && d > 0.0) {
+        // d > 0 and finite, tested as d > 0 and 1/d > 0 (1/∞ = 0; both are false for NaN):
+        // two comparisons, where LLVM turns an explicit finiteness test into a dozen integer
+        // instructions.
+        let inv = 1.0 / d;
+        if !(d > 0.0 && inv > 0.0) {
             return Err(NotPositiveDefinite);
         }
-        dd[j] = d;
-        let inv = 1.0 / d;
         a.inv_diag[j] = inv;
         for i in (j + 1)..N {
             let mut s = a.a[i][j];
             for k in 0..j {
-                s = (-(a.a[i][k] * a.a[j][k])).mul_add(dd[k], s);
+                s = (-a.a[i][k]).mul_add(u[j][k], s);
             }
+            u[i][j] = s;
             a.a[i][j] = s * inv;
         }
     }
@@ -293,6 +299,16 @@ mod tests {
         a.a[1][1] = 1.0;
         assert_eq!(ldl_n::<2>(&mut a.clone()), Err(NotPositiveDefinite));
         a.a[1][1] = f64::NAN;
-        assert_eq!(ldl_n::<2>(&mut a), Err(NotPositiveDefinite));
+        assert_eq!(ldl_n::<2>(&mut a.clone()), Err(NotPositiveDefinite));
+        // An infinite pivot (here the first) is rejected too, and so is a negative one.
+        a.a[0][0] = f64::INFINITY;
+        a.a[1][1] = 1.0;
+        assert_eq!(ldl_n::<2>(&mut a.clone()), Err(NotPositiveDefinite));
+        a.a[0][0] = -1.0;
+        assert_eq!(ldl_n::<2>(&mut a.clone()), Err(NotPositiveDefinite));
+        // A tiny positive pivot (1/d overflows to ∞) is still a positive definite factor.
+        let mut b = SmallSym::<1>::zeros();
+        b.a[0][0] = 1e-310;
+        assert_eq!(ldl_n::<1>(&mut b), Ok(()));
     }
 }

@@ -184,15 +184,17 @@ impl<L: Lane> M3<L> {
         ])
     }
 
-    /// tr(J) 1 − J (the rotational inertia of the second moment J).
+    /// tr(J) 1 − J (the rotational inertia of the second moment J), each column as one fused
+    /// e_k·tr − J_k (exact: the same values as tr − J_kk on the diagonal and −J_ik off it).
     #[inline(always)]
     pub fn trace_minus(&self) -> M3<L> {
         let c = &self.0;
-        let tr = c[0].to_v4().0[0] + c[1].to_v4().0[1] + c[2].to_v4().0[2];
+        let tr = L::splat(c[0].to_v4().0[0] + c[1].to_v4().0[1] + c[2].to_v4().0[2]);
+        let e = &M3::<L>::load(&M3::IDENTITY).0;
         M3([
-            L::from_v4(V4([tr, 0.0, 0.0, 0.0])) - c[0],
-            L::from_v4(V4([0.0, tr, 0.0, 0.0])) - c[1],
-            L::from_v4(V4([0.0, 0.0, tr, 0.0])) - c[2],
+            e[0].mul_add(tr, -c[0]),
+            e[1].mul_add(tr, -c[1]),
+            e[2].mul_add(tr, -c[2]),
         ])
     }
 }
@@ -326,19 +328,14 @@ impl<L: Lane> SpatialInertia<L> {
     }
 
     /// Momentum I v of the body moving with spatial velocity v: linear m v_O + ω × h, angular
-    /// I_O ω + h × v_O.
+    /// I_O ω + h × v_O. The two terms of each part are formed side by side and added last
+    /// (rather than one accumulated onto the other), which keeps the RNEA's chain from θ̇ short.
     #[inline(always)]
     pub fn apply(&self, v: &SpatialVec<L>) -> SpatialVec<L> {
-        self.apply_add(v, &SpatialVec::zero())
-    }
-
-    /// I v + w (fused: the products accumulate onto w).
-    #[inline(always)]
-    pub fn apply_add(&self, v: &SpatialVec<L>, w: &SpatialVec<L>) -> SpatialVec<L> {
         let h = self.first_moment_kg_m;
         SpatialVec {
-            ang: self.inertia_origin_kg_m2.mul_v_add(v.ang, w.ang + h.cross(v.lin)),
-            lin: v.lin.scale_add(self.mass_kg, w.lin + v.ang.cross(h)),
+            ang: self.inertia_origin_kg_m2.mul_v(v.ang) + h.cross(v.lin),
+            lin: v.lin.scale(self.mass_kg) + v.ang.cross(h),
         }
     }
 
@@ -395,16 +392,14 @@ pub struct RigidBodyModel {
 /// recursions). Create once with [`Frames::new`], refill with [`RigidBodyModel::update_frames`].
 ///
 /// `C` is the capacity in bodies and `L` the lane type of the vector algebra. The public API
-/// uses [`MAX_JOINTS`] and the portable [`V4`]; the integrator keeps a `Frames<N, L>` of exactly
-/// the chain's size on the stack of its step loop, which is smaller and lets the compiler
-/// forward stored values within a stage.
+/// uses [`MAX_JOINTS`] and the portable [`V4`]; each RK4 stage of the integrator makes a fresh
+/// `Frames<N, L>` of exactly the chain's size, which is smaller and, being written before it is
+/// read, lets the compiler keep its entries in registers.
 #[derive(Debug, Clone)]
 pub struct Frames<const C: usize = MAX_JOINTS, L = V4> {
     /// Number of bodies in use.
     pub n: usize,
-    /// World position of the tip point (m).
-    pub tip_m: Vector3<f64>,
-    /// `tip_m` in lane form.
+    /// World position of the tip point (m), see [`Self::tip_m`].
     tip: L,
     /// Motion subspace of each joint in world Plücker coordinates.
     s: [SpatialVec<L>; C],
@@ -435,7 +430,6 @@ impl<const C: usize, L: Lane> Frames<C, L> {
     pub(crate) fn zeroed() -> Self {
         Self {
             n: 0,
-            tip_m: Vector3::zeros(),
             tip: L::zero(),
             s: [SpatialVec::zero(); C],
             inertia: [SpatialInertia::zero(); C],
@@ -459,6 +453,12 @@ impl<const C: usize, L: Lane> Frames<C, L> {
         v.lin + v.ang.cross(x_m)
     }
 
+    /// World position of the tip point (m).
+    #[inline(always)]
+    pub fn tip_m(&self) -> Vector3<f64> {
+        self.tip.to_v4().na()
+    }
+
     /// The tip point in lane form (world, m).
     #[inline(always)]
     pub(crate) fn tip(&self) -> L {
@@ -468,9 +468,15 @@ impl<const C: usize, L: Lane> Frames<C, L> {
     /// Linear Jacobian column of joint i at the world point `x_m` of the last body (m/rad or m/m).
     #[inline(always)]
     pub fn point_jacobian_column(&self, i: usize, x_m: &Vector3<f64>) -> Vector3<f64> {
-        (self.s[i].lin + self.s[i].ang.cross(L::from_v4(V4::from_na(x_m))))
+        self.point_jacobian_column_lanes(i, L::from_v4(V4::from_na(x_m)))
             .to_v4()
             .na()
+    }
+
+    /// [`Self::point_jacobian_column`] in lane form.
+    #[inline(always)]
+    pub(crate) fn point_jacobian_column_lanes(&self, i: usize, x_m: L) -> L {
+        self.s[i].lin + self.s[i].ang.cross(x_m)
     }
 
     /// World centre of mass of body i (m); the origin for a massless body.
@@ -484,6 +490,21 @@ impl<const C: usize, L: Lane> Frames<C, L> {
     }
 }
 
+/// Whether the CPU has AVX2 and FMA (cached by the standard library after the first call).
+///
+/// The public dynamics entry points ([`RigidBodyModel::update_frames_trig`],
+/// [`RigidBodyModel::mass_matrix_frames`], [`RigidBodyModel::rnea_frames`]) and the integrator's
+/// step loop run a copy compiled with `target_feature(enable = "avx2,fma")` when this holds:
+/// the baseline x86-64 target has no FMA instruction, so there every `f64::mul_add` is a call
+/// to libm's `fma`. The result is the same either way (`mul_add` is correctly rounded), only
+/// the speed differs: on the baseline copy the controller's feedforward and the step-size
+/// estimate took 7 % of the instructions of a UMN run, on this one 3 %.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+pub(crate) fn has_avx2_fma() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+}
+
 /// A rotation B with B e_z = a (a unit).
 fn align_z_to(a: &Vector3<f64>) -> Matrix3<f64> {
     match Rotation3::rotation_between(&Vector3::z(), a) {
@@ -495,11 +516,15 @@ fn align_z_to(a: &Vector3<f64>) -> Matrix3<f64> {
 
 /// sin and cos of θ_base + d from those of θ_base for N angles at once (bases sin `sb`, cos
 /// `cb`, offsets `d`), with Taylor series of sin d, cos d (|d| ≤ 0.05: truncation below 1e-20,
-/// i.e. exact to rounding). Horner form with the Taylor coefficients as constants:
-/// multiplications only (divisions here cost a seventh of a whole RK4 stage), one coefficient
-/// at a time over all angles so that the N evaluations share vector instructions.
+/// i.e. exact to rounding), evaluated with the Taylor coefficients as constants:
+/// multiplications only (divisions here cost a seventh of a whole RK4 stage), four angles per
+/// vector of the lane type `L` (every lane the same operations as a scalar evaluation).
 #[inline(always)]
-pub(crate) fn sin_cos_shifted_n<const N: usize>(sb: &[f64; N], cb: &[f64; N], d: &[f64; N]) -> ([f64; N], [f64; N]) {
+pub(crate) fn sin_cos_shifted_n<const N: usize, L: Lane>(
+    sb: &[f64; N],
+    cb: &[f64; N],
+    d: &[f64; N],
+) -> ([f64; N], [f64; N]) {
     const S3: f64 = -1.0 / 6.0;
     const S5: f64 = 1.0 / 120.0;
     const S7: f64 = -1.0 / 5040.0;
@@ -509,23 +534,33 @@ pub(crate) fn sin_cos_shifted_n<const N: usize>(sb: &[f64; N], cb: &[f64; N], d:
     const C6: f64 = -1.0 / 720.0;
     const C8: f64 = 1.0 / 40_320.0;
     const C10: f64 = -1.0 / 3_628_800.0;
-    let d2: [f64; N] = std::array::from_fn(|i| d[i] * d[i]);
-    let mut ps = [S9; N];
-    let mut pc = [C10; N];
-    for (cs, cc) in [(S7, C8), (S5, C6), (S3, C4)] {
-        for i in 0..N {
-            ps[i] = d2[i].mul_add(ps[i], cs);
-            pc[i] = d2[i].mul_add(pc[i], cc);
-        }
-    }
     let mut s = [0.0; N];
     let mut c = [0.0; N];
-    for i in 0..N {
+    for k in (0..N).step_by(4) {
+        let pack = |a: &[f64; N]| L::from_v4(V4(std::array::from_fn(|j| if k + j < N { a[k + j] } else { 0.0 })));
+        let (d, sb, cb) = (pack(d), pack(sb), pack(cb));
+        let d2 = d * d;
+        let d4 = d2 * d2;
+        // Estrin's scheme, (S3 + S5 d²) + d⁴ (S7 + S9 d²): two levels instead of Horner's three.
+        let ps = d4.mul_add(
+            d2.mul_add(L::splat(S9), L::splat(S7)),
+            d2.mul_add(L::splat(S5), L::splat(S3)),
+        );
+        let pc = d4.mul_add(
+            d2.mul_add(L::splat(C10), L::splat(C8)),
+            d2.mul_add(L::splat(C6), L::splat(C4)),
+        );
         // sin d = d + d·d²·(S3 + …), cos d = 1 + d²·(C2 + d²·(C4 + …)).
-        let sd = (d[i] * d2[i]).mul_add(ps[i], d[i]);
-        let cd = d2[i].mul_add(d2[i].mul_add(pc[i], C2), 1.0);
-        s[i] = sb[i].mul_add(cd, cb[i] * sd);
-        c[i] = cb[i].mul_add(cd, -(sb[i] * sd));
+        let sd = (d * d2).mul_add(ps, d);
+        let cd = d2.mul_add(d2.mul_add(pc, L::splat(C2)), L::splat(1.0));
+        let sv = sb.mul_add(cd, cb * sd).to_v4();
+        let cv = cb.mul_add(cd, -(sb * sd)).to_v4();
+        for j in 0..4 {
+            if k + j < N {
+                s[k + j] = sv.0[j];
+                c[k + j] = cv.0[j];
+            }
+        }
     }
     (s, c)
 }
@@ -616,7 +651,24 @@ impl RigidBodyModel {
     /// [`Self::update_frames`] with sin θ_i, cos θ_i supplied (`sc[i]`, ignored for prismatic
     /// joints): the integrator reuses them across RK4 stages.
     pub fn update_frames_trig(&self, q: &[f64], sc: &[(f64, f64)], fr: &mut Frames) {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2_fma() {
+            // SAFETY: the CPU has AVX2 and FMA (checked just above).
+            return unsafe { self.update_frames_trig_fma(q, sc, fr) };
+        }
+        self.update_frames_trig_in(q, sc, fr)
+    }
+
+    #[inline(always)]
+    fn update_frames_trig_in(&self, q: &[f64], sc: &[(f64, f64)], fr: &mut Frames) {
         dispatch_n!(self.n, N => self.frames_n::<N, MAX_JOINTS, V4>(q, sc, fr))
+    }
+
+    /// [`Self::update_frames_trig`] compiled with FMA (see [`has_avx2_fma`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn update_frames_trig_fma(&self, q: &[f64], sc: &[(f64, f64)], fr: &mut Frames) {
+        self.update_frames_trig_in(q, sc, fr)
     }
 
     #[inline(always)]
@@ -669,13 +721,29 @@ impl RigidBodyModel {
         }
         fr.n = N;
         fr.tip = r.mul_v_add(L::from_v4(self.tip_m), p);
-        fr.tip_m = fr.tip.to_v4().na();
     }
 
     /// Joint-space inertia M(θ) by the CRBA from frames filled by [`Self::update_frames`].
     pub fn mass_matrix_frames(&self, fr: &Frames, m: &mut SquareBuf) {
         m.n = self.n;
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2_fma() {
+            // SAFETY: the CPU has AVX2 and FMA (checked just above).
+            return unsafe { self.mass_matrix_frames_fma(fr, m) };
+        }
+        self.mass_matrix_frames_in(fr, m)
+    }
+
+    #[inline(always)]
+    fn mass_matrix_frames_in(&self, fr: &Frames, m: &mut SquareBuf) {
         dispatch_n!(self.n, N => self.crba_n::<N, MAX_JOINTS, V4>(fr, &mut m.a))
+    }
+
+    /// [`Self::mass_matrix_frames`] compiled with FMA (see [`has_avx2_fma`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn mass_matrix_frames_fma(&self, fr: &Frames, m: &mut SquareBuf) {
+        self.mass_matrix_frames_in(fr, m)
     }
 
     /// The CRBA into the leading N×N block of `m` (both triangles).
@@ -701,10 +769,34 @@ impl RigidBodyModel {
     /// RNEA from frames: τ = M(θ) θ̈ + C(θ, θ̇) with θ̈ = `qdd` (zero when `None`, giving the bias
     /// C alone). Gravity is included when `with_gravity`. Stores the body velocities in `fr`.
     pub fn rnea_frames(&self, fr: &mut Frames, qd: &[f64], qdd: Option<&[f64]>, with_gravity: bool, tau: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2_fma() {
+            // SAFETY: the CPU has AVX2 and FMA (checked just above).
+            return unsafe { self.rnea_frames_fma(fr, qd, qdd, with_gravity, tau) };
+        }
+        self.rnea_frames_in(fr, qd, qdd, with_gravity, tau)
+    }
+
+    #[inline(always)]
+    fn rnea_frames_in(&self, fr: &mut Frames, qd: &[f64], qdd: Option<&[f64]>, with_gravity: bool, tau: &mut [f64]) {
         dispatch_n!(self.n, N => match qdd {
             Some(qdd) => self.rnea_impl::<N, true, MAX_JOINTS, V4>(fr, qd, qdd, with_gravity, tau),
             None => self.rnea_impl::<N, false, MAX_JOINTS, V4>(fr, qd, &[], with_gravity, tau),
         })
+    }
+
+    /// [`Self::rnea_frames`] compiled with FMA (see [`has_avx2_fma`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn rnea_frames_fma(
+        &self,
+        fr: &mut Frames,
+        qd: &[f64],
+        qdd: Option<&[f64]>,
+        with_gravity: bool,
+        tau: &mut [f64],
+    ) {
+        self.rnea_frames_in(fr, qd, qdd, with_gravity, tau)
     }
 
     /// The RNEA's forward then backward pass; `ACC` = whether θ̈ is given (monomorphised: the
@@ -766,16 +858,14 @@ impl RigidBodyModel {
             fr.force[i] = if i == 0 && !ACC && !gravity {
                 gyro
             } else {
-                inertia.apply_add(&a, &gyro)
+                inertia.apply(&a).add(&gyro)
             };
             fr.velocity[i] = v;
         }
     }
 
     /// The RNEA's backward pass after [`Self::rnea_forward`]: τ_i = s_iᵀ Σ_{j ≥ i} f_j
-    /// (+ armature θ̈_i). An external spatial force `ext_on_last` on the last body (world
-    /// Plücker, about the origin) is subtracted from its force, so that τ becomes
-    /// M θ̈ + C − J_cᵀ f in the same pass instead of a separate Jᵀ f product.
+    /// (+ armature θ̈_i).
     #[inline(always)]
     pub(crate) fn rnea_backward<const N: usize, const ACC: bool, const C: usize, L: Lane>(
         &self,
@@ -787,7 +877,7 @@ impl RigidBodyModel {
         let tau = &mut tau[..N];
         let mut acc = SpatialVec::zero();
         for i in (0..N).rev() {
-            acc = acc.add(&fr.force[i]);
+            acc = if i + 1 == N { fr.force[i] } else { acc.add(&fr.force[i]) };
             if i + 1 == N
                 && let Some(w) = ext_on_last
             {
@@ -928,7 +1018,7 @@ mod tests {
         let q = [0.3, 0.2, -0.7];
         model.update_frames(&q, &mut fr);
         let tip = crate::kinematics::tip_position(&chain, &q);
-        assert!((tip - fr.tip_m).norm() < 1e-14);
+        assert!((tip - fr.tip_m()).norm() < 1e-14);
     }
 
     #[test]
@@ -1031,7 +1121,7 @@ mod tests {
             for j in 0..101 {
                 let d = -0.05 + 0.1 * (j as f64) / 100.0;
                 let (sb, cb) = base.sin_cos();
-                let (s, c) = sin_cos_shifted_n::<1>(&[sb], &[cb], &[d]);
+                let (s, c) = sin_cos_shifted_n::<1, V4>(&[sb], &[cb], &[d]);
                 let (s, c) = (s[0], c[0]);
                 let (se, ce) = (base + d).sin_cos();
                 worst = worst.max((s - se).abs()).max((c - ce).abs());
@@ -1042,9 +1132,9 @@ mod tests {
         // Lanes are independent: three angles at once give each angle's single-lane bits.
         let (bases, ds) = ([0.3f64, -2.0, 5.5], [0.049, -1e-5, -0.03]);
         let (sb, cb) = (bases.map(|b| b.sin()), bases.map(|b| b.cos()));
-        let (s3, c3) = sin_cos_shifted_n::<3>(&sb, &cb, &ds);
+        let (s3, c3) = sin_cos_shifted_n::<3, V4>(&sb, &cb, &ds);
         for k in 0..3 {
-            let (s1, c1) = sin_cos_shifted_n::<1>(&[sb[k]], &[cb[k]], &[ds[k]]);
+            let (s1, c1) = sin_cos_shifted_n::<1, V4>(&[sb[k]], &[cb[k]], &[ds[k]]);
             assert_eq!((s3[k].to_bits(), c3[k].to_bits()), (s1[0].to_bits(), c1[0].to_bits()));
         }
     }

@@ -178,17 +178,21 @@ impl WallLanes {
         let speed = v_t.dot(v_t).sqrt();
         let inv_vs = self.inv_velocity_scale_s_per_m;
         let x = speed * inv_vs;
-        // tanh(x)/x, with its series near 0 so that a sticking contact stays smooth.
-        let (tanh_over_x, th) = if x < 1e-4 {
-            (1.0 - x * x / 3.0, x)
+        let mu_fn = self.friction_coefficient * f_n;
+        // f_t = −g v_t with g = μ f_n tanh(x)/(x v_s) = μ f_n tanh(x)/|v_t|: the series of
+        // tanh(x)/x near 0, so that a sticking contact stays smooth, and otherwise one division
+        // right after the square root (the slip-to-force path is on the RK4 stage's critical
+        // dependency chain).
+        let (gain, tanh_over_x, th) = if x < 1e-4 {
+            let t = 1.0 - x * x / 3.0;
+            (mu_fn * inv_vs * t, t, x)
         } else {
             // tanh(x) rounds to 1 for x > 19.1; libm's own branch returns exactly 1 from 22 on,
             // so this shortcut is bit-identical and skips the call while sliding.
             let th = if x >= 22.0 { 1.0 } else { x.tanh() };
-            (th / x, th)
+            ((mu_fn * th) / speed, th / x, th)
         };
-        let mu_fn = self.friction_coefficient * f_n;
-        let f_t = v_t.scale(-(mu_fn * tanh_over_x * inv_vs));
+        let f_t = v_t.scale(-gain);
         let viscosity = mu_fn * inv_vs * tanh_over_x.max(1.0 - th * th);
         ContactLanes {
             penetration_m: delta,

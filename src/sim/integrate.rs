@@ -201,7 +201,7 @@ impl Plant<'_> {
             let d: [f64; N] = std::array::from_fn(|i| q[i] - ws.trig_q[i]);
             let sb: [f64; N] = std::array::from_fn(|i| ws.trig_sin[i]);
             let cb: [f64; N] = std::array::from_fn(|i| ws.trig_cos[i]);
-            let (sn, cs) = sin_cos_shifted_n::<N>(&sb, &cb, &d);
+            let (sn, cs) = sin_cos_shifted_n::<N, L>(&sb, &cb, &d);
             for i in 0..N {
                 sc[i] = if d[i].abs() <= 0.05 {
                     (sn[i], cs[i])
@@ -226,7 +226,12 @@ impl Plant<'_> {
         let vc = fr.last_body_point_velocity_lanes(self.wall.contact_point_m(tip));
         let cf = self.wall.force(tip, vc);
         let f_env = -cf.force_world_n;
-        let moment = (cf.point_world_m - tip).cross(f_env);
+        // The moment about the tip enters only the full 6D task force.
+        let moment = if matches!(self.task, TaskSpace::Full { .. }) {
+            (cf.point_world_m - tip).cross(f_env)
+        } else {
+            L::zero()
+        };
         let mut tf = [0.0; MAX_TASK];
         task_force(&self.task, &f_env.to_v4().na(), &moment.to_v4().na(), &mut tf);
         let info = StageInfo {
@@ -235,7 +240,7 @@ impl Plant<'_> {
             penetration_m: cf.penetration_m,
             friction_viscosity_n_s_per_m: cf.friction_viscosity_n_s_per_m,
             task_force: tf,
-            tip_m: fr.tip_m,
+            tip_m: fr.tip_m(),
             singular_inertia: false,
         };
         (info, cf.point_world_m, cf.force_world_n)
@@ -256,11 +261,14 @@ impl Plant<'_> {
     fn derivative_n<const N: usize, L: Lane>(
         &self,
         ws: &mut PlantWs,
-        fr: &mut Frames<N, L>,
         x: &StageState<N>,
         held: &Held,
         dx: &mut StageState<N>,
     ) -> StageInfo {
+        // A fresh workspace per stage: every entry is written before it is read, so the
+        // compiler keeps the frames in registers and stack slots of its choice instead of a
+        // memory object that lives across the whole period.
+        let fr = &mut Frames::<N, L>::zeroed();
         let (mut info, xc, f) = self.contact_n::<N, L>(ws, fr, &x.q, &x.qd);
         // C(θ, θ̇) − J_cᵀ f: the wall's force on the last body enters the RNEA's backward pass.
         let wall = SpatialVec::force_at(xc, f);
@@ -298,33 +306,36 @@ impl Plant<'_> {
 /// quantities at the step's start.
 pub(crate) fn rk4_step(plant: &Plant, ws: &mut PlantWs, x: &mut State, held: &Held, h: f64) -> StageInfo {
     ws.reset_trig_anchor();
-    dispatch_n!(plant.n, N => rk4_step_n::<N, V4>(plant, ws, &mut Frames::<N>::zeroed(), x, held, h))
+    let ms = plant.sensor_states();
+    dispatch_n!(plant.n, N => {
+        let mut xs = StageState::<N>::load(x, ms);
+        let info = rk4_step_n::<N, V4>(plant, ws, &mut xs, held, h);
+        xs.store(x, ms);
+        info
+    })
 }
 
 /// One RK4 step on the compile-time-sized stage states (the four slopes never leave
-/// registers); `x` is read once and written once. `fr` is the frames scratch of the stages,
-/// owned by the caller so that it is initialised once per period, not once per stage.
+/// registers); the caller keeps `x` a stage state over a whole period.
 #[inline(always)]
 fn rk4_step_n<const N: usize, L: Lane>(
     plant: &Plant,
     ws: &mut PlantWs,
-    fr: &mut Frames<N, L>,
-    x: &mut State,
+    x: &mut StageState<N>,
     held: &Held,
     h: f64,
 ) -> StageInfo {
-    let ms = plant.sensor_states();
-    let x0 = StageState::<N>::load(x, ms);
+    let x0 = *x;
     let (mut k1, mut k2, mut k3, mut k4) = (
         StageState::<N>::zeros(),
         StageState::<N>::zeros(),
         StageState::<N>::zeros(),
         StageState::<N>::zeros(),
     );
-    let info = plant.derivative_n::<N, L>(ws, fr, &x0, held, &mut k1);
-    plant.derivative_n::<N, L>(ws, fr, &x0.axpy(&k1, 0.5 * h), held, &mut k2);
-    plant.derivative_n::<N, L>(ws, fr, &x0.axpy(&k2, 0.5 * h), held, &mut k3);
-    plant.derivative_n::<N, L>(ws, fr, &x0.axpy(&k3, h), held, &mut k4);
+    let info = plant.derivative_n::<N, L>(ws, &x0, held, &mut k1);
+    plant.derivative_n::<N, L>(ws, &x0.axpy(&k1, 0.5 * h), held, &mut k2);
+    plant.derivative_n::<N, L>(ws, &x0.axpy(&k2, 0.5 * h), held, &mut k3);
+    plant.derivative_n::<N, L>(ws, &x0.axpy(&k3, h), held, &mut k4);
     let h6 = h / 6.0;
     let comb = |x: f64, a: f64, b: f64, c: f64, d: f64| h6.mul_add(2.0f64.mul_add(b + c, a + d), x);
     let x1 = StageState::<N> {
@@ -332,7 +343,7 @@ fn rk4_step_n<const N: usize, L: Lane>(
         qd: std::array::from_fn(|i| comb(x0.qd[i], k1.qd[i], k2.qd[i], k3.qd[i], k4.qd[i])),
         fs: std::array::from_fn(|i| comb(x0.fs[i], k1.fs[i], k2.fs[i], k3.fs[i], k4.fs[i])),
     };
-    x1.store(x, ms);
+    *x = x1;
     info
 }
 
@@ -436,7 +447,7 @@ impl ClosedLoop<'_> {
     ) -> StageInfo {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+            if super::dynamics::has_avx2_fma() {
                 // SAFETY: the CPU supports AVX2 and FMA (checked just above), the only
                 // requirement of calling a function compiled with
                 // `target_feature(enable = "avx2,fma")` and of the `Avx4` lanes it runs on.
@@ -485,10 +496,11 @@ impl ClosedLoop<'_> {
         log.normal_max_n = 0.0;
         log.losses = 0;
         ws.plant.reset_trig_anchor();
-        let mut fr = Frames::<N, L>::zeroed();
+        let ms = self.plant.sensor_states();
+        let mut x = StageState::<N>::load(&st.x, ms);
         for s in 0..self.substeps {
             let held = if s < self.delay_steps { &st.held_prev } else { &out.held };
-            let info = rk4_step_n::<N, L>(&self.plant, &mut ws.plant, &mut fr, &mut st.x, held, self.h);
+            let info = rk4_step_n::<N, L>(&self.plant, &mut ws.plant, &mut x, held, self.h);
             let touching = info.normal_n > 0.0;
             if touching && log.first_contact_s.is_none() {
                 log.first_contact_s = Some(t_k + s as f64 * self.h);
@@ -505,6 +517,7 @@ impl ClosedLoop<'_> {
                 first = Some(info);
             }
         }
+        x.store(&mut st.x, ms);
         st.held_prev = out.held;
         // substeps ≥ 1 is validated in the options, so the loop ran at least once.
         first.expect("at least one RK4 step per period")
@@ -548,13 +561,14 @@ mod tests {
         }
         let mut ws = PlantWs::new();
         ws.reset_trig_anchor();
-        let mut fr = Frames::<2>::zeroed();
+        let mut xs = StageState::<2>::load(&anchored, 0);
         let mut re_anchored = 0;
         for _ in 0..68 {
             let before = ws.trig_q;
-            rk4_step_n::<2, V4>(&plant, &mut ws, &mut fr, &mut anchored, &held, h);
+            rk4_step_n::<2, V4>(&plant, &mut ws, &mut xs, &held, h);
             re_anchored += usize::from(ws.trig_q != before);
         }
+        xs.store(&mut anchored, 0);
         // The first step sets the anchor; joint 2 leaves the range every 0.05 / 20 s = 25 steps.
         assert!(re_anchored >= 3, "re-anchored {re_anchored} times");
         assert!((anchored[1] - x0[1]).abs() > 0.1, "the swing is fast: {}", anchored[1]);

@@ -67,13 +67,14 @@ pub trait Lane: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Se
         self.mul_add(o.yzx(), -u).yzx()
     }
 
-    /// a × b + c × d with one final lane rotation instead of two (the rotation is linear).
+    /// a × b + c × d with one final lane rotation instead of two (the rotation is linear);
+    /// the two products are formed side by side and added, not chained, for a shorter
+    /// dependency chain.
     #[inline(always)]
     fn cross_add(self, b: Self, c: Self, d: Self) -> Self {
-        let u = self.yzx() * b;
-        let t = self.mul_add(b.yzx(), -u);
-        let t = c.mul_add(d.yzx(), t);
-        (-c.yzx()).mul_add(d, t).yzx()
+        let t = self.mul_add(b.yzx(), -(self.yzx() * b));
+        let u = c.mul_add(d.yzx(), -(c.yzx() * d));
+        (t + u).yzx()
     }
 }
 

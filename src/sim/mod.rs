@@ -790,7 +790,7 @@ pub fn step_estimate(setup: &SimSetup, env: &Environment) -> StepEstimate {
         if cholesky_in_place(&mut mm).is_err() {
             continue;
         }
-        let xc = env.contact_point_m(&fr.tip_m);
+        let xc = env.contact_point_m(&fr.tip_m());
         // Columns of L⁻¹ J_cᵀ for the world axes: Λ = J_c M⁻¹ J_cᵀ = (L⁻¹J_cᵀ)ᵀ(L⁻¹J_cᵀ).
         let mut cols = [[0.0; MAX_JOINTS]; 3];
         for (a, col) in cols.iter_mut().enumerate() {
@@ -810,7 +810,7 @@ pub fn step_estimate(setup: &SimSetup, env: &Environment) -> StepEstimate {
         let lmax = lam.symmetric_eigenvalues().max();
         est.max_inverse_mass_normal_per_kg = est.max_inverse_mass_normal_per_kg.max(ln);
         est.max_inverse_mass_per_kg = est.max_inverse_mass_per_kg.max(lmax);
-        est.max_commanded_penetration_m = est.max_commanded_penetration_m.max(env.penetration_m(&fr.tip_m));
+        est.max_commanded_penetration_m = est.max_commanded_penetration_m.max(env.penetration_m(&fr.tip_m()));
     }
     let ln = est.max_inverse_mass_normal_per_kg;
     est.omega_max_rad_per_s = (env.stiffness_n_per_m * ln).sqrt().max(env.damping_n_s_per_m * ln);
@@ -911,7 +911,7 @@ fn simulate_in(setup: &SimSetup, env: &Environment, h0: f64) -> SimRun {
         if k == 0 {
             st.held_prev = out.held;
         }
-        let cmd_pen = env.penetration_m(&ws.ctrl.fr.tip_m);
+        let cmd_pen = env.penetration_m(&ws.ctrl.fr.tip_m());
         series.t_s.push(t_k);
         series.q.extend_from_slice(&st.x[..n]);
         series.qd.extend_from_slice(&st.x[n..2 * n]);

@@ -323,7 +323,7 @@ pub fn commanded_contact_interval_s(setup: &SimSetup) -> Option<[f64; 2]> {
         let t = t0 + k as f64 * period;
         cmd.eval(t, &mut q[..n], &mut qd[..n], &mut qdd[..n]);
         model.update_frames(&q[..n], &mut fr);
-        let inside = setup.environment().penetration_m(&fr.tip_m) > 0.0;
+        let inside = setup.environment().penetration_m(&fr.tip_m()) > 0.0;
         if inside && first.is_none() {
             first = Some(t);
         }
@@ -396,7 +396,7 @@ fn frozen_base(setup: &SimSetup, opts: &MonodromyOptions) -> Result<FrozenBase, 
         let model = setup.model();
         let mut fr = super::dynamics::Frames::new();
         model.update_frames(&q[..n], &mut fr);
-        let xc = env.contact_point_m(&fr.tip_m);
+        let xc = env.contact_point_m(&fr.tip_m());
         let mut v = nalgebra::Vector3::zeros();
         for i in 0..n {
             v += fr.point_jacobian_column(i, &xc) * qd[i];
