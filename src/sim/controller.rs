@@ -26,7 +26,8 @@
 //! measured θ, θ̇ (or at θ_d, θ̇_d with `JacobianAt::Desired`).
 
 use super::dense::{SquareBuf, cholesky_in_place, cholesky_solve};
-use super::dynamics::{Frames, RigidBodyModel};
+use super::dynamics::{Frames, RigidBodyModel, V4};
+use super::lanes::Lane;
 use super::{Commanded, JacobianAt};
 use crate::kinematics::{Jacobian, TaskSpace, jacobian, jacobian_dot};
 use crate::model::{Chain, MAX_JOINTS};
@@ -64,20 +65,22 @@ pub fn task_rows(task: &TaskSpace, lin: &Vector3<f64>, ang: &Vector3<f64>, out: 
 }
 
 /// The sensed force in task coordinates: the force the robot applies to the environment,
-/// F_env (world, N), and for the `full` task space its moment about the tip point divided by
-/// the characteristic length L (the work-conjugate of the task coordinate L·φ). This is the f of
-/// the compensator Δx = H f: with H0 > 0 it retracts the reference from the wall.
+/// F_env (world, N), and for the `full` task space its moment about the tip point,
+/// `contact_from_tip_m` × F_env, divided by the characteristic length L (the work-conjugate of
+/// the task coordinate L·φ). This is the f of the compensator Δx = H f: with H0 > 0 it retracts
+/// the reference from the wall. The moment is formed only for the task space that uses it.
 #[inline(always)]
 pub fn task_force(
     task: &TaskSpace,
     f_env_world_n: &Vector3<f64>,
-    moment_about_tip_nm: &Vector3<f64>,
+    contact_from_tip_m: &Vector3<f64>,
     out: &mut [f64; MAX_TASK],
 ) -> usize {
     match task {
         TaskSpace::Full {
             characteristic_length_m: l,
         } => {
+            let moment_about_tip_nm = V4::from_na(contact_from_tip_m).cross(V4::from_na(f_env_world_n)).na();
             for r in 0..3 {
                 out[r] = f_env_world_n[r];
                 out[r + 3] = moment_about_tip_nm[r] / l;

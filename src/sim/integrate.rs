@@ -226,14 +226,13 @@ impl Plant<'_> {
         let vc = fr.last_body_point_velocity_lanes(self.wall.contact_point_m(tip));
         let cf = self.wall.force(tip, vc);
         let f_env = -cf.force_world_n;
-        // The moment about the tip enters only the full 6D task force.
-        let moment = if matches!(self.task, TaskSpace::Full { .. }) {
-            (cf.point_world_m - tip).cross(f_env)
-        } else {
-            L::zero()
-        };
         let mut tf = [0.0; MAX_TASK];
-        task_force(&self.task, &f_env.to_v4().na(), &moment.to_v4().na(), &mut tf);
+        task_force(
+            &self.task,
+            &f_env.to_v4().na(),
+            &(cf.point_world_m - tip).to_v4().na(),
+            &mut tf,
+        );
         let info = StageInfo {
             normal_n: cf.normal_n,
             tangential_world_n: cf.tangential_world_n.to_v4().na(),
