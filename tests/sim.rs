@@ -10,7 +10,7 @@ use gaincert::sim::monodromy::{BoundaryOptions, MonodromyOptions, monodromy, sta
 use gaincert::sim::verdict::{ForceRecord, VerdictOptions, classify, contact_losses_from_samples};
 use gaincert::sim::{
     Commanded, Compensator, Environment, SimOptions, SimSetup, Verdict, VerdictReason, force_reduction, free_motion,
-    simulate, sweep,
+    simulate, step_estimate, sweep,
 };
 use nalgebra::Vector3;
 use proptest::prelude::*;
@@ -665,6 +665,33 @@ fn umn_stability_boundary() {
         assert_ne!(simulate(&setup, s).verdict(), Verdict::Unstable);
         assert_eq!(simulate(&setup, u).verdict(), Verdict::Unstable);
     }
+}
+
+/// The step estimate's path part (inverse masses, commanded penetration) is the setup's own
+/// for a wall of the same geometry, as in a k_e sweep, and is recomputed for another geometry.
+#[test]
+fn step_estimate_reuses_the_path_part_only_for_the_same_wall_geometry() {
+    let chain = umn_chain();
+    let gains = umn_gains(&chain);
+    let arc = UmnArc::paper();
+    let setup = umn_setup(&chain, &gains, &arc, umn_options());
+    let base = step_estimate(&setup, setup.environment());
+    assert!(base.max_inverse_mass_normal_per_kg > 0.0 && base.max_commanded_penetration_m > 0.0);
+    // Only k_e changes: the same inverse masses and ω_max = √(k_e λ_n) ∝ √k_e (no damping).
+    let mut env = umn_env();
+    env.stiffness_n_per_m = 20_000.0;
+    let soft = step_estimate(&setup, &env);
+    assert_eq!(soft.max_inverse_mass_normal_per_kg, base.max_inverse_mass_normal_per_kg);
+    assert_eq!(soft.max_commanded_penetration_m, base.max_commanded_penetration_m);
+    assert!((soft.omega_max_rad_per_s / base.omega_max_rad_per_s - 0.5).abs() < 1e-14);
+    // The wall moved 1 cm along its normal (−x): every commanded penetration is 1 cm smaller,
+    // which a stale path part would miss; and it equals a setup built on that wall.
+    env.point_world_m.x += 0.01;
+    let moved = step_estimate(&setup, &env);
+    assert!((base.max_commanded_penetration_m - moved.max_commanded_penetration_m - 0.01).abs() < 1e-12);
+    let opts = umn_options();
+    let own = SimSetup::new(&chain, &gains, TaskSpace::PlanarXy, &arc, env, umn_compensator(), opts).unwrap();
+    assert_eq!(step_estimate(&own, &env), moved);
 }
 
 #[test]

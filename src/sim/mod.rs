@@ -449,6 +449,8 @@ pub struct SimSetup<'a> {
     compensator: Compensator,
     options: SimOptions,
     model: RigidBodyModel,
+    /// The path part of the step estimate on `environment`.
+    path_inertia: PathInertia,
 }
 
 impl<'a> SimSetup<'a> {
@@ -529,6 +531,8 @@ impl<'a> SimSetup<'a> {
         let mut mm = SquareBuf::zeros(n);
         model.mass_matrix(&q[..n], &mut fr, &mut mm);
         cholesky_in_place(&mut mm).map_err(|_| SimError::SingularInertia)?;
+        let periods = periods_of(&options, t0, t1);
+        let path_inertia = PathInertia::along(&model, commanded, periods, options.controller_period_s, &environment);
         Ok(Self {
             chain,
             gains,
@@ -538,6 +542,7 @@ impl<'a> SimSetup<'a> {
             compensator,
             options,
             model,
+            path_inertia,
         })
     }
 
@@ -576,8 +581,7 @@ impl<'a> SimSetup<'a> {
 
     /// Number of controller periods of a run: ⌊(t_end − t_start)/T⌋.
     pub fn periods(&self) -> usize {
-        let span = self.commanded.t_end_s() - self.commanded.t_start_s();
-        (span / self.options.controller_period_s + 1e-9).floor() as usize
+        periods_of(&self.options, self.commanded.t_start_s(), self.commanded.t_end_s())
     }
 
     /// The closed loop for an environment and H0.
@@ -764,57 +768,94 @@ pub struct StepEstimate {
     pub max_commanded_penetration_m: f64,
 }
 
-/// Computes the [`StepEstimate`] of a setup for an environment.
-pub fn step_estimate(setup: &SimSetup, env: &Environment) -> StepEstimate {
-    let n = setup.chain.dof();
-    let model = &setup.model;
-    let cmd = setup.commanded;
-    let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
-    let mut fr = Frames::new();
-    let mut mm = SquareBuf::zeros(n);
-    let mut est = StepEstimate {
-        max_inverse_mass_normal_per_kg: 0.0,
-        max_inverse_mass_per_kg: 0.0,
-        omega_max_rad_per_s: 0.0,
-        max_commanded_penetration_m: f64::NEG_INFINITY,
-    };
-    let t0 = cmd.t_start_s();
-    for k in 0..=setup.periods() {
-        cmd.eval(
-            t0 + k as f64 * setup.options.controller_period_s,
-            &mut q[..n],
-            &mut qd[..n],
-            &mut qdd[..n],
-        );
-        model.mass_matrix(&q[..n], &mut fr, &mut mm);
-        if cholesky_in_place(&mut mm).is_err() {
-            continue;
-        }
-        let xc = env.contact_point_m(&fr.tip_m());
-        // Columns of L⁻¹ J_cᵀ for the world axes: Λ = J_c M⁻¹ J_cᵀ = (L⁻¹J_cᵀ)ᵀ(L⁻¹J_cᵀ).
-        let mut cols = [[0.0; MAX_JOINTS]; 3];
-        for (a, col) in cols.iter_mut().enumerate() {
-            for (i, c) in col.iter_mut().enumerate().take(n) {
-                *c = fr.point_jacobian_column(i, &xc)[a];
+/// The wall-geometry part of a [`StepEstimate`]: the path's inverse masses at the contact
+/// point and its largest commanded penetration. It does not depend on the wall's stiffness or
+/// damping, so a setup computes it once for its own wall and every run and sweep point on that
+/// wall reuses it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PathInertia {
+    max_inverse_mass_normal_per_kg: f64,
+    max_inverse_mass_per_kg: f64,
+    max_commanded_penetration_m: f64,
+}
+
+impl PathInertia {
+    /// Evaluates the commanded path at every controller sample of `[t0_s, t0_s + periods T]`.
+    fn along(model: &RigidBodyModel, cmd: &dyn Commanded, periods: usize, period_s: f64, env: &Environment) -> Self {
+        let n = model.dof();
+        let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+        let mut fr = Frames::new();
+        let mut mm = SquareBuf::zeros(n);
+        let mut est = PathInertia {
+            max_inverse_mass_normal_per_kg: 0.0,
+            max_inverse_mass_per_kg: 0.0,
+            max_commanded_penetration_m: f64::NEG_INFINITY,
+        };
+        let t0 = cmd.t_start_s();
+        for k in 0..=periods {
+            cmd.eval(t0 + k as f64 * period_s, &mut q[..n], &mut qd[..n], &mut qdd[..n]);
+            model.mass_matrix(&q[..n], &mut fr, &mut mm);
+            if cholesky_in_place(&mut mm).is_err() {
+                continue;
             }
-            cholesky_forward(&mm, col);
-        }
-        let mut lam = Matrix3::zeros();
-        for a in 0..3 {
-            for b in 0..3 {
-                lam[(a, b)] = (0..n).map(|i| cols[a][i] * cols[b][i]).sum::<f64>();
+            let xc = env.contact_point_m(&fr.tip_m());
+            // Columns of L⁻¹ J_cᵀ for the world axes: Λ = J_c M⁻¹ J_cᵀ = (L⁻¹J_cᵀ)ᵀ(L⁻¹J_cᵀ).
+            let mut cols = [[0.0; MAX_JOINTS]; 3];
+            for (a, col) in cols.iter_mut().enumerate() {
+                for (i, c) in col.iter_mut().enumerate().take(n) {
+                    *c = fr.point_jacobian_column(i, &xc)[a];
+                }
+                cholesky_forward(&mm, col);
             }
+            let mut lam = Matrix3::zeros();
+            for a in 0..3 {
+                for b in 0..3 {
+                    lam[(a, b)] = (0..n).map(|i| cols[a][i] * cols[b][i]).sum::<f64>();
+                }
+            }
+            let nrm = env.normal_world;
+            let ln = (nrm.transpose() * lam * nrm)[0];
+            let lmax = lam.symmetric_eigenvalues().max();
+            est.max_inverse_mass_normal_per_kg = est.max_inverse_mass_normal_per_kg.max(ln);
+            est.max_inverse_mass_per_kg = est.max_inverse_mass_per_kg.max(lmax);
+            est.max_commanded_penetration_m = est.max_commanded_penetration_m.max(env.penetration_m(&fr.tip_m()));
         }
-        let nrm = env.normal_world;
-        let ln = (nrm.transpose() * lam * nrm)[0];
-        let lmax = lam.symmetric_eigenvalues().max();
-        est.max_inverse_mass_normal_per_kg = est.max_inverse_mass_normal_per_kg.max(ln);
-        est.max_inverse_mass_per_kg = est.max_inverse_mass_per_kg.max(lmax);
-        est.max_commanded_penetration_m = est.max_commanded_penetration_m.max(env.penetration_m(&fr.tip_m()));
+        est
     }
-    let ln = est.max_inverse_mass_normal_per_kg;
-    est.omega_max_rad_per_s = (env.stiffness_n_per_m * ln).sqrt().max(env.damping_n_s_per_m * ln);
-    est
+}
+
+/// Whole controller periods in the commanded span [t0_s, t1_s].
+fn periods_of(options: &SimOptions, t0_s: f64, t1_s: f64) -> usize {
+    ((t1_s - t0_s) / options.controller_period_s + 1e-9).floor() as usize
+}
+
+/// The walls `a` and `b` have the same geometry (point, normal, contact radius): the same
+/// [`PathInertia`].
+fn same_wall_geometry(a: &Environment, b: &Environment) -> bool {
+    a.point_world_m == b.point_world_m && a.normal_world == b.normal_world && a.contact_radius_m == b.contact_radius_m
+}
+
+/// Computes the [`StepEstimate`] of a setup for an environment (the path part is the setup's
+/// own when `env` has the geometry of the setup's wall, as in a k_e sweep).
+pub fn step_estimate(setup: &SimSetup, env: &Environment) -> StepEstimate {
+    let p = if same_wall_geometry(env, &setup.environment) {
+        setup.path_inertia
+    } else {
+        PathInertia::along(
+            &setup.model,
+            setup.commanded,
+            setup.periods(),
+            setup.options.controller_period_s,
+            env,
+        )
+    };
+    let ln = p.max_inverse_mass_normal_per_kg;
+    StepEstimate {
+        max_inverse_mass_normal_per_kg: ln,
+        max_inverse_mass_per_kg: p.max_inverse_mass_per_kg,
+        omega_max_rad_per_s: (env.stiffness_n_per_m * ln).sqrt().max(env.damping_n_s_per_m * ln),
+        max_commanded_penetration_m: p.max_commanded_penetration_m,
+    }
 }
 
 /// Threshold on h·ω above which RK4's accuracy on the mode is doubtful (its stability limit on
