@@ -195,6 +195,13 @@ impl Plant<'_> {
         q: &[f64; N],
         qd: &[f64; N],
     ) -> (StageInfo, L, L) {
+        self.kinematics_n::<N, L>(ws, fr, q);
+        self.contact_from_frames_n::<N, L>(fr, qd)
+    }
+
+    /// sin/cos of θ (shifted from the anchor, re-anchored out of range) and the frames at θ.
+    #[inline(always)]
+    fn kinematics_n<const N: usize, L: Lane>(&self, ws: &mut PlantWs, fr: &mut Frames<N, L>, q: &[f64; N]) {
         let mut sc = [(0.0, 1.0); N];
         if ws.trig_valid {
             // Shift every joint (one vectorised pass), then re-anchor the ones out of range.
@@ -221,6 +228,15 @@ impl Plant<'_> {
             ws.trig_valid = true;
         }
         self.model.frames_n::<N, N, L>(q, &sc, fr);
+    }
+
+    /// The RNEA's forward pass at θ̇ and the contact force, from the frames at θ.
+    #[inline(always)]
+    fn contact_from_frames_n<const N: usize, L: Lane>(
+        &self,
+        fr: &mut Frames<N, L>,
+        qd: &[f64; N],
+    ) -> (StageInfo, L, L) {
         self.model.rnea_forward::<N, false, N, L>(fr, qd, &[], true);
         let tip = fr.tip();
         let vc = fr.last_body_point_velocity_lanes(self.wall.contact_point_m(tip));
@@ -268,7 +284,13 @@ impl Plant<'_> {
         // compiler keeps the frames in registers and stack slots of its choice instead of a
         // memory object that lives across the whole period.
         let fr = &mut Frames::<N, L>::zeroed();
-        let (mut info, xc, f) = self.contact_n::<N, L>(ws, fr, &x.q, &x.qd);
+        self.kinematics_n::<N, L>(ws, fr, &x.q);
+        // M(θ) and its factors first: they need only the frames, and their two divisions then
+        // run while the velocity and contact chain from θ̇ is computed.
+        let mut mm = SmallSym::<N>::zeros();
+        self.model.crba_n::<N, N, L>(fr, &mut mm.a);
+        let singular = ldl_n::<N>(&mut mm).is_err();
+        let (mut info, xc, f) = self.contact_from_frames_n::<N, L>(fr, &x.qd);
         // C(θ, θ̇) − J_cᵀ f: the wall's force on the last body enters the RNEA's backward pass.
         let wall = SpatialVec::force_at(xc, f);
         let mut rhs = [0.0; N];
@@ -282,9 +304,7 @@ impl Plant<'_> {
             }
             rhs[i] = r;
         }
-        let mut mm = SmallSym::<N>::zeros();
-        self.model.crba_n::<N, N, L>(fr, &mut mm.a);
-        if ldl_n::<N>(&mut mm).is_err() {
+        if singular {
             info.singular_inertia = true;
             rhs = [f64::NAN; N];
         } else {
