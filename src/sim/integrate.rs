@@ -184,21 +184,6 @@ impl Plant<'_> {
         if self.sensor_rate_per_s.is_some() { self.m } else { 0 }
     }
 
-    /// Kinematics, body velocities and forces (the RNEA's forward pass) and the contact force at
-    /// (θ, θ̇) into the local frames `fr`. Returns the stage info, the contact point and the
-    /// wall's force.
-    #[inline(always)]
-    fn contact_n<const N: usize, L: Lane>(
-        &self,
-        ws: &mut PlantWs,
-        fr: &mut Frames<N, L>,
-        q: &[f64; N],
-        qd: &[f64; N],
-    ) -> (StageInfo, L, L) {
-        self.kinematics_n::<N, L>(ws, fr, q);
-        self.contact_from_frames_n::<N, L>(fr, qd)
-    }
-
     /// sin/cos of θ (shifted from the anchor, re-anchored out of range) and the frames at θ.
     #[inline(always)]
     fn kinematics_n<const N: usize, L: Lane>(&self, ws: &mut PlantWs, fr: &mut Frames<N, L>, q: &[f64; N]) {
@@ -230,7 +215,8 @@ impl Plant<'_> {
         self.model.frames_n::<N, N, L>(q, &sc, fr);
     }
 
-    /// The RNEA's forward pass at θ̇ and the contact force, from the frames at θ.
+    /// Body velocities and forces (the RNEA's forward pass) at θ̇ into the frames `fr` at θ, and
+    /// the contact force. Returns the stage info, the contact point and the wall's force.
     #[inline(always)]
     fn contact_from_frames_n<const N: usize, L: Lane>(
         &self,
@@ -267,7 +253,8 @@ impl Plant<'_> {
         dispatch_n!(self.n, N => {
             let st = StageState::<N>::load(x, 0);
             let mut fr = Frames::<N>::zeroed();
-            self.contact_n::<N, V4>(ws, &mut fr, &st.q, &st.qd).0
+            self.kinematics_n::<N, V4>(ws, &mut fr, &st.q);
+            self.contact_from_frames_n::<N, V4>(&mut fr, &st.qd).0
         })
     }
 
