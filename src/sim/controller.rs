@@ -26,7 +26,7 @@
 //! measured θ, θ̇ (or at θ_d, θ̇_d with `JacobianAt::Desired`).
 
 use super::dense::{SquareBuf, cholesky_in_place, cholesky_solve};
-use super::dynamics::{Frames, RigidBodyModel, V4};
+use super::dynamics::{Frames, RigidBodyModel};
 use super::lanes::Lane;
 use super::{Commanded, JacobianAt};
 use crate::kinematics::{Jacobian, TaskSpace, jacobian, jacobian_dot};
@@ -69,25 +69,30 @@ pub fn task_rows(task: &TaskSpace, lin: &Vector3<f64>, ang: &Vector3<f64>, out: 
 /// `contact_from_tip_m` × F_env, divided by the characteristic length L (the work-conjugate of
 /// the task coordinate L·φ). This is the f of the compensator Δx = H f: with H0 > 0 it retracts
 /// the reference from the wall. The moment is formed only for the task space that uses it.
+///
+/// In lane form ([`Lane`]): the integrator's stages pass their vectors as they are, and a
+/// task space without the moment never moves the contact offset out of its register (passing
+/// `Vector3`s cost 11 instructions per RK4 stage of the UMN run).
 #[inline(always)]
-pub fn task_force(
+pub(crate) fn task_force<L: Lane>(
     task: &TaskSpace,
-    f_env_world_n: &Vector3<f64>,
-    contact_from_tip_m: &Vector3<f64>,
+    f_env_world_n: L,
+    contact_from_tip_m: L,
     out: &mut [f64; MAX_TASK],
 ) -> usize {
     match task {
         TaskSpace::Full {
             characteristic_length_m: l,
         } => {
-            let moment_about_tip_nm = V4::from_na(contact_from_tip_m).cross(V4::from_na(f_env_world_n)).na();
+            let f = f_env_world_n.to_v4();
+            let moment_about_tip_nm = contact_from_tip_m.cross(f_env_world_n).to_v4();
             for r in 0..3 {
-                out[r] = f_env_world_n[r];
-                out[r + 3] = moment_about_tip_nm[r] / l;
+                out[r] = f.0[r];
+                out[r + 3] = moment_about_tip_nm.0[r] / l;
             }
             6
         }
-        _ => task_rows(task, f_env_world_n, &Vector3::zeros(), out),
+        _ => task_rows(task, &f_env_world_n.to_v4().na(), &Vector3::zeros(), out),
     }
 }
 

@@ -229,12 +229,7 @@ impl Plant<'_> {
         let cf = self.wall.force(tip, vc);
         let f_env = -cf.force_world_n;
         let mut tf = [0.0; MAX_TASK];
-        task_force(
-            &self.task,
-            &f_env.to_v4().na(),
-            &(cf.point_world_m - tip).to_v4().na(),
-            &mut tf,
-        );
+        task_force(&self.task, f_env, cf.point_world_m - tip, &mut tf);
         let info = StageInfo {
             normal_n: cf.normal_n,
             tangential_world_n: cf.tangential_world_n.to_v4().na(),
@@ -272,11 +267,6 @@ impl Plant<'_> {
         // memory object that lives across the whole period.
         let fr = &mut Frames::<N, L>::zeroed();
         self.kinematics_n::<N, L>(ws, fr, &x.q);
-        // M(θ) and its factors first: they need only the frames, and their two divisions then
-        // run while the velocity and contact chain from θ̇ is computed.
-        let mut mm = SmallSym::<N>::zeros();
-        self.model.crba_n::<N, N, L>(fr, &mut mm.a);
-        let singular = ldl_n::<N>(&mut mm).is_err();
         let (mut info, xc, f) = self.contact_from_frames_n::<N, L>(fr, &x.qd);
         // C(θ, θ̇) − J_cᵀ f: the wall's force on the last body enters the RNEA's backward pass.
         let wall = SpatialVec::force_at(xc, f);
@@ -291,7 +281,12 @@ impl Plant<'_> {
             }
             rhs[i] = r;
         }
-        if singular {
+        // M(θ) after the chain from θ̇ in program order: that chain is the longer one, and
+        // work placed ahead of it (tried: M(θ) right after the frames, or the next stage's θ
+        // part) delays it and measured slower.
+        let mut mm = SmallSym::<N>::zeros();
+        self.model.crba_n::<N, N, L>(fr, &mut mm.a);
+        if ldl_n::<N>(&mut mm).is_err() {
             info.singular_inertia = true;
             rhs = [f64::NAN; N];
         } else {
