@@ -468,15 +468,9 @@ impl<const C: usize, L: Lane> Frames<C, L> {
     /// Linear Jacobian column of joint i at the world point `x_m` of the last body (m/rad or m/m).
     #[inline(always)]
     pub fn point_jacobian_column(&self, i: usize, x_m: &Vector3<f64>) -> Vector3<f64> {
-        self.point_jacobian_column_lanes(i, L::from_v4(V4::from_na(x_m)))
+        (self.s[i].lin + self.s[i].ang.cross(L::from_v4(V4::from_na(x_m))))
             .to_v4()
             .na()
-    }
-
-    /// [`Self::point_jacobian_column`] in lane form.
-    #[inline(always)]
-    pub(crate) fn point_jacobian_column_lanes(&self, i: usize, x_m: L) -> L {
-        self.s[i].lin + self.s[i].ang.cross(x_m)
     }
 
     /// World centre of mass of body i (m); the origin for a massless body.
@@ -865,7 +859,9 @@ impl RigidBodyModel {
     }
 
     /// The RNEA's backward pass after [`Self::rnea_forward`]: τ_i = s_iᵀ Σ_{j ≥ i} f_j
-    /// (+ armature θ̈_i).
+    /// (+ armature θ̈_i). An external spatial force `ext_on_last` on the last body (world
+    /// Plücker, about the origin) is subtracted from its force, so that τ becomes
+    /// M θ̈ + C − J_cᵀ f in the same pass instead of a separate Jᵀ f product.
     #[inline(always)]
     pub(crate) fn rnea_backward<const N: usize, const ACC: bool, const C: usize, L: Lane>(
         &self,

@@ -780,7 +780,8 @@ struct PathInertia {
 }
 
 impl PathInertia {
-    /// Evaluates the commanded path at every controller sample of `[t0_s, t0_s + periods T]`.
+    /// Evaluates the commanded path at its start and every `period_s` after it, `periods` + 1
+    /// samples.
     fn along(model: &RigidBodyModel, cmd: &dyn Commanded, periods: usize, period_s: f64, env: &Environment) -> Self {
         let n = model.dof();
         let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
@@ -798,7 +799,8 @@ impl PathInertia {
             if cholesky_in_place(&mut mm).is_err() {
                 continue;
             }
-            let xc = env.contact_point_m(&fr.tip_m());
+            let tip = fr.tip_m();
+            let xc = env.contact_point_m(&tip);
             // Columns of L⁻¹ J_cᵀ for the world axes: Λ = J_c M⁻¹ J_cᵀ = (L⁻¹J_cᵀ)ᵀ(L⁻¹J_cᵀ).
             let mut cols = [[0.0; MAX_JOINTS]; 3];
             for (a, col) in cols.iter_mut().enumerate() {
@@ -818,7 +820,7 @@ impl PathInertia {
             let lmax = lam.symmetric_eigenvalues().max();
             est.max_inverse_mass_normal_per_kg = est.max_inverse_mass_normal_per_kg.max(ln);
             est.max_inverse_mass_per_kg = est.max_inverse_mass_per_kg.max(lmax);
-            est.max_commanded_penetration_m = est.max_commanded_penetration_m.max(env.penetration_m(&fr.tip_m()));
+            est.max_commanded_penetration_m = est.max_commanded_penetration_m.max(env.penetration_m(&tip));
         }
         est
     }
