@@ -7,7 +7,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use gaincert::analysis::certify_path;
 use gaincert::audit::generate::{GeneratedKind, Generator};
 use gaincert::audit::{self, AuditConfig, Shard, Source};
-use gaincert::spec::Study;
+use gaincert::study::Study;
 use std::hint::black_box;
 use std::path::Path;
 
@@ -52,7 +52,7 @@ fn bench(c: &mut Criterion) {
     let trajs: Vec<_> = (0..N).map(|i| generator.generate(i)).collect();
     let lines = trajs.iter().filter(|t| t.kind != GeneratedKind::Joint).count();
     eprintln!("certify benchmark: {lines} of {N} are lines or arcs");
-    let prob = study.problem();
+    let prob = study.scenario().problem();
     g.bench_function("panda/certify", |b| {
         b.iter(|| {
             for t in &trajs {

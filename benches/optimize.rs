@@ -10,7 +10,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use gaincert::analysis::certify_path;
 use gaincert::optimize::pipeline::{self, KvPolicy, PipelineOptions};
 use gaincert::optimize::{LAPACK_PROVIDER, Objective, Request, Structure, max_certifiable_h0, optimize};
-use gaincert::spec::Study;
+use gaincert::study::Study;
 use std::hint::black_box;
 use std::path::Path;
 use std::time::Duration;
@@ -28,7 +28,7 @@ fn bench(c: &mut Criterion) {
         })
         .collect();
     let r = Request::stiffest(
-        study.compensator.proposed_h0_m_per_n,
+        study.h0.proposed_m_per_n,
         0.1,
         50.0,
         2000.0,
@@ -74,7 +74,7 @@ fn umn(c: &mut Criterion) {
     let path = Path::new("specs/umn/study.json");
     let study = Study::load(path).expect("the UMN study loads");
     let traj = &study.trajectory.trajectory;
-    let pc = certify_path(&study.chain, &study.problem(), traj, &study.settings);
+    let pc = certify_path(&study.chain, &study.scenario().problem(), traj, &study.settings);
     let samples: Vec<Vec<f64>> = pc
         .samples
         .iter()
@@ -119,7 +119,7 @@ fn umn(c: &mut Criterion) {
     g.bench_function("umn/pipeline_without_simulation", |b| {
         b.iter(|| {
             let st = Study::load(path).expect("loads");
-            pipeline::run(st, black_box(&opts)).expect("feasible").passed
+            pipeline::run(&st, black_box(&opts)).expect("feasible").passed
         })
     });
     g.finish();

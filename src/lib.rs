@@ -7,7 +7,7 @@
 //! the paper prints V = Jᵀ Kp J⁻¹ in eqs. 16–17, which is not the inverse of S).
 #![warn(missing_docs)]
 
-/// Sensitivity analysis and certificates.
+/// Sensitivity analysis: eqs. (14), (17)–(19) of Part II and guaranteed bounds over paths and sets.
 pub mod analysis;
 /// Batch trajectory audits: many trajectories, resumable and shardable.
 pub mod audit;
@@ -15,6 +15,8 @@ pub mod audit;
 pub mod check;
 /// Command-line interface.
 pub mod cli;
+/// The input boundary: input errors, range checks, hashes of every file read.
+pub mod input;
 /// Forward kinematics and Jacobians.
 pub mod kinematics;
 /// Robot models.
@@ -23,9 +25,14 @@ pub mod model;
 pub mod optimize;
 /// Reports and output files.
 pub mod report;
+/// Every default, with its unit.
+pub mod settings;
 /// Closed-loop contact simulation.
 pub mod sim;
-/// Study files and the input boundary.
-pub mod spec;
+/// Study files: their DTOs, loading, and the immutable [`study::Scenario`] a command judges.
+pub mod study;
 /// Commanded trajectories: joint splines from Cartesian primitives, CSV and ROS files.
 pub mod trajectory;
+/// The certificate of a scenario and its closed-loop validation (analysis and simulation
+/// orchestrated).
+pub mod validation;

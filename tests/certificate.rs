@@ -2,7 +2,8 @@
 //! closes to the requested tolerance; the Lipschitz constants really bound σmin(S).
 
 use gaincert::analysis::bounds::lipschitz;
-use gaincert::analysis::certify::{CertifySettings, JointPath, certify_path};
+use gaincert::analysis::certify::{CertifySettings, certify_path};
+use gaincert::trajectory::CommandedPath;
 use gaincert::analysis::metrics::{SensitivityProblem, evaluate};
 use gaincert::kinematics::{Jacobian, TaskSpace};
 use gaincert::model::{Chain, robot_json, urdf};
@@ -35,7 +36,7 @@ struct Quadratic {
     knots: Vec<f64>,
 }
 
-impl JointPath for Quadratic {
+impl CommandedPath for Quadratic {
     fn dof(&self) -> usize {
         self.a.len()
     }
@@ -51,6 +52,13 @@ impl JointPath for Quadratic {
     fn position(&self, t: f64, q: &mut [f64]) {
         for k in 0..q.len() {
             q[k] = self.a[k] + self.b[k] * t + self.c[k] * t * t;
+        }
+    }
+    fn eval(&self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) {
+        self.position(t, q);
+        for k in 0..q.len() {
+            qd[k] = self.b[k] + 2.0 * self.c[k] * t;
+            qdd[k] = 2.0 * self.c[k];
         }
     }
     fn velocity_bound(&self, ta: f64, tb: f64, out: &mut [f64]) {
@@ -73,7 +81,7 @@ fn problem(chain: &Chain, task: TaskSpace, kp: &[f64]) -> SensitivityProblem {
     }
 }
 
-fn dense_min(chain: &Chain, prob: &SensitivityProblem, path: &dyn JointPath, n: usize) -> (f64, f64) {
+fn dense_min(chain: &Chain, prob: &SensitivityProblem, path: &dyn CommandedPath, n: usize) -> (f64, f64) {
     let mut jac = Jacobian::default();
     let mut q = vec![0.0; path.dof()];
     let mut lo = f64::INFINITY;

@@ -628,7 +628,7 @@ proptest! {
 // ---------------------------------------------------------------------------------------------
 // URDF import errors.
 
-fn urdf_err(file: &str, base: &str, tip: &str) -> gaincert::spec::input::InputError {
+fn urdf_err(file: &str, base: &str, tip: &str) -> gaincert::input::InputError {
     let (path, text) = repo_file(&format!("tests/data/urdf/{file}"));
     match urdf::load(&path, &text, base, tip, [0.0; 3]) {
         Ok(c) => panic!("{file}: expected an error, loaded {} joints", c.dof()),
@@ -826,14 +826,14 @@ fn robot_json_value() -> serde_json::Value {
     })
 }
 
-fn json_result(v: &serde_json::Value) -> Result<Chain, gaincert::spec::input::InputError> {
+fn json_result(v: &serde_json::Value) -> Result<Chain, gaincert::input::InputError> {
     robot_json::load(
         Path::new("robot.json"),
         &serde_json::to_string_pretty(v).expect("a Value serialises"),
     )
 }
 
-fn json_err(v: &serde_json::Value) -> gaincert::spec::input::InputError {
+fn json_err(v: &serde_json::Value) -> gaincert::input::InputError {
     match json_result(v) {
         Ok(_) => panic!("expected an error for {v}"),
         Err(e) => {

@@ -13,7 +13,7 @@ use gaincert::optimize::{
     LAPACK_PROVIDER, Objective, OptimizeError, Request, Solution, SolveStatus, Structure, TargetCompliance,
     max_certifiable_columns, max_certifiable_h0, optimize, optimize_columns,
 };
-use gaincert::spec::Study;
+use gaincert::study::Study;
 use nalgebra::{DMatrix, Matrix2, Vector2};
 use std::path::Path;
 
@@ -388,7 +388,7 @@ fn random_problems_satisfy_the_constraints_by_independent_eigensolvers() {
 fn study_samples(study: &Study) -> Vec<Vec<f64>> {
     let cert = certify_path(
         &study.chain,
-        &study.problem(),
+        &study.scenario().problem(),
         &study.trajectory.trajectory,
         &study.settings,
     );
@@ -406,7 +406,7 @@ fn study_samples(study: &Study) -> Vec<Vec<f64>> {
 fn certified_sigma_min(study: &Study, kp: &[f64]) -> f64 {
     let prob = SensitivityProblem {
         compliance: kp.iter().map(|k| 1.0 / k).collect(),
-        ..study.problem()
+        ..study.scenario().problem()
     };
     let cert = certify_path(
         &study.chain,
@@ -431,7 +431,7 @@ fn umn_gains_for_the_papers_unstable_h0_and_the_largest_certifiable_h0() {
     // Independent value: the crate's point metrics (closed-form 2×2 eigenvalues) at Kp_min.
     let prob = SensitivityProblem {
         compliance: vec![1.0 / 50.0; n],
-        ..study.problem()
+        ..study.scenario().problem()
     };
     let proj = prob.projector::<2>();
     let mut jac = Jacobian::default();
@@ -551,7 +551,7 @@ fn panda_samples(k: usize) -> (Study, Vec<Vec<f64>>) {
 fn panda_1000_samples_translation_task() {
     let (study, samples) = panda_samples(1000);
     assert_eq!(study.task, TaskSpace::Translation);
-    let h0 = study.compensator.proposed_h0_m_per_n;
+    let h0 = study.h0.proposed_m_per_n;
     let r = Request::stiffest(h0, 0.1, 50.0, 2000.0, study.gains.compliance());
     let s = solved(optimize(&study.chain, &study.task, &samples, &r));
     println!(
@@ -612,7 +612,7 @@ fn thread_cpu_s() -> Option<f64> {
 #[test]
 fn panda_full_structure_and_six_dimensional_task() {
     let (study, samples) = panda_samples(60);
-    let h0 = study.compensator.proposed_h0_m_per_n;
+    let h0 = study.h0.proposed_m_per_n;
     let mut r = Request::stiffest(h0, 0.1, 50.0, 2000.0, study.gains.compliance());
     let d = solved(optimize(&study.chain, &study.task, &samples, &r));
     r.structure = Structure::Full;
@@ -769,7 +769,7 @@ const REQUIRE_OTHER_PROVIDER: &str = "GAINCERT_REQUIRE_OTHER_PROVIDER";
 #[test]
 fn lapack_providers_agree_on_the_objectives() {
     let (study, samples) = panda_samples(40);
-    let h0 = study.compensator.proposed_h0_m_per_n;
+    let h0 = study.h0.proposed_m_per_n;
     let mut results = Vec::new();
     for (name, task, structure) in [
         (

@@ -6,7 +6,7 @@
 //! numbers, byte-identical regeneration, bad input); and headless Chromium on the reports
 //! (skipped, saying so, when /usr/bin/chromium, or $GAINCERT_CHROMIUM, is absent).
 
-use gaincert::analysis::certificate::{Certificate, certify_study};
+use gaincert::validation::certificate::{Certificate, certify_scenario};
 use gaincert::analysis::certify::PathCertificate;
 use gaincert::kinematics::TaskSpace;
 use gaincert::report::document::{
@@ -15,7 +15,7 @@ use gaincert::report::document::{
 use gaincert::report::workspace::{MapKind, workspace_map};
 use gaincert::sim::monodromy::{BoundaryOptions, MonodromyOptions, monodromy, stability_boundary};
 use gaincert::sim::{Commanded, Compensator, Environment, SimOptions, SimSetup, Verdict, simulate};
-use gaincert::spec::Study;
+use gaincert::study::Study;
 use gaincert::trajectory::JointTrajectory;
 use nalgebra::Vector3;
 use serde_json::Value;
@@ -71,9 +71,9 @@ fn umn() -> &'static Umn {
     static U: OnceLock<Umn> = OnceLock::new();
     U.get_or_init(|| {
         let study = Study::load(&repo("specs/umn/study.json")).expect("UMN study loads");
-        let (pc, cert) = certify_study(&study);
+        let (pc, cert) = certify_scenario(&study.scenario());
         let cmd = Cmd(&study.trajectory.trajectory);
-        let comp = Compensator::new(study.compensator.tau_h_s, study.compensator.directions.clone()).unwrap();
+        let comp = Compensator::new(study.compensator.tau_h_s, study.compensator.directions_task.clone()).unwrap();
         let setup = SimSetup::new(
             &study.chain,
             &study.gains,
@@ -553,7 +553,7 @@ fn actual_path_metrics_equal_the_commanded_ones_on_the_commanded_configurations(
 fn panda_report_uses_a_joint_space_slice() {
     let study = Study::load(&repo("specs/panda/study.json")).expect("Panda study loads");
     assert_eq!(study.task, TaskSpace::Translation);
-    let (pc, cert) = certify_study(&study);
+    let (pc, cert) = certify_scenario(&study.scenario());
     let map = workspace_map(&study, &pc, 40);
     let MapKind::JointSlice { joints, fixed } = &map.kind else {
         panic!("the Panda gets a joint slice")
@@ -740,7 +740,7 @@ fn paper_outcomes_are_the_published_ones() {
 fn numbers_from_the_certificates_validation_section_are_quoted_from_it() {
     // A certificate carrying its `validation` section (as `certify --validate` writes it): the
     // report quotes verdicts, force reductions and the boundary from certificate.json.
-    use gaincert::analysis::validation::{RunSummary, Validation, actual_path};
+    use gaincert::validation::closed_loop::{RunSummary, Validation, actual_path};
     use gaincert::sim::force_reduction;
     let u = umn();
     let runs = &u.validation.runs;

@@ -2,7 +2,7 @@
 //! not only a sample minimum, by Weyl's inequality and adaptive refinement.
 //!
 //! Between two samples t_a < t_b the joints move at most |Δθ_k| ≤ v_k (t − t_a), where v_k is
-//! a rigorous bound on |θ̇_k| over the segment ([`JointPath::velocity_bound`]). With the
+//! a rigorous bound on |θ̇_k| over the segment ([`CommandedPath::velocity_bound`]). With the
 //! Lipschitz constants c_k of [`super::bounds`], D = Σ_k c_k v_k (t_b − t_a) bounds the change
 //! of S from either end, so on the segment
 //!
@@ -16,45 +16,29 @@
 //! subtracting 64·ε·σmax(S) from every lower bound.
 
 use super::bounds::{Lipschitz, lipschitz};
-use super::metrics::{PointMetrics, SensitivityProblem, evaluate};
-use crate::kinematics::Jacobian;
+use super::metrics::{PointMetrics, SensitivityProblem, metrics_at};
 use crate::model::{Chain, MAX_JOINTS};
+use crate::trajectory::CommandedPath;
 use rayon::prelude::*;
 
-/// A commanded joint path, as the certificate sees it.
-pub trait JointPath: Sync {
-    /// Number of joints.
-    fn dof(&self) -> usize;
-    /// First time (s).
-    fn t_start_s(&self) -> f64;
-    /// Last time (s).
-    fn t_end_s(&self) -> f64;
-    /// Times where the path's pieces join (s), including both ends; always sampled.
-    fn knots_s(&self) -> &[f64];
-    /// Joint positions at t.
-    fn position(&self, t: f64, q: &mut [f64]);
-    /// Rigorous upper bounds on sup |θ̇_k| over [ta, tb], per joint.
-    fn velocity_bound(&self, ta: f64, tb: f64, out: &mut [f64]);
-}
-
-/// Settings of the adaptive refinement.
+/// Settings of the adaptive refinement; defaults in [`crate::settings`] (`CERTIFY_*`).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct CertifySettings {
-    /// Relative gap between the best sample and the certified bound at which refinement stops
-    /// (default 0.001 = 0.1 %).
+    /// Relative gap between the best sample and the certified bound at which refinement stops.
     pub tolerance: f64,
-    /// Sample budget (default 2²⁰).
+    /// Sample budget.
     pub max_samples: usize,
-    /// Uniform samples before refinement (default 256), in addition to the path's knots.
+    /// Uniform samples before refinement, in addition to the path's knots.
     pub initial_samples: usize,
 }
 
 impl Default for CertifySettings {
     fn default() -> Self {
+        use crate::settings::{CERTIFY_INITIAL_SAMPLES, CERTIFY_MAX_SAMPLES, CERTIFY_TOLERANCE};
         Self {
-            tolerance: 1e-3,
-            max_samples: 1 << 20,
-            initial_samples: 256,
+            tolerance: CERTIFY_TOLERANCE,
+            max_samples: CERTIFY_MAX_SAMPLES,
+            initial_samples: CERTIFY_INITIAL_SAMPLES,
         }
     }
 }
@@ -193,7 +177,7 @@ pub fn structured_upper(g_a: f64, g_b: f64, d: f64, lb: f64) -> f64 {
 }
 
 /// Certified bounds on one segment between samples `a` and `b`.
-pub fn segment_bounds(path: &dyn JointPath, lip: &Lipschitz, a: &Sample, b: &Sample) -> SegmentBounds {
+pub fn segment_bounds(path: &dyn CommandedPath, lip: &Lipschitz, a: &Sample, b: &Sample) -> SegmentBounds {
     let mut v = [0.0; MAX_JOINTS];
     let n = path.dof();
     path.velocity_bound(a.t_s, b.t_s, &mut v[..n]);
@@ -231,19 +215,12 @@ pub fn segment_bounds(path: &dyn JointPath, lip: &Lipschitz, a: &Sample, b: &Sam
 }
 
 /// Evaluates the metrics at times `ts` in parallel (order preserved; deterministic).
-pub fn sample_path(chain: &Chain, prob: &SensitivityProblem, path: &dyn JointPath, ts: &[f64]) -> Vec<Sample> {
-    crate::with_task_dim!(prob.task, M => {
-        let proj = prob.projector::<M>();
-        ts.par_iter()
-            .map_init(
-                || (Jacobian::default(), vec![0.0; path.dof()]),
-                |(jac, q), &t| {
-                    path.position(t, q);
-                    Sample { t_s: t, m: evaluate::<M>(chain, prob, &proj, q, jac) }
-                },
-            )
-            .collect()
-    })
+pub fn sample_path(chain: &Chain, prob: &SensitivityProblem, path: &dyn CommandedPath, ts: &[f64]) -> Vec<Sample> {
+    metrics_at(chain, prob, ts.len(), |k, q| path.position(ts[k], q))
+        .into_iter()
+        .zip(ts)
+        .map(|(m, &t_s)| Sample { t_s, m })
+        .collect()
 }
 
 /// Runs the adaptive certificate over a path. `structured` enables refinement for the
@@ -251,7 +228,7 @@ pub fn sample_path(chain: &Chain, prob: &SensitivityProblem, path: &dyn JointPat
 pub fn certify_path(
     chain: &Chain,
     prob: &SensitivityProblem,
-    path: &dyn JointPath,
+    path: &dyn CommandedPath,
     settings: &CertifySettings,
 ) -> PathCertificate {
     let lip = lipschitz(chain, &prob.task, &prob.compliance);
@@ -336,26 +313,5 @@ pub fn certify_path(
         lipschitz: lip,
         converged,
         rounds,
-    }
-}
-
-impl JointPath for crate::trajectory::JointTrajectory {
-    fn dof(&self) -> usize {
-        crate::trajectory::JointTrajectory::dof(self)
-    }
-    fn t_start_s(&self) -> f64 {
-        crate::trajectory::JointTrajectory::t_start_s(self)
-    }
-    fn t_end_s(&self) -> f64 {
-        crate::trajectory::JointTrajectory::t_end_s(self)
-    }
-    fn knots_s(&self) -> &[f64] {
-        crate::trajectory::JointTrajectory::knots_s(self)
-    }
-    fn position(&self, t: f64, q: &mut [f64]) {
-        crate::trajectory::JointTrajectory::position(self, t, q)
-    }
-    fn velocity_bound(&self, ta: f64, tb: f64, out: &mut [f64]) {
-        crate::trajectory::JointTrajectory::velocity_bound(self, ta, tb, out)
     }
 }

@@ -9,8 +9,9 @@
 
 use super::eig::{sym_det, sym_extremes};
 use crate::kinematics::{Jacobian, TaskSpace, jacobian};
-use crate::model::Chain;
+use crate::model::{Chain, MAX_JOINTS};
 use nalgebra::{SMatrix, SVector};
+use rayon::prelude::*;
 
 /// Metrics at one configuration.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
@@ -120,6 +121,30 @@ pub fn metrics_from_jacobian<const M: usize>(
         structured_gain_n_per_m: structured,
         world_tip_m: [jac.world_tip_m.x, jac.world_tip_m.y, jac.world_tip_m.z],
     }
+}
+
+/// The point metrics at `count` configurations, in parallel and in order (the same result for
+/// any thread count); `config(k, q)` writes configuration `k` into `q` (length `chain.dof()`).
+pub fn metrics_at(
+    chain: &Chain,
+    prob: &SensitivityProblem,
+    count: usize,
+    config: impl Fn(usize, &mut [f64]) + Sync,
+) -> Vec<PointMetrics> {
+    let n = chain.dof();
+    crate::with_task_dim!(prob.task, M => {
+        let proj = prob.projector::<M>();
+        (0..count)
+            .into_par_iter()
+            .map_init(
+                || (Jacobian::default(), [0.0; MAX_JOINTS]),
+                |(jac, q), k| {
+                    config(k, &mut q[..n]);
+                    evaluate::<M>(chain, prob, &proj, &q[..n], jac)
+                },
+            )
+            .collect()
+    })
 }
 
 /// ‖S⁻¹ N‖₂ = √λmax(P S⁻² P) with P = N Nᵀ (N orthonormal, so ‖S⁻¹N‖ = ‖S⁻¹P‖).

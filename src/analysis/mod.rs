@@ -2,12 +2,10 @@
 //! and configuration sets.
 
 pub mod bounds;
-pub mod certificate;
 pub mod certify;
 pub mod eig;
 pub mod metrics;
 pub mod scan;
-pub mod validation;
 
-pub use certify::{CertifySettings, JointPath, PathCertificate, certify_path};
+pub use certify::{CertifySettings, PathCertificate, certify_path};
 pub use metrics::{PointMetrics, SensitivityProblem};

@@ -2,13 +2,14 @@
 //! ([`certify_path`]), and reduce it to one [`Row`].
 
 use super::generate::Generator;
-use super::row::{Row, Verdict};
+use super::row::{Row, AuditVerdict};
 use super::source::{Item, ItemKind, relative_error};
 use crate::analysis::{CertifySettings, PathCertificate, SensitivityProblem, certify_path};
 use crate::kinematics::TaskSpace;
 use crate::model::Chain;
-use crate::spec::input::InputLog;
-use crate::spec::{InputError, Study};
+use crate::input::InputLog;
+use crate::input::InputError;
+use crate::study::Scenario;
 use crate::trajectory::{self, BuiltTrajectory, load_file};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
@@ -24,16 +25,16 @@ pub struct Auditor<'a> {
 }
 
 impl<'a> Auditor<'a> {
-    /// An auditor with the study's robot, gains, task and compensator directions, the requested
-    /// H0 (m/N) and refinement settings; `seed` enables generated inputs.
-    pub fn new(study: &'a Study, h0_m_per_n: f64, settings: CertifySettings, seed: Option<u64>) -> Self {
+    /// An auditor with the scenario's robot, gains, task, compensator directions and proposed
+    /// H0, and the audit's refinement settings; `seed` enables generated inputs.
+    pub fn new(scenario: &Scenario<'a>, settings: CertifySettings, seed: Option<u64>) -> Self {
         Self {
-            chain: &study.chain,
-            task: study.task,
-            prob: study.problem(),
+            chain: scenario.chain(),
+            task: scenario.task(),
+            prob: scenario.problem(),
             settings,
-            h0_m_per_n,
-            generator: seed.map(|s| Generator::new(&study.chain, study.task, s)),
+            h0_m_per_n: scenario.h0().proposed_m_per_n,
+            generator: seed.map(|s| Generator::new(scenario.chain(), scenario.task(), s)),
         }
     }
 
@@ -132,7 +133,7 @@ pub fn row_of(id: String, t: &BuiltTrajectory, pc: &PathCertificate, h0_m_per_n:
     let tr = &t.trajectory;
     Row {
         id,
-        verdict: if h0_m_per_n < lb { Verdict::Pass } else { Verdict::Fail },
+        verdict: if h0_m_per_n < lb { AuditVerdict::Pass } else { AuditVerdict::Fail },
         length_m: fin(path_length_m(t, pc)),
         duration_s: fin(tr.t_end_s() - tr.t_start_s()),
         inf_sigma_min_s_lower_bound_m_per_n: fin(lb),

@@ -21,7 +21,7 @@ use crate::kinematics::TaskSpace;
 use crate::kinematics::ik::{Elbow, Planar2R};
 use crate::kinematics::tip_position;
 use crate::model::{Chain, JointKind};
-use crate::spec::input::InputLog;
+use crate::input::InputLog;
 use crate::trajectory::{self, BuiltTrajectory, JointTrajectory, TrajectorySpec};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
@@ -293,7 +293,7 @@ impl<'a> Generator<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::spec::Study;
+    use crate::study::Study;
     use crate::trajectory::MAX_TIP_DEVIATION_M;
 
     /// Tip polyline length over `n` uniform samples.

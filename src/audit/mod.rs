@@ -28,15 +28,16 @@ pub mod source;
 pub mod summary;
 
 pub use eval::Auditor;
-pub use row::{AuditMeta, Format, Row, Verdict};
+pub use row::{AuditMeta, AuditVerdict, Format, Row};
 pub use shard::Shard;
 pub use source::{Inputs, Item, ItemKind, Source};
 pub use summary::Summary;
 
 use crate::analysis::CertifySettings;
 use crate::report::atomic_write;
-use crate::spec::input::sha256_hex;
-use crate::spec::{InputError, Study};
+use crate::input::sha256_hex;
+use crate::input::InputError;
+use crate::study::Study;
 use rayon::prelude::*;
 use std::collections::{BTreeMap, HashSet};
 use std::io::Write;
@@ -49,12 +50,9 @@ pub const SYNC_EVERY: usize = 256;
 /// Longest time between two `fsync`s while rows arrive.
 pub const SYNC_INTERVAL: Duration = Duration::from_secs(2);
 
-/// Default certificate tolerance of an audit (1 %; a study's `certify` defaults to 0.1 %).
-pub const DEFAULT_TOLERANCE: f64 = 0.01;
-/// Default uniform samples per trajectory before refinement.
-pub const DEFAULT_INITIAL_SAMPLES: usize = 1000;
-/// Default sample budget per trajectory.
-pub const DEFAULT_MAX_SAMPLES: usize = 16_384;
+pub use crate::settings::{
+    AUDIT_INITIAL_SAMPLES as DEFAULT_INITIAL_SAMPLES, AUDIT_MAX_SAMPLES as DEFAULT_MAX_SAMPLES, AUDIT_TOLERANCE as DEFAULT_TOLERANCE,
+};
 
 /// What to audit and where to write it.
 #[derive(Debug, Clone)]
@@ -274,8 +272,7 @@ pub fn run(study: &Study, cfg: &AuditConfig) -> Result<AuditReport, InputError> 
         .collect();
 
     let auditor = Auditor::new(
-        study,
-        cfg.h0_m_per_n,
+        &study.scenario().with_proposed_h0(cfg.h0_m_per_n),
         cfg.settings,
         match cfg.source {
             Source::Generate { seed, .. } => Some(seed),

@@ -14,7 +14,7 @@
 //! copy the lines they read instead of formatting parsed values again, so resumed and merged
 //! files equal an uninterrupted run's byte for byte.
 
-use crate::spec::InputError;
+use crate::input::InputError;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write;
 use std::path::Path;
@@ -75,7 +75,7 @@ impl Format {
 /// What the audit concluded for one trajectory.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum Verdict {
+pub enum AuditVerdict {
     /// The requested H0 is certified by eq. (19): H0 < certified inf σmin(S).
     Pass,
     /// It is not.
@@ -84,13 +84,13 @@ pub enum Verdict {
     Error,
 }
 
-impl Verdict {
+impl AuditVerdict {
     /// Name in the file.
     pub fn name(&self) -> &'static str {
         match self {
-            Verdict::Pass => "pass",
-            Verdict::Fail => "fail",
-            Verdict::Error => "error",
+            AuditVerdict::Pass => "pass",
+            AuditVerdict::Fail => "fail",
+            AuditVerdict::Error => "error",
         }
     }
 }
@@ -102,7 +102,7 @@ pub struct Row {
     /// Input id (file path relative to the folder, manifest id, or `gen-…`); rows sort by it.
     pub id: String,
     /// Verdict for the requested H0.
-    pub verdict: Verdict,
+    pub verdict: AuditVerdict,
     /// Length of the tip path (m): exact for Cartesian primitives, else the polyline through the
     /// certificate's samples.
     pub length_m: Option<f64>,
@@ -137,7 +137,7 @@ impl Row {
     pub fn bad(id: String, error: &str) -> Self {
         Self {
             id,
-            verdict: Verdict::Error,
+            verdict: AuditVerdict::Error,
             length_m: None,
             duration_s: None,
             inf_sigma_min_s_lower_bound_m_per_n: None,
@@ -377,9 +377,9 @@ pub fn parse_row(format: Format, line: &str) -> Result<Row, String> {
                 }
             };
             let verdict = match c[1].as_str() {
-                "pass" => Verdict::Pass,
-                "fail" => Verdict::Fail,
-                "error" => Verdict::Error,
+                "pass" => AuditVerdict::Pass,
+                "fail" => AuditVerdict::Fail,
+                "error" => AuditVerdict::Error,
                 o => return Err(format!("`verdict`: expected pass, fail or error, got `{o}`")),
             };
             let samples = if c[11].is_empty() {
@@ -528,7 +528,7 @@ mod tests {
     fn any_row() -> impl Strategy<Value = Row> {
         (
             "[ -~]{0,20}|[a-z,\"# ]{0,8}|.{0,6}",
-            prop_oneof![Just(Verdict::Pass), Just(Verdict::Fail), Just(Verdict::Error)],
+            prop_oneof![Just(AuditVerdict::Pass), Just(AuditVerdict::Fail), Just(AuditVerdict::Error)],
             proptest::collection::vec(any_f64(), 8),
             proptest::option::of(any::<bool>()),
             proptest::option::of(any::<u64>()),

@@ -3,7 +3,7 @@
 //! its part without a coordinator, and `merge` can check that every row sits in the right shard.
 
 use crate::analysis::scan::splitmix64;
-use crate::spec::InputError;
+use crate::input::InputError;
 
 /// One shard of an audit: the inputs whose id hashes to `index` (1-based) out of `count`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -3,8 +3,8 @@
 //! Nothing is loaded here beyond the manifest's lines: files are read by the workers, so a bad
 //! file becomes a bad row, not a failed audit.
 
-use crate::spec::InputError;
-use crate::spec::input::{parse_json, sha256_hex};
+use crate::input::InputError;
+use crate::input::{parse_json, sha256_hex};
 use crate::trajectory::TrajectorySpec;
 use serde::Deserialize;
 use std::collections::HashSet;

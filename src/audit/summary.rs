@@ -1,7 +1,7 @@
 //! The audit summary: counts, the worst trajectories, every bad input with its reason, and a
 //! histogram of the certified H0 (eq. 19) as SVG with the requested H0 drawn on it.
 
-use super::row::{Row, Verdict};
+use super::row::{Row, AuditVerdict};
 use plotters::prelude::*;
 use std::fmt::Write;
 
@@ -50,8 +50,8 @@ pub struct Summary {
 
 /// Summarises rows for the requested H0, listing the `worst_n` worst trajectories.
 pub fn summarize(rows: &[Row], h0_m_per_n: f64, worst_n: usize) -> Summary {
-    let count = |v: Verdict| rows.iter().filter(|r| r.verdict == v).count();
-    let mut ok: Vec<&Row> = rows.iter().filter(|r| r.verdict != Verdict::Error).collect();
+    let count = |v: AuditVerdict| rows.iter().filter(|r| r.verdict == v).count();
+    let mut ok: Vec<&Row> = rows.iter().filter(|r| r.verdict != AuditVerdict::Error).collect();
     ok.sort_by(|a, b| {
         let (x, y) = (a.max_h0_m_per_n.unwrap_or(0.0), b.max_h0_m_per_n.unwrap_or(0.0));
         x.total_cmp(&y).then_with(|| a.id.cmp(&b.id))
@@ -63,9 +63,9 @@ pub fn summarize(rows: &[Row], h0_m_per_n: f64, worst_n: usize) -> Summary {
     };
     Summary {
         rows: rows.len(),
-        pass: count(Verdict::Pass),
-        fail: count(Verdict::Fail),
-        error: count(Verdict::Error),
+        pass: count(AuditVerdict::Pass),
+        fail: count(AuditVerdict::Fail),
+        error: count(AuditVerdict::Error),
         pass_structured: rows.iter().filter(|r| r.pass_structured == Some(true)).count(),
         not_converged: rows.iter().filter(|r| r.converged == Some(false)).count(),
         h0_m_per_n,
@@ -83,7 +83,7 @@ pub fn summarize(rows: &[Row], h0_m_per_n: f64, worst_n: usize) -> Summary {
             .collect(),
         errors: rows
             .iter()
-            .filter(|r| r.verdict == Verdict::Error)
+            .filter(|r| r.verdict == AuditVerdict::Error)
             .map(|r| (r.id.clone(), r.error.clone()))
             .collect(),
     }
@@ -140,7 +140,7 @@ impl Summary {
 pub fn histogram(rows: &[Row], h0_m_per_n: f64) -> (Vec<u32>, f64) {
     let vals: Vec<f64> = rows
         .iter()
-        .filter(|r| r.verdict != Verdict::Error)
+        .filter(|r| r.verdict != AuditVerdict::Error)
         .filter_map(|r| r.max_h0_m_per_n)
         .collect();
     let top = vals.iter().copied().fold(h0_m_per_n, f64::max);
@@ -216,8 +216,8 @@ pub fn histogram_svg(rows: &[Row], h0_m_per_n: f64, title: &str) -> Result<Strin
 mod tests {
     use super::*;
 
-    fn row(id: &str, h: Option<f64>, v: Verdict) -> Row {
-        let mut r = Row::bad(id.into(), if v == Verdict::Error { "broken" } else { "" });
+    fn row(id: &str, h: Option<f64>, v: AuditVerdict) -> Row {
+        let mut r = Row::bad(id.into(), if v == AuditVerdict::Error { "broken" } else { "" });
         r.verdict = v;
         r.max_h0_m_per_n = h;
         r
@@ -226,11 +226,11 @@ mod tests {
     #[test]
     fn counts_worst_and_bins() {
         let rows = vec![
-            row("a", Some(3e-4), Verdict::Pass),
-            row("b", Some(1e-4), Verdict::Fail),
-            row("c", None, Verdict::Error),
-            row("d", Some(1e-4), Verdict::Fail),
-            row("e", Some(4e-4), Verdict::Pass),
+            row("a", Some(3e-4), AuditVerdict::Pass),
+            row("b", Some(1e-4), AuditVerdict::Fail),
+            row("c", None, AuditVerdict::Error),
+            row("d", Some(1e-4), AuditVerdict::Fail),
+            row("e", Some(4e-4), AuditVerdict::Pass),
         ];
         let s = summarize(&rows, 2e-4, 2);
         assert_eq!((s.rows, s.pass, s.fail, s.error), (5, 2, 2, 1));

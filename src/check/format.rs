@@ -4,7 +4,7 @@
 
 use super::gainfile::Severity;
 use super::{CheckReport, CheckResult, SCHEMA};
-use crate::spec::InputError;
+use crate::input::InputError;
 use std::fmt::Write;
 
 /// Output format.

@@ -8,8 +8,8 @@
 use super::ros2::{self, ControllerDto, GainEntry, Pos};
 use crate::model::gains::{self, Gains, GainsError};
 use crate::model::{Chain, JointKind};
-use crate::spec::InputError;
-use crate::spec::input::{parse_json, sha256_hex};
+use crate::input::InputError;
+use crate::input::{parse_json, sha256_hex};
 use serde::de::{self, MapAccess, Visitor};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;

@@ -20,12 +20,13 @@ pub mod format;
 pub mod gainfile;
 pub mod ros2;
 
-use crate::analysis::certificate::{Certificate, certify_trajectory};
+use crate::validation::certificate::{Certificate, certify_trajectory};
 use crate::analysis::eig::sym_extremes;
 use crate::analysis::metrics::sensitivity;
 use crate::kinematics::{Jacobian, TaskSpace, jacobian};
 use crate::model::{Chain, JointKind};
-use crate::spec::{InputError, Study};
+use crate::input::InputError;
+use crate::study::Study;
 use baseline::Baseline;
 use gainfile::{GainFile, GainFormat, Note, Severity};
 use nalgebra::SymmetricEigen;
@@ -209,10 +210,70 @@ pub struct CheckReport {
 
 /// Runs the checks of a proposed gain file against a study (eq. 19 per trajectory, singular
 /// margin, baseline). The gain file must have been loaded for this study's chain.
-pub fn run(mut study: Study, gf: &GainFile, opts: &CheckOptions) -> Result<CheckReport, InputError> {
+pub fn run(study: &Study, gf: &GainFile, opts: &CheckOptions) -> Result<CheckReport, InputError> {
     opts.validate_values()?;
-    let dof = study.chain.dof();
-    if gf.gains.kp_nm_per_rad.len() != dof {
+    check_consistency(study, gf, opts)?;
+    // The certificate's input hash covers the gains it analysed, not the study's file.
+    let mut scenario = study.scenario().with_gains_file(gf.gains.clone(), &gf.path, &gf.bytes);
+    if let Some(h) = opts.h0_m_per_n {
+        scenario = scenario.with_proposed_h0(h);
+    }
+    let h0 = scenario.h0().proposed_m_per_n;
+    let threshold_rad = opts.min_singular_margin_rad.unwrap_or(study.singular_distance_rad);
+    let trajectories = study.trajectories();
+    let certs: Vec<Certificate> = trajectories
+        .par_iter()
+        .map(|(_, t)| certify_trajectory(&scenario, t).1)
+        .collect();
+    // The simulation runs the study's main trajectory (the first) with the proposed gains.
+    let closed_loop = if opts.validate {
+        let (sweep, _) = crate::validation::closed_loop::sweep_h0(&scenario, &certs[0], &[h0], false)?;
+        Some(closed_loop_check(&sweep.runs[0]))
+    } else {
+        None
+    };
+    let proposed = scenario.gains().compliance();
+    let reference = study.gains.compliance();
+    let ctx = Ctx {
+        chain: &study.chain,
+        task: &study.task,
+        proposed: &proposed,
+        reference: &reference,
+        gf,
+    };
+    let names: Vec<&str> = trajectories.iter().map(|(n, _)| *n).collect();
+    let mut notes = gf.notes.clone();
+    if let Some(b) = &opts.baseline {
+        notes.extend(baseline_notes(b, &names));
+    }
+    let reports = trajectory_reports(&ctx, opts, &names, certs, closed_loop, h0, threshold_rad);
+    let checks: usize = reports.iter().map(|r| r.checks.len()).sum();
+    let failures = reports.iter().flat_map(|r| &r.checks).filter(|c| !c.passed).count();
+    Ok(CheckReport {
+        schema: SCHEMA,
+        tool_version: env!("CARGO_PKG_VERSION"),
+        study: study.name.clone(),
+        study_file: study.path.display().to_string(),
+        gains: gains_info(study, gf),
+        settings: SettingsInfo {
+            h0_m_per_n: h0,
+            margin_relative: opts.margin_relative,
+            bound: if opts.structured { "structured" } else { "eq19" },
+            min_singular_margin_rad: threshold_rad,
+            baseline: opts.baseline.as_ref().map(|b| b.path.display().to_string()),
+            max_regression_percent: opts.baseline.as_ref().map(|_| opts.max_regression_percent),
+        },
+        notes,
+        trajectories: reports,
+        checks,
+        failures,
+        passed: failures == 0,
+    })
+}
+
+/// The gain file and the baseline must be for the study's robot.
+fn check_consistency(study: &Study, gf: &GainFile, opts: &CheckOptions) -> Result<(), InputError> {
+    if gf.gains.kp_nm_per_rad.len() != study.chain.dof() {
         return Err(InputError::new(
             &gf.path,
             None,
@@ -234,69 +295,43 @@ pub fn run(mut study: Study, gf: &GainFile, opts: &CheckOptions) -> Result<Check
             }
         }
     }
-    let reference = study.gains.compliance();
-    // The certificate's input hash must cover the gains it analysed, not the study's file.
-    let study_gains = study.gains_path.display().to_string();
-    study.inputs.files.retain(|f| f.path != study_gains);
-    study.inputs.record(&gf.path, &gf.bytes);
-    study.gains = gf.gains.clone();
-    if let Some(h) = opts.h0_m_per_n {
-        study.compensator.proposed_h0_m_per_n = h;
-    }
-    let h0 = study.compensator.proposed_h0_m_per_n;
-    let threshold_rad = opts.min_singular_margin_rad.unwrap_or(study.singular_distance_rad);
-    let proposed = study.gains.compliance();
+    Ok(())
+}
 
-    let trajectories = study.trajectories();
-    let certs: Vec<Certificate> = trajectories
-        .par_iter()
-        .map(|(_, t)| certify_trajectory(&study, t).1)
-        .collect();
-
-    // The simulation runs the study's main trajectory (the first) with the proposed gains.
-    let closed_loop = if opts.validate {
-        let (sweep, _) = crate::analysis::validation::sweep_h0(&study, &certs[0], &[h0], false)?;
-        Some(closed_loop_check(&sweep.runs[0]))
-    } else {
-        None
+/// Notices for trajectories the baseline lacks, and baseline trajectories the study lacks.
+fn baseline_notes(b: &Baseline, names: &[&str]) -> Vec<Note> {
+    let note = |message: String| Note {
+        severity: Severity::Notice,
+        file: b.path.display().to_string(),
+        joint: None,
+        pos: None,
+        message,
     };
+    let missing = names
+        .iter()
+        .filter(|name| b.get(name).is_none())
+        .map(|name| note(format!("the baseline has no trajectory `{name}`: its baseline checks are not run")));
+    let extra = b
+        .trajectories
+        .iter()
+        .filter(|t| !names.contains(&t.name.as_str()))
+        .map(|t| note(format!("the baseline's trajectory `{}` is not in the study", t.name)));
+    missing.chain(extra).collect()
+}
 
-    let mut notes = gf.notes.clone();
-    if let Some(b) = &opts.baseline {
-        for (name, _) in &trajectories {
-            if b.get(name).is_none() {
-                notes.push(Note {
-                    severity: Severity::Notice,
-                    file: b.path.display().to_string(),
-                    joint: None,
-                    pos: None,
-                    message: format!("the baseline has no trajectory `{name}`: its baseline checks are not run"),
-                });
-            }
-        }
-        for t in &b.trajectories {
-            if !trajectories.iter().any(|(n, _)| *n == t.name) {
-                notes.push(Note {
-                    severity: Severity::Notice,
-                    file: b.path.display().to_string(),
-                    joint: None,
-                    pos: None,
-                    message: format!("the baseline's trajectory `{}` is not in the study", t.name),
-                });
-            }
-        }
-    }
-
-    let ctx = Ctx {
-        chain: &study.chain,
-        task: &study.task,
-        proposed: &proposed,
-        reference: &reference,
-        gf,
-    };
+/// Every trajectory's checks in a fixed order: the closed loop (main trajectory only), H0, the
+/// singular margin, then the baseline checks.
+fn trajectory_reports(
+    ctx: &Ctx,
+    opts: &CheckOptions,
+    names: &[&str],
+    certs: Vec<Certificate>,
+    mut closed_loop: Option<CheckResult>,
+    h0: f64,
+    threshold_rad: f64,
+) -> Vec<TrajectoryReport> {
     let mut reports = Vec::with_capacity(certs.len());
-    let mut closed_loop = closed_loop;
-    for ((name, _), cert) in trajectories.iter().zip(certs) {
+    for (name, cert) in names.iter().zip(certs) {
         let mut checks = Vec::new();
         checks.extend(closed_loop.take());
         let bound = if opts.structured {
@@ -304,34 +339,10 @@ pub fn run(mut study: Study, gf: &GainFile, opts: &CheckOptions) -> Result<Check
         } else {
             cert.h0.max_certified
         };
-        checks.push(h0_check(&ctx, &cert, h0, opts, bound));
+        checks.push(h0_check(ctx, &cert, h0, opts, bound));
         checks.push(singular_check(&cert, threshold_rad));
         if let Some(b) = opts.baseline.as_ref().and_then(|b| b.get(name)) {
-            let base_h0 = if opts.structured {
-                b.max_certified_structured_m_per_n
-            } else {
-                b.max_certified_m_per_n
-            };
-            let mut c = regression(
-                BASELINE_H0,
-                "certified H0 bound",
-                "m/N",
-                base_h0,
-                bound,
-                opts.max_regression_percent,
-            );
-            if !c.passed {
-                attach(&ctx, &cert, &mut c);
-            }
-            checks.push(c);
-            checks.push(regression(
-                BASELINE_SINGULAR_MARGIN,
-                "singular margin",
-                "rad",
-                b.singular_margin_rad,
-                cert.singularity.margin_rad,
-                opts.max_regression_percent,
-            ));
+            checks.extend(baseline_checks(ctx, &cert, b, opts, bound));
         }
         reports.push(TrajectoryReport {
             name: (*name).to_owned(),
@@ -339,39 +350,58 @@ pub fn run(mut study: Study, gf: &GainFile, opts: &CheckOptions) -> Result<Check
             certificate: cert,
         });
     }
-    let checks: usize = reports.iter().map(|r| r.checks.len()).sum();
-    let failures = reports.iter().flat_map(|r| &r.checks).filter(|c| !c.passed).count();
+    reports
+}
+
+/// The two baseline checks of one trajectory.
+fn baseline_checks(
+    ctx: &Ctx,
+    cert: &Certificate,
+    b: &baseline::BaselineEntry,
+    opts: &CheckOptions,
+    bound: f64,
+) -> [CheckResult; 2] {
+    let base_h0 = if opts.structured {
+        b.max_certified_structured_m_per_n
+    } else {
+        b.max_certified_m_per_n
+    };
+    let mut c = regression(
+        BASELINE_H0,
+        "certified H0 bound",
+        "m/N",
+        base_h0,
+        bound,
+        opts.max_regression_percent,
+    );
+    if !c.passed {
+        attach(ctx, cert, &mut c);
+    }
+    let margin = regression(
+        BASELINE_SINGULAR_MARGIN,
+        "singular margin",
+        "rad",
+        b.singular_margin_rad,
+        cert.singularity.margin_rad,
+        opts.max_regression_percent,
+    );
+    [c, margin]
+}
+
+/// The proposed gains as reported, by joint name.
+fn gains_info(study: &Study, gf: &GainFile) -> GainsInfo {
     let names = study.chain.joint_names();
     let by_name =
         |v: &[f64]| -> BTreeMap<String, f64> { names.iter().map(|n| n.to_string()).zip(v.iter().copied()).collect() };
-    Ok(CheckReport {
-        schema: SCHEMA,
-        tool_version: env!("CARGO_PKG_VERSION"),
-        study: study.name.clone(),
-        study_file: study.path.display().to_string(),
-        gains: GainsInfo {
-            file: gf.path.display().to_string(),
-            sha256: gf.sha256(),
-            format: gf.format.clone(),
-            kp: by_name(&study.gains.kp_nm_per_rad),
-            kv: by_name(&study.gains.kv_nm_s_per_rad),
-            entries: gf.entries.clone(),
-            kinds: study.chain.joints.iter().map(|j| (j.name.clone(), j.kind)).collect(),
-        },
-        settings: SettingsInfo {
-            h0_m_per_n: h0,
-            margin_relative: opts.margin_relative,
-            bound: if opts.structured { "structured" } else { "eq19" },
-            min_singular_margin_rad: threshold_rad,
-            baseline: opts.baseline.as_ref().map(|b| b.path.display().to_string()),
-            max_regression_percent: opts.baseline.as_ref().map(|_| opts.max_regression_percent),
-        },
-        notes,
-        trajectories: reports,
-        checks,
-        failures,
-        passed: failures == 0,
-    })
+    GainsInfo {
+        file: gf.path.display().to_string(),
+        sha256: gf.sha256(),
+        format: gf.format.clone(),
+        kp: by_name(&gf.gains.kp_nm_per_rad),
+        kv: by_name(&gf.gains.kv_nm_s_per_rad),
+        entries: gf.entries.clone(),
+        kinds: study.chain.joints.iter().map(|j| (j.name.clone(), j.kind)).collect(),
+    }
 }
 
 struct Ctx<'a> {
@@ -442,7 +472,7 @@ fn h0_check(ctx: &Ctx, cert: &Certificate, h0: f64, opts: &CheckOptions, bound: 
 
 /// `--validate`: the simulated run at the requested H0 must be stable; value = contact losses
 /// after the impact transient (threshold 0 is the classifier's default).
-fn closed_loop_check(run: &crate::analysis::validation::RunSummary) -> CheckResult {
+fn closed_loop_check(run: &crate::validation::closed_loop::RunSummary) -> CheckResult {
     let passed = run.verdict == crate::sim::Verdict::Stable;
     CheckResult {
         id: CLOSED_LOOP,

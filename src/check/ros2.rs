@@ -11,7 +11,7 @@
 //! Parsing is two-staged: serde DTOs with source positions ([`Spanned`]) from `serde-saphyr`
 //! (duplicate keys are errors), then validation against the chain in [`super::gainfile`].
 
-use crate::spec::InputError;
+use crate::input::InputError;
 use serde::Deserialize;
 use serde::de::{self, DeserializeSeed, IgnoredAny, MapAccess, Visitor};
 use serde_saphyr::{Location, Spanned};

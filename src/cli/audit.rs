@@ -3,7 +3,8 @@
 use super::Outcome;
 use crate::audit::{self, AuditConfig, Shard, Source, Summary, summary};
 use crate::report::atomic_write;
-use crate::spec::{InputError, Study};
+use crate::input::InputError;
+use crate::study::Study;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
@@ -111,7 +112,7 @@ fn report(
 
 pub(super) fn run(a: AuditArgs) -> anyhow::Result<Outcome> {
     let study = Study::load(&a.study)?;
-    let h0 = a.h0.unwrap_or(study.compensator.proposed_h0_m_per_n);
+    let h0 = a.h0.unwrap_or(study.h0.proposed_m_per_n);
     if !(h0.is_finite() && h0 >= 0.0) {
         return Err(InputError::new(
             "--h0",

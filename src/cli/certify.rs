@@ -1,22 +1,22 @@
 //! `gaincert certify`.
 
 use super::{CertifyArgs, Outcome};
-use crate::analysis::certificate::certify_study;
-use crate::analysis::validation::validate;
+use crate::validation::certificate::certify_scenario;
+use crate::validation::closed_loop::validate;
 use crate::report::{atomic_write, summary};
-use crate::spec::Study;
+use crate::study::Study;
 use anyhow::Context;
 use std::fmt::Write;
 use std::path::PathBuf;
 
 pub(super) fn run(a: CertifyArgs) -> anyhow::Result<Outcome> {
-    let mut study = Study::load(&a.study)?;
-    study.override_h0(&a.h0)?;
-    let (pc, mut cert) = certify_study(&study);
+    let study = Study::load(&a.study)?;
+    let scenario = study.scenario().with_h0_list(&a.h0)?;
+    let (pc, mut cert) = certify_scenario(&scenario);
     // The runs are kept for --report, whose figures need their time series.
     let mut runs = None;
     if a.validate {
-        let (v, r) = validate(&study, &cert)?;
+        let (v, r) = validate(&scenario, &cert)?;
         cert.validation = Some(v);
         runs = Some(r);
     }
@@ -53,7 +53,7 @@ pub(super) fn run(a: CertifyArgs) -> anyhow::Result<Outcome> {
     atomic_write(&out.join("samples.csv"), csv.as_bytes())
         .with_context(|| format!("cannot write {}", out.join("samples.csv").display()))?;
     if let Some(dir) = &a.report {
-        super::report::write_for_certify(&study, &pc, &cert, runs, dir)?;
+        super::report::write_for_certify(&scenario, &pc, &cert, runs, dir)?;
     }
     if a.json {
         print!("{json}");

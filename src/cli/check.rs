@@ -3,7 +3,8 @@
 use super::Outcome;
 use crate::check::format::{self, Format};
 use crate::check::{self as gate, CheckOptions, baseline, gainfile};
-use crate::spec::{InputError, Study};
+use crate::input::InputError;
+use crate::study::Study;
 use std::path::PathBuf;
 
 /// `gaincert check --study STUDY.json --gains FILE [options]`.
@@ -78,6 +79,6 @@ fn check(a: CheckArgs) -> Result<(String, bool), InputError> {
     let study = Study::load(&a.study)?;
     let gf = gainfile::load(&a.gains, &study.chain, a.controller.as_deref())?;
     let baseline = a.baseline.as_deref().map(baseline::load).transpose()?;
-    let report = gate::run(study, &gf, &CheckOptions { baseline, ..opts })?;
+    let report = gate::run(&study, &gf, &CheckOptions { baseline, ..opts })?;
     Ok((format::render(&report, a.format), report.passed))
 }

@@ -189,5 +189,5 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
 
 /// Whether an error is bad input (exit 2 either way; kept for messages).
 pub fn is_input_error(e: &anyhow::Error) -> bool {
-    e.downcast_ref::<crate::spec::InputError>().is_some()
+    e.downcast_ref::<crate::input::InputError>().is_some()
 }

@@ -5,7 +5,8 @@ use super::Outcome;
 use crate::optimize::pipeline::{self, JointValues, KvPolicy, PipelineError, PipelineOptions};
 use crate::optimize::{Objective, SolverOptions, Structure};
 use crate::report::atomic_write;
-use crate::spec::{InputError, Study};
+use crate::input::InputError;
+use crate::study::Study;
 use anyhow::Context;
 use std::path::PathBuf;
 
@@ -202,7 +203,7 @@ pub(super) fn run(a: OptimizeArgs) -> anyhow::Result<Outcome> {
         solver: SolverOptions::default(),
     };
     let name = study.name.clone();
-    let report = match pipeline::run(study, &opts) {
+    let report = match pipeline::run(&study, &opts) {
         Ok(r) => r,
         Err(PipelineError::Infeasible(inf)) => {
             if a.json {

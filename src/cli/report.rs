@@ -2,12 +2,12 @@
 //! [`crate::report::generate`].
 
 use super::Outcome;
-use crate::analysis::certificate::Certificate;
+use crate::validation::certificate::Certificate;
 use crate::analysis::certify::PathCertificate;
 use crate::report::document::PaperComparison;
 use crate::report::generate::{GeneratedReport, ReportOptions, ValidationMode, generate_report, report_certificate};
 use crate::sim::SimRun;
-use crate::spec::Study;
+use crate::study::{Scenario, Study};
 use anyhow::Context;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -92,8 +92,8 @@ fn print_written(g: &GeneratedReport) {
 }
 
 pub(super) fn run(a: ReportArgs) -> anyhow::Result<Outcome> {
-    let mut study = Study::load(&a.study)?;
-    study.override_h0(&a.h0)?;
+    let study = Study::load(&a.study)?;
+    let scenario = study.scenario().with_h0_list(&a.h0)?;
     let out = a
         .out
         .clone()
@@ -111,7 +111,7 @@ pub(super) fn run(a: ReportArgs) -> anyhow::Result<Outcome> {
         progress: progress_wanted(),
         ..Default::default()
     };
-    let g = generate_report(&study, &opts, &out).with_context(|| format!("report into {}", out.display()))?;
+    let g = generate_report(&scenario, &opts, &out).with_context(|| format!("report into {}", out.display()))?;
     print_written(&g);
     // The report is the product: written means success, whatever it concludes (`certify` and
     // `check` are the gates).
@@ -120,7 +120,7 @@ pub(super) fn run(a: ReportArgs) -> anyhow::Result<Outcome> {
 
 /// `certify --report DIR`: the report of the certificate `certify` computed.
 pub(super) fn write_for_certify(
-    study: &Study,
+    scenario: &Scenario,
     pc: &PathCertificate,
     cert: &Certificate,
     runs: Option<Vec<SimRun>>,
@@ -131,7 +131,7 @@ pub(super) fn write_for_certify(
         progress: progress_wanted(),
         ..Default::default()
     };
-    let g = report_certificate(study, pc, cert.clone(), runs, &opts, dir)
+    let g = report_certificate(scenario, pc, cert.clone(), runs, &opts, dir)
         .with_context(|| format!("report into {}", dir.display()))?;
     // stderr: `certify --json` keeps stdout for the certificate.
     eprintln!("wrote report {}", g.files.index_html.display());

@@ -8,9 +8,10 @@ use crate::analysis::scan::{
 use crate::kinematics::TaskSpace;
 use crate::model::Chain;
 use crate::report::AtomicFile;
-use crate::spec::InputError;
-use crate::spec::input::InputLog;
-use crate::spec::study::{RobotRefDto, load_gains, load_robot};
+use crate::input::InputError;
+use crate::input::InputLog;
+use crate::study::dto::RobotRefDto;
+use crate::study::{load_gains, load_robot};
 use anyhow::{Context, bail};
 use rayon::prelude::*;
 use std::fmt::Write as _;
@@ -40,7 +41,7 @@ pub(super) fn run(a: ScanArgs) -> anyhow::Result<Outcome> {
                 .characteristic_length_m
                 .ok_or_else(|| InputError::new("--characteristic-length-m", None, "required with --task full"))?;
             TaskSpace::Full {
-                characteristic_length_m: crate::spec::input::positive(Path::new("--characteristic-length-m"), "", l)?,
+                characteristic_length_m: crate::input::positive(Path::new("--characteristic-length-m"), "", l)?,
             }
         }
     };

@@ -2,12 +2,14 @@
 //! and (for several H0) the table against the study's reference outcomes.
 
 use super::{Outcome, SimulateArgs};
-use crate::analysis::certificate::certify_study;
-use crate::analysis::validation::{RunSummary, sweep_h0};
+use crate::validation::certificate::certify_scenario;
+use crate::validation::closed_loop::{RunSummary, sweep_h0};
 use crate::report::atomic_write;
 use crate::report::summary::sweep_table;
 use crate::sim::{SimRun, Verdict};
-use crate::spec::{InputError, Study};
+use crate::input::InputError;
+use crate::study::Study;
+use crate::validation::RunRole;
 use anyhow::Context;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
@@ -24,11 +26,12 @@ pub(super) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
         }
     }
     let study = Study::load(&a.study)?;
-    let (_, cert) = certify_study(&study);
-    let (sweep, runs) = sweep_h0(&study, &cert, &a.h0, a.boundary)?;
+    let scenario = study.scenario();
+    let (_, cert) = certify_scenario(&scenario);
+    let (sweep, runs) = sweep_h0(&scenario, &cert, &a.h0, a.boundary)?;
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&study.name));
     let mut summaries = Vec::new();
-    for (s, r) in sweep.runs.iter().zip(&runs).filter(|(s, _)| s.role != "baseline") {
+    for (s, r) in sweep.runs.iter().zip(&runs).filter(|(s, _)| s.role != RunRole::Baseline) {
         let dir = out.join(format!("sim_h0_{}", s.h0_m_per_n));
         summaries.push(write_run(&study, s, r, &dir)?);
     }
@@ -75,7 +78,7 @@ pub(super) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
     let unstable = sweep
         .runs
         .iter()
-        .any(|r| r.role != "baseline" && r.verdict == Verdict::Unstable);
+        .any(|r| r.role != RunRole::Baseline && r.verdict == Verdict::Unstable);
     Ok(if unstable { Outcome::Fail } else { Outcome::Pass })
 }
 

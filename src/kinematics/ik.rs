@@ -3,10 +3,8 @@
 //! Two solvers: the closed form of a planar 2R arm (two revolute joints whose world axes are
 //! both ±z, task `planar_xy`), and damped least squares on the position rows of the task
 //! (x, y for `planar_xy`; x, y, z for `translation` and `full`: the primitives prescribe the
-//! tip point only, orientation is left free). The trajectory builder that uses them
-//! ([`build`]) lives in [`crate::trajectory`] and is re-exported here.
-
-pub use crate::trajectory::{BuiltTrajectory, CartesianInfo, TrajectorySpec, build, build_for_study};
+//! tip point only, orientation is left free). The trajectory builder that uses them lives in
+//! `crate::trajectory`, the layer above.
 
 use super::{Jacobian, TaskSpace, jacobian};
 use crate::model::{Chain, JointKind, MAX_JOINTS};

@@ -5,7 +5,7 @@
 //! both gains, every key must be a chain joint, and every value must be finite and > 0.
 
 use super::Chain;
-use crate::spec::input::{InputError, parse_json};
+use crate::input::{InputError, parse_json};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::Path;

@@ -5,6 +5,7 @@
 //! limits, and the rigid body it moves (fixed children already folded in). The model is plain
 //! data, `Send + Sync`, and every function over it is pure.
 
+pub mod compensator;
 pub mod gains;
 pub mod robot_json;
 pub mod urdf;
@@ -12,6 +13,7 @@ pub mod urdf;
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use thiserror::Error;
 
+pub use compensator::Compensator;
 pub use gains::{Gains, GainsError};
 
 /// Largest number of moving joints a chain may have. Kinematic buffers are fixed-size arrays

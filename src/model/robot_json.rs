@@ -14,7 +14,7 @@
 //! Every object accepts a free-text `"comment"` (JSON has no comments; chosen values say why).
 
 use super::{Chain, Inertial, Joint, JointKind, JointLimits, pose_from_xyz_rpy};
-use crate::spec::input::{InputError, finite, non_negative, parse_json};
+use crate::input::{InputError, finite, non_negative, parse_json};
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
 use std::path::Path;

@@ -8,7 +8,7 @@
 //! naming the element.
 
 use super::{Chain, Inertial, Joint, JointKind, JointLimits, pose_from_xyz_rpy};
-use crate::spec::input::InputError;
+use crate::input::InputError;
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use std::collections::HashMap;
 use std::path::Path;

@@ -6,7 +6,7 @@
 //! - **Samples**: the refined samples of the certificate of the study's own gains (its uniform
 //!   samples, the trajectory's knots and the bisections where the bound was loose).
 //! - **Re-certification**: the synthesised gains go through the normal certificate path
-//!   ([`certify_study`]) with H0_req as the proposed compensator gain: certified when
+//!   ([`certify_scenario`]) with H0_req as the proposed compensator gain: certified when
 //!   H0_req < the guaranteed lower bound of inf σmin(S) over the trajectory (eq. 19). When it
 //!   fails and the new certificate finds samples where σmin(S) < c = (1 + margin)·H0_req
 //!   (between the optimiser's samples), they are added and the program is solved again, at most
@@ -31,12 +31,13 @@ use super::{
     LAPACK_PROVIDER, MaxCertifiable, Objective, OptimizeError, Request, Solution, SolverOptions, Structure,
     TargetCompliance, optimize, rescale_kv, validate_request,
 };
-use crate::analysis::certificate::certify_study;
+use crate::validation::certificate::{Certificate, certify_scenario};
 use crate::analysis::certify::certify_path;
-use crate::analysis::validation::sim_setup;
+use crate::validation::closed_loop::sim_setup;
 use crate::model::{Chain, Gains};
 use crate::sim::{Verdict, force_reduction, simulate};
-use crate::spec::{InputError, Study};
+use crate::input::InputError;
+use crate::study::{H0Values, Scenario, Study};
 use serde::Serialize;
 use std::fmt::{self, Write};
 use thiserror::Error;
@@ -365,11 +366,33 @@ fn merge_times(a: &mut Vec<f64>, b: impl IntoIterator<Item = f64>, duration_s: f
     a.dedup_by(|x, y| (*x - *y).abs() <= tol);
 }
 
+/// What stays fixed across the pipeline's re-solves.
+struct Pipeline<'a> {
+    opts: &'a PipelineOptions,
+    /// The study's own question with H0_req as the only H0: the re-certification certifies
+    /// exactly H0_req.
+    scenario: Scenario<'a>,
+    names: Vec<String>,
+    kp0: Vec<f64>,
+    kv0: Vec<f64>,
+    samples_initial: usize,
+}
+
+/// The parts of the report that a solve decides.
+struct Decided {
+    solution: Solution,
+    gains: Vec<JointGains>,
+    recertification: Option<Recertification>,
+    note: Option<String>,
+    validation: ValidationOutcome,
+    passed: bool,
+    verdict: String,
+    samples_final: usize,
+    resample_rounds: usize,
+}
+
 /// Runs the pipeline on a loaded study (its gains are the reference Kp⁰, Kv⁰).
-pub fn run(mut study: Study, opts: &PipelineOptions) -> Result<OptimizeReport, PipelineError> {
-    let names: Vec<String> = study.chain.joint_names().iter().map(|s| s.to_string()).collect();
-    let kp0 = study.gains.kp_nm_per_rad.clone();
-    let kv0 = study.gains.kv_nm_s_per_rad.clone();
+pub fn run(study: &Study, opts: &PipelineOptions) -> Result<OptimizeReport, PipelineError> {
     let request = Request {
         h0_req_m_per_n: opts.h0_req_m_per_n,
         margin: opts.margin,
@@ -384,16 +407,23 @@ pub fn run(mut study: Study, opts: &PipelineOptions) -> Result<OptimizeReport, P
     validate_request(&study.chain, &request).map_err(PipelineError::Optimize)?;
     let traj = &study.trajectory.trajectory;
     let duration_s = traj.t_end_s() - traj.t_start_s();
-    let pc0 = certify_path(&study.chain, &study.problem(), traj, &study.settings);
+    let study_scenario = study.scenario();
+    let pc0 = certify_path(&study.chain, &study_scenario.problem(), traj, &study.settings);
     let mut times: Vec<f64> = pc0.samples.iter().map(|s| s.t_s).collect();
-    let samples_initial = times.len();
-    let header = (study.name.clone(), study.inputs.combined_sha256(), study.task.name());
-    // The re-certification certifies exactly H0_req.
-    study.compensator.proposed_h0_m_per_n = opts.h0_req_m_per_n;
-    study.compensator.compare_h0_m_per_n.clear();
+    let p = Pipeline {
+        opts,
+        scenario: study_scenario.with_h0(H0Values {
+            proposed_m_per_n: opts.h0_req_m_per_n,
+            compare_m_per_n: Vec::new(),
+        }),
+        names: study.chain.joint_names().iter().map(|s| s.to_string()).collect(),
+        kp0: study.gains.kp_nm_per_rad.clone(),
+        kv0: study.gains.kv_nm_s_per_rad.clone(),
+        samples_initial: times.len(),
+    };
     let mut resample_rounds = 0;
     loop {
-        let qs = configurations(&study, &times);
+        let qs = configurations(study, &times);
         let sol = match optimize(&study.chain, &study.task, &qs, &request) {
             Ok(s) => s,
             Err(OptimizeError::Infeasible { max, .. }) => {
@@ -401,88 +431,16 @@ pub fn run(mut study: Study, opts: &PipelineOptions) -> Result<OptimizeReport, P
             }
             Err(e) => return Err(PipelineError::Optimize(e)),
         };
-        // The solver meets the bounds to its tolerance (~1e-8 relative); the written gains meet
-        // them exactly (diagonal structure; the re-certification below uses these gains).
-        let kp: Vec<f64> = match opts.structure {
-            Structure::Diagonal => (0..names.len())
-                .map(|i| sol.kp_nm_per_rad[i].clamp(opts.kp_min_nm_per_rad[i], opts.kp_max_nm_per_rad[i]))
-                .collect(),
-            Structure::Full => sol.kp_nm_per_rad.clone(),
-        };
-        let kv = match opts.kv {
-            KvPolicy::Rescale => rescale_kv(&kv0, &kp0, &kp),
-            KvPolicy::Keep => kv0.clone(),
-        };
-        let gains: Vec<JointGains> = (0..names.len())
-            .map(|i| JointGains {
-                joint: names[i].clone(),
-                kp0_nm_per_rad: kp0[i],
-                kp_nm_per_rad: kp[i],
-                kp_min_nm_per_rad: opts.kp_min_nm_per_rad[i],
-                kp_max_nm_per_rad: opts.kp_max_nm_per_rad[i],
-                kv0_nm_s_per_rad: kv0[i],
-                kv_nm_s_per_rad: kv[i],
-                fixed: sol.fixed_joints.contains(&i),
-            })
-            .collect();
-        let base = |sol: Solution, gains, recert, note, validation, passed, verdict, samples_final, resample_rounds| {
-            OptimizeReport {
-                schema: SCHEMA,
-                tool_version: env!("CARGO_PKG_VERSION"),
-                study: header.0.clone(),
-                inputs_sha256: header.1.clone(),
-                task_space: header.2,
-                h0_req_m_per_n: opts.h0_req_m_per_n,
-                margin: opts.margin,
-                sigma_required_m_per_n: sol.sigma_required_m_per_n,
-                objective: opts.objective,
-                structure: opts.structure,
-                target: opts.target.clone(),
-                kv_policy: opts.kv,
-                samples_initial,
-                samples_final,
-                resample_rounds,
-                solution: sol,
-                gains,
-                recertification: recert,
-                recertification_note: note,
-                validation,
-                passed,
-                verdict,
-            }
-        };
+        let (kp, kv) = p.written_gains(&sol);
+        let gains = p.joint_gains(&sol, &kp, &kv);
         if opts.structure == Structure::Full {
-            let note = "a coupled (full) Kp cannot be written as per-joint PD gains and the guaranteed certificate \
-                        analyses per-joint gains: the solution is checked at the optimiser's samples only, not \
-                        re-certified over the trajectory nor simulated"
-                .to_string();
-            let verdict = format!(
-                "NOT RE-CERTIFIED: full Kp synthesised (objective {:.6e} {}), checked at {} samples only",
-                sol.objective_value,
-                opts.objective.unit(),
-                times.len()
-            );
-            let skipped = ValidationOutcome::Skipped {
-                reason: "the solution is a coupled Kp".into(),
-            };
-            let k = times.len();
-            return Ok(base(
-                sol,
-                gains,
-                None,
-                Some(note),
-                skipped,
-                false,
-                verdict,
-                k,
-                resample_rounds,
-            ));
+            return Ok(p.report(p.full_structure(sol, gains, times.len(), resample_rounds)));
         }
-        study.gains = Gains {
+        let scenario = p.scenario.clone().with_gains(Gains {
             kp_nm_per_rad: kp,
             kv_nm_s_per_rad: kv,
-        };
-        let (pc, cert) = certify_study(&study);
+        });
+        let (pc, cert) = certify_scenario(&scenario);
         let certified = cert.verdict.proposed_certified;
         let c = sol.sigma_required_m_per_n;
         let violated = pc.samples.iter().any(|s| s.m.sigma_min_s < c * (1.0 - CHECK_TOLERANCE));
@@ -491,107 +449,219 @@ pub fn run(mut study: Study, opts: &PipelineOptions) -> Result<OptimizeReport, P
             resample_rounds += 1;
             continue;
         }
+        let note = (!certified).then(|| p.not_recertified_note(&cert, c, violated, resample_rounds));
+        let validation = p.validation(&scenario, certified)?;
         let lb = cert.sensitivity.inf_sigma_min_s_lower_bound;
-        let recert = Recertification {
-            h0_m_per_n: opts.h0_req_m_per_n,
-            certified,
-            inf_sigma_min_s: cert.sensitivity.inf_sigma_min_s,
-            inf_sigma_min_s_lower_bound: lb,
-            certified_margin_relative: lb / opts.h0_req_m_per_n - 1.0,
-            sup_sigma_max_s_upper_bound: cert.sensitivity.sup_sigma_max_s_upper_bound,
-            samples: cert.refinement.samples,
-            converged: cert.refinement.converged,
-            message: cert.verdict.message.clone(),
-        };
-        let note = (!certified).then(|| {
-            if violated {
-                format!(
-                    "σmin(S) < c = {c:.6e} m/N between the optimiser's samples after {resample_rounds} re-solves with the \
-                     certificate's samples added"
-                )
-            } else {
-                format!(
-                    "every certificate sample has σmin(S) ≥ c = {c:.6e} m/N, but the guaranteed bound {lb:.6e} m/N is within \
-                     the certificate's gap ({:.3} %) of the sampled minimum: the margin {} is too small; use a margin \
-                     above the study's certificate tolerance ({})",
-                    100.0 * cert.sensitivity.gap_relative,
-                    opts.margin,
-                    study.settings.tolerance
-                )
-            }
-        });
-        let validation = if !certified {
-            ValidationOutcome::Skipped {
-                reason: "the gains are not re-certified".into(),
-            }
-        } else if !opts.validate {
-            ValidationOutcome::Skipped {
-                reason: "not requested".into(),
-            }
-        } else if study.environment.is_none() || study.simulation.is_none() {
-            ValidationOutcome::Skipped {
-                reason: "the study has no `environment` and `simulation` sections".into(),
-            }
-        } else {
-            let setup = sim_setup(&study)?;
-            let h0 = opts.h0_req_m_per_n;
-            let (run, base_run) = rayon::join(|| simulate(&setup, h0), || simulate(&setup, 0.0));
-            ValidationOutcome::Run(SimCheck {
-                h0_m_per_n: h0,
-                verdict: run.report.verdict,
-                explanation: run.report.explanation.clone(),
-                mean_steady_normal_force_n: run.report.metrics.mean_steady_normal_force_n,
-                baseline_verdict: base_run.report.verdict,
-                force_reduction: force_reduction(&base_run, &run),
-                warnings: run.warnings.clone(),
-            })
-        };
-        let stable = match &validation {
-            ValidationOutcome::Run(s) => Some(s.verdict == Verdict::Stable),
-            ValidationOutcome::Skipped { .. } => None,
-        };
-        let passed = certified && stable != Some(false);
-        let verdict = match (certified, &validation) {
-            (false, _) => format!(
-                "NOT RE-CERTIFIED: H0 = {} m/N ≥ {lb:.6e} m/N, the guaranteed inf σmin(S) of the synthesised gains",
-                opts.h0_req_m_per_n
-            ),
-            (true, ValidationOutcome::Run(s)) if s.verdict != Verdict::Stable => format!(
-                "RE-CERTIFIED, VALIDATION FAILED: H0 = {} m/N < {lb:.6e} m/N, but the closed-loop simulation at H0 is {:?}",
-                opts.h0_req_m_per_n, s.verdict
-            ),
-            (true, ValidationOutcome::Run(_)) => format!(
-                "OPTIMISED, RE-CERTIFIED AND VALIDATED: H0 = {} m/N < {lb:.6e} m/N (guaranteed inf σmin(S)); the closed-loop \
-                 simulation at H0 is stable",
-                opts.h0_req_m_per_n
-            ),
-            (true, ValidationOutcome::Skipped { reason }) => format!(
-                "OPTIMISED AND RE-CERTIFIED: H0 = {} m/N < {lb:.6e} m/N (guaranteed inf σmin(S)); validation not run: {reason}",
-                opts.h0_req_m_per_n
-            ),
-        };
-        let k = times.len();
-        return Ok(base(
-            sol,
+        let (passed, verdict) = p.verdict(certified, &validation, lb);
+        return Ok(p.report(Decided {
+            solution: sol,
             gains,
-            Some(recert),
+            recertification: Some(p.recertification(&cert)),
             note,
             validation,
             passed,
             verdict,
-            k,
+            samples_final: times.len(),
             resample_rounds,
-        ));
+        }));
+    }
+}
+
+impl Pipeline<'_> {
+    /// The gains as written. The solver meets the bounds to its tolerance (~1e-8 relative);
+    /// the written gains meet them exactly (diagonal structure; the re-certification uses
+    /// these gains). Kv is rescaled or kept.
+    fn written_gains(&self, sol: &Solution) -> (Vec<f64>, Vec<f64>) {
+        let o = self.opts;
+        let kp: Vec<f64> = match o.structure {
+            Structure::Diagonal => (0..self.names.len())
+                .map(|i| sol.kp_nm_per_rad[i].clamp(o.kp_min_nm_per_rad[i], o.kp_max_nm_per_rad[i]))
+                .collect(),
+            Structure::Full => sol.kp_nm_per_rad.clone(),
+        };
+        let kv = match o.kv {
+            KvPolicy::Rescale => rescale_kv(&self.kv0, &self.kp0, &kp),
+            KvPolicy::Keep => self.kv0.clone(),
+        };
+        (kp, kv)
+    }
+
+    /// The per-joint gains table of the report.
+    fn joint_gains(&self, sol: &Solution, kp: &[f64], kv: &[f64]) -> Vec<JointGains> {
+        let o = self.opts;
+        (0..self.names.len())
+            .map(|i| JointGains {
+                joint: self.names[i].clone(),
+                kp0_nm_per_rad: self.kp0[i],
+                kp_nm_per_rad: kp[i],
+                kp_min_nm_per_rad: o.kp_min_nm_per_rad[i],
+                kp_max_nm_per_rad: o.kp_max_nm_per_rad[i],
+                kv0_nm_s_per_rad: self.kv0[i],
+                kv_nm_s_per_rad: kv[i],
+                fixed: sol.fixed_joints.contains(&i),
+            })
+            .collect()
+    }
+
+    /// A full (coupled) Kp: reported, sample-checked by the optimiser, neither re-certified nor
+    /// simulated.
+    fn full_structure(&self, sol: Solution, gains: Vec<JointGains>, samples: usize, resample_rounds: usize) -> Decided {
+        let note = "a coupled (full) Kp cannot be written as per-joint PD gains and the guaranteed certificate \
+                    analyses per-joint gains: the solution is checked at the optimiser's samples only, not \
+                    re-certified over the trajectory nor simulated"
+            .to_string();
+        let verdict = format!(
+            "NOT RE-CERTIFIED: full Kp synthesised (objective {:.6e} {}), checked at {samples} samples only",
+            sol.objective_value,
+            self.opts.objective.unit(),
+        );
+        Decided {
+            solution: sol,
+            gains,
+            recertification: None,
+            note: Some(note),
+            validation: ValidationOutcome::Skipped {
+                reason: "the solution is a coupled Kp".into(),
+            },
+            passed: false,
+            verdict,
+            samples_final: samples,
+            resample_rounds,
+        }
+    }
+
+    /// The re-certification section from the certificate of the synthesised gains.
+    fn recertification(&self, cert: &Certificate) -> Recertification {
+        let h0 = self.opts.h0_req_m_per_n;
+        let lb = cert.sensitivity.inf_sigma_min_s_lower_bound;
+        Recertification {
+            h0_m_per_n: h0,
+            certified: cert.verdict.proposed_certified,
+            inf_sigma_min_s: cert.sensitivity.inf_sigma_min_s,
+            inf_sigma_min_s_lower_bound: lb,
+            certified_margin_relative: lb / h0 - 1.0,
+            sup_sigma_max_s_upper_bound: cert.sensitivity.sup_sigma_max_s_upper_bound,
+            samples: cert.refinement.samples,
+            converged: cert.refinement.converged,
+            message: cert.verdict.message.clone(),
+        }
+    }
+
+    /// Why the synthesised gains are not re-certified, and what to do.
+    fn not_recertified_note(&self, cert: &Certificate, c: f64, violated: bool, resample_rounds: usize) -> String {
+        let lb = cert.sensitivity.inf_sigma_min_s_lower_bound;
+        if violated {
+            format!(
+                "σmin(S) < c = {c:.6e} m/N between the optimiser's samples after {resample_rounds} re-solves with the \
+                 certificate's samples added"
+            )
+        } else {
+            format!(
+                "every certificate sample has σmin(S) ≥ c = {c:.6e} m/N, but the guaranteed bound {lb:.6e} m/N is within \
+                 the certificate's gap ({:.3} %) of the sampled minimum: the margin {} is too small; use a margin \
+                 above the study's certificate tolerance ({})",
+                100.0 * cert.sensitivity.gap_relative,
+                self.opts.margin,
+                self.scenario.settings().tolerance
+            )
+        }
+    }
+
+    /// The closed-loop validation of re-certified gains: H0_req and H0 = 0 (for the force
+    /// reduction), when requested and the study has the simulation sections.
+    fn validation(&self, scenario: &Scenario, certified: bool) -> Result<ValidationOutcome, PipelineError> {
+        let study = scenario.study();
+        let skipped = |reason: &str| ValidationOutcome::Skipped { reason: reason.into() };
+        if !certified {
+            return Ok(skipped("the gains are not re-certified"));
+        }
+        if !self.opts.validate {
+            return Ok(skipped("not requested"));
+        }
+        if study.environment.is_none() || study.simulation.is_none() {
+            return Ok(skipped("the study has no `environment` and `simulation` sections"));
+        }
+        let setup = sim_setup(scenario)?;
+        let h0 = self.opts.h0_req_m_per_n;
+        let (run, base_run) = rayon::join(|| simulate(&setup, h0), || simulate(&setup, 0.0));
+        Ok(ValidationOutcome::Run(SimCheck {
+            h0_m_per_n: h0,
+            verdict: run.report.verdict,
+            explanation: run.report.explanation.clone(),
+            mean_steady_normal_force_n: run.report.metrics.mean_steady_normal_force_n,
+            baseline_verdict: base_run.report.verdict,
+            force_reduction: force_reduction(&base_run, &run),
+            warnings: run.warnings.clone(),
+        }))
+    }
+
+    /// Whether the pipeline passed, and its one-line verdict.
+    fn verdict(&self, certified: bool, validation: &ValidationOutcome, lb: f64) -> (bool, String) {
+        let h0 = self.opts.h0_req_m_per_n;
+        let stable = match validation {
+            ValidationOutcome::Run(s) => Some(s.verdict == Verdict::Stable),
+            ValidationOutcome::Skipped { .. } => None,
+        };
+        let verdict = match (certified, validation) {
+            (false, _) => format!(
+                "NOT RE-CERTIFIED: H0 = {h0} m/N ≥ {lb:.6e} m/N, the guaranteed inf σmin(S) of the synthesised gains"
+            ),
+            (true, ValidationOutcome::Run(s)) if s.verdict != Verdict::Stable => format!(
+                "RE-CERTIFIED, VALIDATION FAILED: H0 = {h0} m/N < {lb:.6e} m/N, but the closed-loop simulation at H0 is {:?}",
+                s.verdict
+            ),
+            (true, ValidationOutcome::Run(_)) => format!(
+                "OPTIMISED, RE-CERTIFIED AND VALIDATED: H0 = {h0} m/N < {lb:.6e} m/N (guaranteed inf σmin(S)); the closed-loop \
+                 simulation at H0 is stable"
+            ),
+            (true, ValidationOutcome::Skipped { reason }) => format!(
+                "OPTIMISED AND RE-CERTIFIED: H0 = {h0} m/N < {lb:.6e} m/N (guaranteed inf σmin(S)); validation not run: {reason}"
+            ),
+        };
+        (certified && stable != Some(false), verdict)
+    }
+
+    /// The report.
+    fn report(&self, d: Decided) -> OptimizeReport {
+        let o = self.opts;
+        let study = self.scenario.study();
+        OptimizeReport {
+            schema: SCHEMA,
+            tool_version: env!("CARGO_PKG_VERSION"),
+            study: study.name.clone(),
+            inputs_sha256: study.inputs.combined_sha256(),
+            task_space: study.task.name(),
+            h0_req_m_per_n: o.h0_req_m_per_n,
+            margin: o.margin,
+            sigma_required_m_per_n: d.solution.sigma_required_m_per_n,
+            objective: o.objective,
+            structure: o.structure,
+            target: o.target.clone(),
+            kv_policy: o.kv,
+            samples_initial: self.samples_initial,
+            samples_final: d.samples_final,
+            resample_rounds: d.resample_rounds,
+            solution: d.solution,
+            gains: d.gains,
+            recertification: d.recertification,
+            recertification_note: d.note,
+            validation: d.validation,
+            passed: d.passed,
+            verdict: d.verdict,
+        }
     }
 }
 
 /// The infeasible outcome: the solver's largest σmin over the samples and the guaranteed one of
 /// the most compliant admissible gains.
-fn infeasible(mut study: Study, opts: &PipelineOptions, max: MaxCertifiable, samples: usize) -> PipelineError {
-    study.gains.kp_nm_per_rad = opts.kp_min_nm_per_rad.clone();
+fn infeasible(study: &Study, opts: &PipelineOptions, max: MaxCertifiable, samples: usize) -> PipelineError {
+    let most_compliant = study.scenario().with_gains(Gains {
+        kp_nm_per_rad: opts.kp_min_nm_per_rad.clone(),
+        kv_nm_s_per_rad: study.gains.kv_nm_s_per_rad.clone(),
+    });
     let pc = certify_path(
         &study.chain,
-        &study.problem(),
+        &most_compliant.problem(),
         &study.trajectory.trajectory,
         &study.settings,
     );

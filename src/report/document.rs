@@ -13,14 +13,12 @@ use super::plots::{
     Trace, WallLine, colour,
 };
 use super::workspace::{MapKind, WorkspaceMap, workspace_map};
-use crate::analysis::certificate::Certificate;
+use crate::validation::certificate::Certificate;
 use crate::analysis::certify::{PathCertificate, Sample};
-use crate::analysis::metrics::evaluate;
-use crate::kinematics::Jacobian;
+use crate::analysis::metrics::metrics_at;
 use crate::sim::monodromy::StabilityBoundary;
 use crate::sim::{Environment, SimRun, Verdict, force_reduction};
-use crate::spec::Study;
-use rayon::prelude::*;
+use crate::study::Scenario;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -31,8 +29,9 @@ pub const MAP_CELLS: usize = 220;
 /// Everything the report shows. The lead fills it; `validation` and `paper` are optional.
 #[derive(Debug, Clone, Copy)]
 pub struct ReportInput<'a> {
-    /// The study (robot, gains, task, trajectory, compensator, input hashes).
-    pub study: &'a Study,
+    /// The scenario certified (the study's robot, task, trajectory and compensator, the gains
+    /// and H0 values judged, the input hashes).
+    pub scenario: &'a Scenario<'a>,
     /// The certificate of the study's main trajectory (written as `certificate.json`).
     pub certificate: &'a Certificate,
     /// The path certificate it was built from (samples and segment bounds).
@@ -162,7 +161,7 @@ pub enum ReportError {
     Json(#[from] serde_json::Error),
     /// Bad input: the study cannot be simulated as written (the message names file and field).
     #[error(transparent)]
-    Input(#[from] crate::spec::InputError),
+    Input(#[from] crate::input::InputError),
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -431,23 +430,18 @@ fn run_at(v: Option<&ValidationData>, h0: f64) -> Option<&SimRun> {
 }
 
 /// σ(S) at the simulated configurations of a run (parallel, order kept).
-pub fn actual_path_samples(study: &Study, run: &SimRun) -> Vec<Sample> {
-    let chain = &study.chain;
-    let prob = study.problem();
-    let n = run.series.dof;
-    if n != chain.dof() {
+pub fn actual_path_samples(scenario: &Scenario, run: &SimRun) -> Vec<Sample> {
+    let chain = scenario.chain();
+    if run.series.dof != chain.dof() {
         return Vec::new();
     }
-    crate::with_task_dim!(prob.task, M => {
-        let proj = prob.projector::<M>();
-        (0..run.series.len())
-            .into_par_iter()
-            .map_init(Jacobian::default, |jac, k| Sample {
-                t_s: run.series.t_s[k],
-                m: evaluate::<M>(chain, &prob, &proj, run.series.q_at(k), jac),
-            })
-            .collect()
+    metrics_at(chain, &scenario.problem(), run.series.len(), |k, q| {
+        q.copy_from_slice(run.series.q_at(k))
     })
+    .into_iter()
+    .zip(&run.series.t_s)
+    .map(|(m, &t_s)| Sample { t_s, m })
+    .collect()
 }
 
 /// The study's contact environment: from the runs, else from the study's `environment` section.
@@ -456,12 +450,12 @@ fn environment(input: &ReportInput) -> Option<Environment> {
         .validation
         .and_then(|v| v.runs.first())
         .map(|r| r.environment)
-        .or(input.study.environment)
+        .or(input.scenario.study().environment)
 }
 
 /// Plot axes for tip paths: (horizontal, vertical) world axes.
 fn path_axes(input: &ReportInput, env: Option<&Environment>) -> (usize, usize) {
-    if input.study.task == crate::kinematics::TaskSpace::PlanarXy {
+    if input.scenario.task() == crate::kinematics::TaskSpace::PlanarXy {
         // Horizontal: the axis along which the path extends most.
         let ext = extents(input.path);
         return if ext[1] > ext[0] { (1, 0) } else { (0, 1) };
@@ -539,7 +533,8 @@ fn fig_err(figure: usize) -> impl Fn(String) -> ReportError {
 
 /// Builds the document (figures rendered; `tmp_dir` receives temporary PNG files).
 pub fn build_document(input: &ReportInput, tmp_dir: &Path) -> Result<Document, ReportError> {
-    let study = input.study;
+    let scenario = input.scenario;
+    let study = scenario.study();
     let cert = input.certificate;
     if cert.study != study.name {
         return Err(ReportError::Inputs(format!(
@@ -783,7 +778,7 @@ pub fn build_document(input: &ReportInput, tmp_dir: &Path) -> Result<Document, R
         .chain
         .joints
         .iter()
-        .zip(study.gains.kp_nm_per_rad.iter().zip(&study.gains.kv_nm_s_per_rad))
+        .zip(scenario.gains().kp_nm_per_rad.iter().zip(&scenario.gains().kv_nm_s_per_rad))
         .map(|(j, (kp, kv))| format!("{}: Kp = {kp}, Kv = {kv}", j.name))
         .collect();
     tr.push(t(format!(
@@ -864,7 +859,7 @@ pub fn build_document(input: &ReportInput, tmp_dir: &Path) -> Result<Document, R
         )),
         (None, Some(r)) => Some((
             format!("H0 = {} m/N", h0_text(r.h0_m_per_n)),
-            actual_path_samples(study, r),
+            actual_path_samples(scenario, r),
         )),
         (None, None) => None,
     };
@@ -1023,7 +1018,7 @@ pub fn build_document(input: &ReportInput, tmp_dir: &Path) -> Result<Document, R
     blocks.push(Block::Figure(figures.len() - 1));
 
     // Figure 5.
-    let map = workspace_map(study, input.path, MAP_CELLS);
+    let map = workspace_map(scenario, input.path, MAP_CELLS);
     let map_wall = match (&map.kind, env.as_ref()) {
         (MapKind::PlanarDisc { .. }, Some(e)) => wall_line(e, 0, 1, input.path),
         _ => None,

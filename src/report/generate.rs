@@ -9,12 +9,12 @@
 //! the time or the machine, so regenerating a committed report gives the same bytes.
 
 use super::document::{PaperComparison, ReportError, ReportFiles, ReportInput, SpectralPoint, ValidationData};
-use crate::analysis::certificate::{Certificate, certify_study};
+use crate::validation::certificate::{Certificate, certify_scenario};
 use crate::analysis::certify::PathCertificate;
-use crate::analysis::validation::{sim_setup, validate};
+use crate::validation::closed_loop::{sim_setup, validate};
 use crate::sim::monodromy::{MonodromyOptions, monodromy};
 use crate::sim::{SimRun, SimSetup, simulate};
-use crate::spec::Study;
+use crate::study::Scenario;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::path::Path;
@@ -75,12 +75,12 @@ fn bar(progress: bool, steps: u64) -> ProgressBar {
 }
 
 /// Certifies a study and writes its report into `out_dir`.
-pub fn generate_report(study: &Study, opts: &ReportOptions, out_dir: &Path) -> Result<GeneratedReport, ReportError> {
+pub fn generate_report(scenario: &Scenario, opts: &ReportOptions, out_dir: &Path) -> Result<GeneratedReport, ReportError> {
     let pb = bar(opts.progress, 1);
     pb.set_message("certifying the trajectory");
-    let (pc, cert) = certify_study(study);
+    let (pc, cert) = certify_scenario(scenario);
     pb.finish_and_clear();
-    report_certificate(study, &pc, cert, None, opts, out_dir)
+    report_certificate(scenario, &pc, cert, None, opts, out_dir)
 }
 
 /// H0 values at which the spectral radius is sampled: an even grid over [0, x_hi], the
@@ -178,7 +178,7 @@ fn settings_note(run: &SimRun) -> String {
 /// time series of figures 1–3); without them they are simulated again (deterministic, so the
 /// same runs).
 pub fn report_certificate(
-    study: &Study,
+    scenario: &Scenario,
     pc: &PathCertificate,
     mut cert: Certificate,
     runs: Option<Vec<SimRun>>,
@@ -191,7 +191,10 @@ pub fn report_certificate(
             skipped = Some("validation was turned off for this report (--no-validate)".to_string());
             false
         }
-        ValidationMode::IfConfigured => match (study.environment.is_some(), study.simulation.is_some()) {
+        ValidationMode::IfConfigured => match (
+            scenario.study().environment.is_some(),
+            scenario.study().simulation.is_some(),
+        ) {
             (false, false) => {
                 skipped = Some(
                     "the study has no `environment` and `simulation` sections, so there is no contact model to simulate"
@@ -204,7 +207,7 @@ pub fn report_certificate(
     };
     let mut data = None;
     if want {
-        let setup = sim_setup(study)?;
+        let setup = sim_setup(scenario)?;
         let pb = bar(opts.progress, 2 + 20);
         pb.set_message("closed-loop simulations and the stability boundary");
         let runs = match (&cert.validation, runs) {
@@ -214,7 +217,7 @@ pub fn report_certificate(
                 hs.par_iter().map(|&h| simulate(&setup, h)).collect()
             }
             (None, _) => {
-                let (v, runs) = validate(study, &cert)?;
+                let (v, runs) = validate(scenario, &cert)?;
                 cert.validation = Some(v);
                 runs
             }
@@ -252,7 +255,7 @@ pub fn report_certificate(
     let pb = bar(opts.progress, 1);
     pb.set_message("drawing the figures and writing the report");
     let input = ReportInput {
-        study,
+        scenario,
         certificate: &cert,
         path: pc,
         validation: data.as_ref(),

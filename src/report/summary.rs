@@ -1,10 +1,11 @@
 //! The readable summary `certify` prints.
 
-use crate::analysis::certificate::Certificate;
-use crate::analysis::validation::H0Sweep;
+use crate::validation::certificate::Certificate;
+use crate::validation::closed_loop::H0Sweep;
 use crate::sim::Verdict;
 use crate::sim::monodromy::{Bracket, StabilityBoundary};
-use crate::spec::study::{Reference, ReferenceOutcome};
+use crate::study::{Reference, ReferenceOutcome};
+use crate::validation::RunRole;
 use std::fmt::Write;
 
 /// Formats a certificate for a terminal.
@@ -205,7 +206,7 @@ pub fn sweep_table(sweep: &H0Sweep, reference: Option<&Reference>, markdown: boo
     let rows: Vec<[String; 7]> = sweep
         .runs
         .iter()
-        .filter(|r| r.role != "baseline")
+        .filter(|r| r.role != RunRole::Baseline)
         .map(|r| {
             let rf = reference.and_then(|x| x.run_for(r.h0_m_per_n));
             [

@@ -17,7 +17,7 @@ use crate::analysis::metrics::{SensitivityProblem, evaluate};
 use crate::kinematics::ik::{Elbow, Planar2R};
 use crate::kinematics::{Jacobian, jacobian};
 use crate::model::{Chain, JointKind};
-use crate::spec::Study;
+use crate::study::Scenario;
 use rayon::prelude::*;
 use std::f64::consts::PI;
 
@@ -146,10 +146,11 @@ fn fill_grid(
 
 /// The workspace map of a study (`cells` along each axis, at least 8). Planar 2R arms get the
 /// disc, all others a joint slice through the argmin of σmin(S) on the path.
-pub fn workspace_map(study: &Study, pc: &PathCertificate, cells: usize) -> WorkspaceMap {
+pub fn workspace_map(scenario: &Scenario, pc: &PathCertificate, cells: usize) -> WorkspaceMap {
+    let study = scenario.study();
     let cells = cells.max(8);
     let chain = &study.chain;
-    let prob = study.problem();
+    let prob = scenario.problem();
     let traj = &study.trajectory.trajectory;
     let dof = chain.dof();
     let mut q = vec![0.0; dof];
@@ -236,7 +237,7 @@ pub fn workspace_map(study: &Study, pc: &PathCertificate, cells: usize) -> Works
 
 /// The joint-space slice map (see the module documentation).
 fn joint_slice(
-    study: &Study,
+    study: &crate::study::Study,
     pc: &PathCertificate,
     prob: &SensitivityProblem,
     path_q: &[Vec<f64>],

@@ -11,7 +11,6 @@
 //! - [`verdict`]: the automatic stable/unstable classifier and its metrics;
 //! - [`monodromy`]: the Jacobian of the one-period sampled map at a frozen steady-sliding state,
 //!   its spectral radius, and the stability boundary in H0;
-//! - [`spec`]: the study-file DTOs (`environment`, `simulation`) and their validation.
 //!
 //! Entry points: [`simulate`] (one run) and [`sweep`] (H0 × k_e grid in parallel).
 //!
@@ -106,7 +105,6 @@ pub mod environment;
 pub mod integrate;
 pub mod lanes;
 pub mod monodromy;
-pub mod spec;
 pub mod verdict;
 
 use controller::{Controller, Held, MAX_TASK};
@@ -149,7 +147,7 @@ pub enum JacobianAt {
 }
 
 /// Validated simulation options. Defaults of the optional ones are the paper as written
-/// (issue item 7); see [`spec::SimulationDto`] for the file form.
+/// (see [`crate::settings`]); [`crate::study::simulation::SimulationDto`] is the file form.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct SimOptions {
     /// Controller sample period T (s).
@@ -231,7 +229,7 @@ impl SimOptions {
             include_kv_dtheta_dot: true,
             include_jdot_term: true,
             jacobian_at: JacobianAt::Measured,
-            sensor_lowpass_hz: Some(spec::PAPER_SENSOR_LOWPASS_HZ),
+            sensor_lowpass_hz: Some(crate::settings::PAPER_SENSOR_LOWPASS_HZ),
             torque_delay_s: 0.0,
             kv_continuous_fraction: 0.0,
             model_mismatch_m: 1.0,

@@ -5,7 +5,7 @@
 
 use super::{JointTrajectory, TrajectoryError};
 use crate::model::Chain;
-use crate::spec::input::{InputError, InputLog, parse_json};
+use crate::input::{InputError, InputLog, parse_json};
 use serde::Deserialize;
 use serde::de::{DeserializeOwned, IgnoredAny};
 use std::path::Path;

@@ -17,6 +17,7 @@
 
 mod cartesian;
 mod files;
+mod path;
 mod poly;
 
 pub use crate::kinematics::ik::Elbow;
@@ -28,4 +29,5 @@ pub use files::{
     RosDurationDto, RosPointDto, RosTrajectoryDto, from_ros, load_file, parse_csv, parse_ros_json, parse_ros_yaml,
     parse_yaml,
 };
+pub use path::CommandedPath;
 pub use poly::{JointTrajectory, TrajectoryError};

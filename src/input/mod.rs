@@ -1,6 +1,9 @@
 //! The input boundary: every problem with a user's file becomes one [`InputError`] naming the
 //! file, the field (as a dotted path), and the line/column where the format has them.
 
+pub mod checks;
+
+pub use checks::{FieldError, is_h0};
 use serde::de::DeserializeOwned;
 use sha2::{Digest, Sha256};
 use std::fmt;
@@ -90,41 +93,22 @@ fn strip_position(msg: &str) -> String {
 
 /// Requires a finite number, naming the field otherwise.
 pub fn finite(file: &Path, field: &str, v: f64) -> Result<f64, InputError> {
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(InputError::new(
-            file,
-            Some(field),
-            format!("expected a finite number, got {v}"),
-        ))
-    }
+    checks::finite(field, v).map_err(|e| e.in_file(file))
 }
 
 /// Requires a finite, strictly positive number.
 pub fn positive(file: &Path, field: &str, v: f64) -> Result<f64, InputError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(InputError::new(
-            file,
-            Some(field),
-            format!("expected a finite number > 0, got {v}"),
-        ))
-    }
+    checks::positive(field, v).map_err(|e| e.in_file(file))
 }
 
 /// Requires a finite number ≥ 0.
 pub fn non_negative(file: &Path, field: &str, v: f64) -> Result<f64, InputError> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(v)
-    } else {
-        Err(InputError::new(
-            file,
-            Some(field),
-            format!("expected a finite number ≥ 0, got {v}"),
-        ))
-    }
+    checks::non_negative(field, v).map_err(|e| e.in_file(file))
+}
+
+/// Requires a compensator gain H0: a finite number ≥ 0 (m/N).
+pub fn h0_m_per_n(file: &Path, field: &str, v: f64) -> Result<f64, InputError> {
+    checks::h0_m_per_n(field, v).map_err(|e| e.in_file(file))
 }
 
 /// SHA-256 of bytes, lower-case hex.

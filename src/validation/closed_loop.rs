@@ -7,12 +7,13 @@
 //! condition derived in continuous time failing for the sampled implementation. It is reported
 //! (and makes `certify --validate` exit 1), never hidden.
 
+use super::RunRole;
 use super::certificate::Certificate;
-use super::metrics::{SensitivityProblem, evaluate};
-use crate::kinematics::Jacobian;
+use crate::analysis::metrics::metrics_at;
 use crate::sim::monodromy::{BoundaryOptions, StabilityBoundary, stability_boundary};
 use crate::sim::{Commanded, Compensator, Metrics, SimRun, SimSetup, Verdict, force_reduction, simulate};
-use crate::spec::{InputError, Study};
+use crate::input::InputError;
+use crate::study::Scenario;
 use crate::trajectory::JointTrajectory;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -32,9 +33,10 @@ impl Commanded for JointTrajectory {
     }
 }
 
-/// The simulation set-up of a study's main trajectory; bad input if the study lacks the
+/// The simulation set-up of a scenario's main trajectory; bad input if the study lacks the
 /// `environment` or `simulation` section.
-pub fn sim_setup(study: &Study) -> Result<SimSetup<'_>, InputError> {
+pub fn sim_setup<'a>(scenario: &'a Scenario) -> Result<SimSetup<'a>, InputError> {
+    let study = scenario.study();
     let env = study.environment.ok_or_else(|| {
         InputError::new(
             &study.path,
@@ -49,11 +51,11 @@ pub fn sim_setup(study: &Study) -> Result<SimSetup<'_>, InputError> {
             "missing: simulation and --validate need the controller/integrator settings",
         )
     })?;
-    let comp = Compensator::new(study.compensator.tau_h_s, study.compensator.directions.clone())
+    let comp = Compensator::new(study.compensator.tau_h_s, study.compensator.directions_task.clone())
         .map_err(|e| InputError::new(&study.path, Some(&format!("compensator.{}", e.field)), e.message))?;
     SimSetup::new(
         &study.chain,
-        &study.gains,
+        scenario.gains(),
         study.task,
         &study.trajectory.trajectory,
         env,
@@ -80,8 +82,8 @@ pub struct ActualPath {
 pub struct RunSummary {
     /// H0 (m/N).
     pub h0_m_per_n: f64,
-    /// `proposed`, `compare`, `max_certified` or `baseline` (H0 = 0 added for force reductions).
-    pub role: &'static str,
+    /// Why this H0 was simulated.
+    pub role: RunRole,
     /// Whether eq. (19) certifies this H0.
     pub certified: bool,
     /// `stable`, `unstable` or `inconclusive`.
@@ -115,27 +117,23 @@ pub struct Validation {
 }
 
 /// σ(S) at each sample of a simulated run.
-pub fn actual_path(study: &Study, run: &SimRun) -> ActualPath {
-    let prob: SensitivityProblem = study.problem();
-    let n = study.chain.dof();
-    let mut jac = Jacobian::default();
+pub fn actual_path(scenario: &Scenario, run: &SimRun) -> ActualPath {
+    let n = scenario.chain().dof();
+    let metrics = metrics_at(scenario.chain(), &scenario.problem(), run.series.len(), |k, q| {
+        q.copy_from_slice(&run.series.q[k * n..(k + 1) * n])
+    });
     let mut out = ActualPath {
         inf_sigma_min_s: f64::INFINITY,
         at_t_s: 0.0,
         sup_sigma_max_s: 0.0,
     };
-    crate::with_task_dim!(prob.task, M => {
-        let proj = prob.projector::<M>();
-        for (k, &t) in run.series.t_s.iter().enumerate() {
-            let q = &run.series.q[k * n..(k + 1) * n];
-            let m = evaluate::<M>(&study.chain, &prob, &proj, q, &mut jac);
-            if m.sigma_min_s < out.inf_sigma_min_s {
-                out.inf_sigma_min_s = m.sigma_min_s;
-                out.at_t_s = t;
-            }
-            out.sup_sigma_max_s = out.sup_sigma_max_s.max(m.sigma_max_s);
+    for (m, &t) in metrics.iter().zip(&run.series.t_s) {
+        if m.sigma_min_s < out.inf_sigma_min_s {
+            out.inf_sigma_min_s = m.sigma_min_s;
+            out.at_t_s = t;
         }
-    });
+        out.sup_sigma_max_s = out.sup_sigma_max_s.max(m.sigma_max_s);
+    }
     out
 }
 
@@ -143,9 +141,9 @@ pub fn actual_path(study: &Study, run: &SimRun) -> ActualPath {
 /// count); `certified_below` is the largest certified H0 (a run is certified if H0 is below it).
 /// Force reductions are against the job with H0 = 0, so callers add one if they want them.
 fn run_jobs(
-    study: &Study,
+    scenario: &Scenario,
     setup: &SimSetup,
-    jobs: &[(f64, &'static str)],
+    jobs: &[(f64, RunRole)],
     certified_below: f64,
 ) -> (Vec<RunSummary>, Vec<SimRun>) {
     let runs: Vec<SimRun> = jobs.par_iter().map(|&(h, _)| simulate(setup, h)).collect();
@@ -161,7 +159,7 @@ fn run_jobs(
             explanation: r.report.explanation.clone(),
             metrics: r.report.metrics,
             force_reduction: base.and_then(|b| force_reduction(b, r)),
-            actual_path: actual_path(study, r),
+            actual_path: actual_path(scenario, r),
             warnings: r.warnings.clone(),
         })
         .collect();
@@ -184,18 +182,18 @@ pub struct H0Sweep {
 /// Simulates `h0s_m_per_n` (each ≥ 0, finite) in parallel with an H0 = 0 baseline for the force
 /// reductions, and the stability boundary if `with_boundary`.
 pub fn sweep_h0(
-    study: &Study,
+    scenario: &Scenario,
     cert: &Certificate,
     h0s_m_per_n: &[f64],
     with_boundary: bool,
 ) -> Result<(H0Sweep, Vec<SimRun>), InputError> {
-    let setup = sim_setup(study)?;
+    let setup = sim_setup(scenario)?;
     let lb = cert.h0.max_certified;
-    let mut jobs: Vec<(f64, &'static str)> = h0s_m_per_n.iter().map(|&h| (h, "requested")).collect();
+    let mut jobs: Vec<(f64, RunRole)> = h0s_m_per_n.iter().map(|&h| (h, RunRole::Requested)).collect();
     if !jobs.iter().any(|(h, _)| *h == 0.0) {
-        jobs.push((0.0, "baseline"));
+        jobs.push((0.0, RunRole::Baseline));
     }
-    let (summaries, runs) = run_jobs(study, &setup, &jobs, lb);
+    let (summaries, runs) = run_jobs(scenario, &setup, &jobs, lb);
     let (boundary, boundary_error) = if with_boundary {
         let upper = h0s_m_per_n.iter().copied().fold(lb, f64::max).max(1e-6);
         match stability_boundary(&setup, lb, &BoundaryOptions::with_upper(upper)) {
@@ -217,18 +215,18 @@ pub fn sweep_h0(
 }
 
 /// Runs the validation of a certificate; returns the section and the runs (for reports).
-pub fn validate(study: &Study, cert: &Certificate) -> Result<(Validation, Vec<SimRun>), InputError> {
-    let setup = sim_setup(study)?;
+pub fn validate(scenario: &Scenario, cert: &Certificate) -> Result<(Validation, Vec<SimRun>), InputError> {
+    let setup = sim_setup(scenario)?;
     let lb = cert.h0.max_certified;
-    let mut jobs: Vec<(f64, &'static str)> = cert.h0.requested.iter().map(|r| (r.h0_m_per_n, r.role)).collect();
+    let mut jobs: Vec<(f64, RunRole)> = cert.h0.requested.iter().map(|r| (r.h0_m_per_n, r.role)).collect();
     if lb > 0.0 {
         // The supremum itself is not certified (strict inequality); run just below it.
-        jobs.push((lb * (1.0 - 1e-6), "max_certified"));
+        jobs.push((lb * (1.0 - 1e-6), RunRole::MaxCertified));
     }
     if !jobs.iter().any(|(h, _)| *h == 0.0) {
-        jobs.push((0.0, "baseline"));
+        jobs.push((0.0, RunRole::Baseline));
     }
-    let (summaries, runs) = run_jobs(study, &setup, &jobs, lb);
+    let (summaries, runs) = run_jobs(scenario, &setup, &jobs, lb);
     let counterexamples: Vec<f64> = summaries
         .iter()
         .filter(|s| s.certified && s.verdict == Verdict::Unstable)

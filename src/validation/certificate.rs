@@ -2,9 +2,10 @@
 //! for a study, with every number in SI units (m/N for S and H0, N/m for V, rad for joint
 //! distances) and the SHA-256 of every input.
 
-use super::certify::{PathCertificate, certify_path};
-use crate::spec::Study;
-use crate::spec::input::InputFile;
+use super::RunRole;
+use crate::analysis::certify::{PathCertificate, certify_path};
+use crate::input::InputFile;
+use crate::study::Scenario;
 use crate::trajectory::BuiltTrajectory;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -44,10 +45,10 @@ pub struct Certificate {
     /// The refinement.
     pub refinement: Refinement,
     /// One-line verdict for the proposed H0.
-    pub verdict: Verdict,
+    pub verdict: CertificateVerdict,
     /// Closed-loop validation (`certify --validate`).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub validation: Option<super::validation::Validation>,
+    pub validation: Option<super::closed_loop::Validation>,
 }
 
 /// Robot summary.
@@ -131,8 +132,8 @@ pub struct Structured {
 pub struct RequestedH0 {
     /// H0 (m/N).
     pub h0_m_per_n: f64,
-    /// `proposed` or `compare`.
-    pub role: &'static str,
+    /// [`RunRole::Proposed`] or [`RunRole::Compare`].
+    pub role: RunRole,
     /// Certified by eq. (19): H0 < certified inf σmin(S).
     pub certified: bool,
     /// Certified lower bound of inf σmin(S) minus H0 (m/N).
@@ -198,7 +199,7 @@ pub struct Refinement {
 
 /// Verdict on the proposed H0.
 #[derive(Debug, Clone, Serialize)]
-pub struct Verdict {
+pub struct CertificateVerdict {
     /// Whether the proposed H0 is certified by eq. (19).
     pub proposed_certified: bool,
     /// Explanation.
@@ -209,9 +210,10 @@ fn fin(x: f64) -> Option<f64> {
     x.is_finite().then_some(x)
 }
 
-/// Builds the certificate of a study's trajectory `traj` from its path certificate.
-pub fn build(study: &Study, traj: &BuiltTrajectory, pc: &PathCertificate) -> Certificate {
-    let chain = &study.chain;
+/// Builds the certificate of a scenario's trajectory `traj` from its path certificate.
+pub fn build(scenario: &Scenario, traj: &BuiltTrajectory, pc: &PathCertificate) -> Certificate {
+    let chain = scenario.chain();
+    let study = scenario.study();
     let names: Vec<String> = chain.joints.iter().map(|j| j.name.clone()).collect();
     let point = |idx: usize| -> PathPoint {
         let s = &pc.samples[idx];
@@ -231,9 +233,9 @@ pub fn build(study: &Study, traj: &BuiltTrajectory, pc: &PathCertificate) -> Cer
     let max_struct = if gub.is_finite() && gub > 0.0 { 1.0 / gub } else { 0.0 };
     let l_inf = pc.lipschitz.s_inf_norm();
     let mut requested = Vec::new();
-    let comp = &study.compensator;
-    for (h, role) in std::iter::once((comp.proposed_h0_m_per_n, "proposed"))
-        .chain(comp.compare_h0_m_per_n.iter().map(|&h| (h, "compare")))
+    let h0 = scenario.h0();
+    for (h, role) in std::iter::once((h0.proposed_m_per_n, RunRole::Proposed))
+        .chain(h0.compare_m_per_n.iter().map(|&h| (h, RunRole::Compare)))
     {
         let certified = h < lb;
         requested.push(RequestedH0 {
@@ -255,7 +257,7 @@ pub fn build(study: &Study, traj: &BuiltTrajectory, pc: &PathCertificate) -> Cer
     let lbj = pc.lower_bound_sigma_min_j();
     let j_inf = pc.lipschitz.j_inf_norm();
     let margin_rad = if j_inf > 0.0 { lbj / j_inf } else { f64::INFINITY };
-    let proposed = comp.proposed_h0_m_per_n;
+    let proposed = h0.proposed_m_per_n;
     let proposed_certified = proposed < lb;
     let message = if lb <= 0.0 {
         format!(
@@ -273,8 +275,8 @@ pub fn build(study: &Study, traj: &BuiltTrajectory, pc: &PathCertificate) -> Cer
     Certificate {
         schema: SCHEMA,
         tool_version: env!("CARGO_PKG_VERSION"),
-        inputs_sha256: study.inputs.combined_sha256(),
-        inputs: study.inputs.files.clone(),
+        inputs_sha256: scenario.inputs().combined_sha256(),
+        inputs: scenario.inputs().files.clone(),
         study: study.name.clone(),
         robot: RobotInfo {
             name: chain.name.clone(),
@@ -282,7 +284,7 @@ pub fn build(study: &Study, traj: &BuiltTrajectory, pc: &PathCertificate) -> Cer
             base_link: chain.base_link.clone(),
             tip_link: chain.tip_link.clone(),
         },
-        task_space: study.task.name(),
+        task_space: scenario.task().name(),
         trajectory: TrajectoryInfo {
             scheme: tr.scheme().to_owned(),
             t_start_s: tr.t_start_s(),
@@ -303,7 +305,7 @@ pub fn build(study: &Study, traj: &BuiltTrajectory, pc: &PathCertificate) -> Cer
             sup_sigma_max_v_upper_bound: (lb > 0.0).then(|| 1.0 / lb),
         },
         structured: Structured {
-            directions: comp.directions.clone(),
+            directions: scenario.compensator().directions_task.clone(),
             sup_gain_n_per_m: if gmax.is_finite() { gmax } else { f64::MAX },
             sup_gain_n_per_m_upper_bound: fin(gub),
         },
@@ -326,7 +328,7 @@ pub fn build(study: &Study, traj: &BuiltTrajectory, pc: &PathCertificate) -> Cer
         refinement: Refinement {
             samples: pc.samples.len(),
             rounds: pc.rounds,
-            tolerance: study.settings.tolerance,
+            tolerance: scenario.settings().tolerance,
             converged: pc.converged,
             lipschitz_sigma_s: names
                 .iter()
@@ -334,7 +336,7 @@ pub fn build(study: &Study, traj: &BuiltTrajectory, pc: &PathCertificate) -> Cer
                 .zip(pc.lipschitz.s[..chain.dof()].iter().copied())
                 .collect(),
         },
-        verdict: Verdict {
+        verdict: CertificateVerdict {
             proposed_certified,
             message,
         },
@@ -342,14 +344,15 @@ pub fn build(study: &Study, traj: &BuiltTrajectory, pc: &PathCertificate) -> Cer
     }
 }
 
-/// Certifies a study: refinement over its main trajectory, then the certificate document.
-pub fn certify_study(study: &Study) -> (PathCertificate, Certificate) {
-    certify_trajectory(study, &study.trajectory)
+/// Certifies a scenario: refinement over its study's main trajectory, then the certificate
+/// document.
+pub fn certify_scenario(scenario: &Scenario) -> (PathCertificate, Certificate) {
+    certify_trajectory(scenario, &scenario.study().trajectory)
 }
 
-/// Certifies one of a study's trajectories with the study's robot, gains and compensator.
-pub fn certify_trajectory(study: &Study, traj: &BuiltTrajectory) -> (PathCertificate, Certificate) {
-    let pc = certify_path(&study.chain, &study.problem(), &traj.trajectory, &study.settings);
-    let cert = build(study, traj, &pc);
+/// Certifies one of a study's trajectories with the scenario's robot, gains and compensator.
+pub fn certify_trajectory(scenario: &Scenario, traj: &BuiltTrajectory) -> (PathCertificate, Certificate) {
+    let pc = certify_path(scenario.chain(), &scenario.problem(), &traj.trajectory, scenario.settings());
+    let cert = build(scenario, traj, &pc);
     (pc, cert)
 }

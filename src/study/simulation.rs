@@ -1,7 +1,6 @@
-//! Study-file forms of the simulation inputs: the `environment` and `simulation` objects (and a
-//! `compensator` helper), with `deny_unknown_fields` and validation into [`Environment`],
-//! [`SimOptions`] and [`Compensator`]. Errors are [`InputError`]s naming the dotted field, e.g.
-//! `environment.stiffness_n_per_m`.
+//! Study-file forms of the simulation inputs: the `environment` and `simulation` objects, with
+//! `deny_unknown_fields` and validation into [`Environment`] and [`SimOptions`]. Errors are
+//! [`InputError`]s naming the dotted field, e.g. `environment.stiffness_n_per_m`.
 //!
 //! ```json
 //! "environment": {
@@ -12,23 +11,18 @@
 //! ```
 //!
 //! Physical inputs without a universal value (wall geometry, stiffness, μ, T, h, gravity) are
-//! required. The modelling options default to the paper as written (issue item 7): wall damping
-//! 0 (pure spring), friction velocity scale 1e-3 m/s, a point contact, the Kv Δθ̇ term and the J̇
-//! part included, J⁺ at the measured θ, a 70 Hz sensor low-pass, no computation delay, all of Kv
-//! sampled, no model mismatch. Every effective value is echoed in each run's summary
-//! ([`super::SimRun::options`], [`super::SimRun::environment`]), so none is silent.
+//! required. The modelling options default to the paper as written ([`crate::settings`]): wall
+//! damping 0 (pure spring), a point contact, and the defaults listed there. Every effective
+//! value is echoed in each run's summary ([`crate::sim::SimRun::options`],
+//! [`crate::sim::SimRun::environment`]), so none is silent.
 
-use super::verdict::VerdictOptions;
-use super::{Compensator, Environment, JacobianAt, OptionError, SimOptions};
-use crate::spec::input::InputError;
+use crate::sim::verdict::VerdictOptions;
+use crate::sim::{Environment, JacobianAt, OptionError, SimOptions};
+use crate::input::InputError;
+use crate::settings::{PAPER_FRICTION_VELOCITY_SCALE_M_PER_S, PAPER_SENSOR_LOWPASS_HZ};
 use nalgebra::Vector3;
 use serde::Deserialize;
 use std::path::Path;
-
-/// The paper's force-sensor low-pass cut-off (Hz).
-pub const PAPER_SENSOR_LOWPASS_HZ: f64 = 70.0;
-/// The paper's friction regularisation velocity scale (m/s).
-pub const PAPER_FRICTION_VELOCITY_SCALE_M_PER_S: f64 = 1e-3;
 
 /// The wall plane.
 #[derive(Debug, Clone, Deserialize)]
@@ -59,7 +53,8 @@ pub struct EnvironmentDto {
     pub damping_n_s_per_m: f64,
     /// Coulomb friction coefficient μ, ≥ 0.
     pub friction_coefficient: f64,
-    /// tanh regularisation velocity v_s (m/s), > 0; default 1e-3 (the paper).
+    /// tanh regularisation velocity v_s (m/s), > 0; default
+    /// [`PAPER_FRICTION_VELOCITY_SCALE_M_PER_S`].
     #[serde(default = "default_vs")]
     pub friction_velocity_scale_m_per_s: f64,
     /// Radius of a spherical end effector centred on the tip point (m), ≥ 0; default 0 (the tip
@@ -81,38 +76,41 @@ fn default_sensor() -> Option<f64> {
     Some(PAPER_SENSOR_LOWPASS_HZ)
 }
 
-/// The `simulation.verdict` object: classifier thresholds (see [`super::verdict`]).
+/// The `simulation.verdict` object: classifier thresholds (see [`crate::sim::verdict`]); each
+/// absent one takes its default from [`crate::settings`] (`VERDICT_*`).
 #[derive(Debug, Clone, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct VerdictDto {
     /// Free text.
     #[serde(default)]
     pub comment: Option<String>,
-    /// Impact transient (s); default max(0.1 s, 4 τ_h).
+    /// Impact transient (s); default the larger of
+    /// [`crate::settings::VERDICT_MIN_IMPACT_TRANSIENT_S`] and
+    /// [`crate::settings::VERDICT_IMPACT_TRANSIENT_TAU_H`] τ_h.
     #[serde(default)]
     pub impact_transient_s: Option<f64>,
-    /// Default 0.1 s.
+    /// Steady-window end margin (s).
     #[serde(default)]
     pub end_margin_s: Option<f64>,
-    /// Default 0.5.
+    /// Steady-window penetration fraction.
     #[serde(default)]
     pub steady_penetration_fraction: Option<f64>,
-    /// Default 0.1 s.
+    /// Detrending window (s).
     #[serde(default)]
     pub detrend_window_s: Option<f64>,
-    /// Default 0.02.
+    /// Oscillation floor (fraction of the mean force).
     #[serde(default)]
     pub oscillation_floor_fraction: Option<f64>,
-    /// Default 1.0.
+    /// Growth ratio threshold.
     #[serde(default)]
     pub growth_ratio_threshold: Option<f64>,
-    /// Default 0.
+    /// Contact losses a stable run may have.
     #[serde(default)]
     pub max_contact_losses: Option<u32>,
-    /// Default 1.0 rad.
+    /// Divergence joint error (rad).
     #[serde(default)]
     pub divergence_joint_error_rad: Option<f64>,
-    /// Default 0.1 m.
+    /// Divergence penetration (m).
     #[serde(default)]
     pub divergence_penetration_m: Option<f64>,
 }
@@ -139,7 +137,7 @@ pub struct SimulationDto {
     /// `measured` (default) or `desired`.
     #[serde(default)]
     pub jacobian_at: JacobianAt,
-    /// Sensor low-pass cut-off (Hz); default 70; `null` = no filter.
+    /// Sensor low-pass cut-off (Hz); default [`PAPER_SENSOR_LOWPASS_HZ`]; `null` = no filter.
     #[serde(default = "default_sensor")]
     pub sensor_lowpass_hz: Option<f64>,
     /// Computation delay (s); default 0.
@@ -157,19 +155,6 @@ pub struct SimulationDto {
     /// Classifier thresholds.
     #[serde(default)]
     pub verdict: VerdictDto,
-}
-
-/// A `compensator` object as the simulation needs it (the study file may carry more fields).
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CompensatorDto {
-    /// Free text.
-    #[serde(default)]
-    pub comment: Option<String>,
-    /// τ_h (s), > 0.
-    pub time_constant_s: f64,
-    /// Unit task-frame directions (e.g. `[[1, 0]]` for the wall normal in `planar_xy`).
-    pub directions: Vec<Vec<f64>>,
 }
 
 fn input_err(file: &Path, prefix: &str, e: OptionError) -> InputError {
@@ -236,34 +221,10 @@ pub fn options_from_dto(file: &Path, prefix: &str, dto: &SimulationDto) -> Resul
     Ok(o)
 }
 
-/// Validates a compensator's τ_h and directions; fields are reported as `{prefix}.field`
-/// (`time_constant_s`, `directions[i]`). The task dimension is checked when the simulation is
-/// assembled ([`super::SimSetup::new`]); pass `task_dim` to check it here too.
-pub fn compensator_from_parts(
-    file: &Path,
-    prefix: &str,
-    time_constant_s: f64,
-    directions: &[Vec<f64>],
-    task_dim: Option<usize>,
-) -> Result<Compensator, InputError> {
-    if let Some(m) = task_dim {
-        for (i, d) in directions.iter().enumerate() {
-            if d.len() != m {
-                return Err(InputError::new(
-                    file,
-                    Some(&format!("{prefix}.directions[{i}]")),
-                    format!("expected {m} components (one per task coordinate), got {}", d.len()),
-                ));
-            }
-        }
-    }
-    Compensator::new(time_constant_s, directions.to_vec()).map_err(|e| input_err(file, prefix, e))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::spec::input::parse_json;
+    use crate::input::parse_json;
 
     const ENV: &str = r#"{"wall": {"point_world_m": [0.53, 0, 0], "normal_world": [-2, 0, 0]},
         "stiffness_n_per_m": 80000, "friction_coefficient": 0.4}"#;
@@ -321,12 +282,6 @@ mod tests {
             };
             assert_eq!(err.field.as_deref(), Some(field), "{err}");
         }
-        let e = compensator_from_parts(p, "compensator", 0.0, &[vec![1.0, 0.0]], Some(2)).unwrap_err();
-        assert_eq!(e.field.as_deref(), Some("compensator.time_constant_s"));
-        let e = compensator_from_parts(p, "compensator", 0.05, &[vec![1.0, 0.0, 0.0]], Some(2)).unwrap_err();
-        assert_eq!(e.field.as_deref(), Some("compensator.directions[0]"));
-        let e = compensator_from_parts(p, "compensator", 0.05, &[vec![1.0, 0.0], vec![1.0, 1.0]], Some(2)).unwrap_err();
-        assert_eq!(e.field.as_deref(), Some("compensator.directions[1]"));
         let e = parse_json::<SimulationDto>(p, &SIM.replace("[0, 0, 0]", "[0, 0, 0], \"sensor_hz\": 1")).unwrap_err();
         assert!(e.message.contains("unknown field"), "{e}");
         // `null` switches the sensor filter off.

@@ -1,0 +1,60 @@
+//! Every default of gaincert in one place, with its unit. The settings types of the layers
+//! above (the certificate's refinement settings, the simulation's options and verdict
+//! thresholds, the audit configuration) and the study file's optional fields take their
+//! defaults from here, and their documentation links here instead of repeating the numbers.
+//! This module sits at the bottom of the crate and depends on nothing.
+//!
+//! The simulation's modelling defaults are the paper as written (Kazerouni & Kim, Part II): a
+//! pure-spring wall, regularised Coulomb friction, a 70 Hz force-sensor low-pass, the Kv Δθ̇ term
+//! and the J̇ part included, J⁺ at the measured θ, no computation delay, all of Kv sampled, no
+//! model mismatch.
+
+/// Relative tolerance of a trajectory certificate's refinement: sampling stops when the
+/// guaranteed bound is within this fraction of the best sample.
+pub const CERTIFY_TOLERANCE: f64 = 1e-3;
+/// Sample budget of a trajectory certificate.
+pub const CERTIFY_MAX_SAMPLES: usize = 1 << 20;
+/// Uniform samples a trajectory certificate starts from.
+pub const CERTIFY_INITIAL_SAMPLES: usize = 256;
+/// A path whose guaranteed ℓ∞ joint-space distance to a kinematic singularity is below this is
+/// flagged near-singular (rad).
+pub const SINGULAR_DISTANCE_RAD: f64 = 0.01;
+
+/// Relative tolerance of an audit's certificates (coarser than `certify`'s: audits run many
+/// trajectories).
+pub const AUDIT_TOLERANCE: f64 = 0.01;
+/// Uniform samples each audited trajectory starts from.
+pub const AUDIT_INITIAL_SAMPLES: usize = 1000;
+/// Sample budget of each audited trajectory.
+pub const AUDIT_MAX_SAMPLES: usize = 16_384;
+
+/// IK knot spacing along Cartesian trajectory primitives (m).
+pub const KNOT_SPACING_M: f64 = 1e-3;
+
+/// The paper's force-sensor low-pass cut-off (Hz).
+pub const PAPER_SENSOR_LOWPASS_HZ: f64 = 70.0;
+/// The paper's friction regularisation velocity scale v_s (m/s).
+pub const PAPER_FRICTION_VELOCITY_SCALE_M_PER_S: f64 = 1e-3;
+
+/// Margin before the end of commanded contact excluded from the verdict's steady window (s).
+pub const VERDICT_END_MARGIN_S: f64 = 0.1;
+/// The steady window keeps the samples where the commanded penetration is at least this fraction
+/// of its maximum over the contact interval.
+pub const VERDICT_STEADY_PENETRATION_FRACTION: f64 = 0.5;
+/// Width of the sliding local detrending window of the force oscillation (s).
+pub const VERDICT_DETREND_WINDOW_S: f64 = 0.1;
+/// Peak-to-peak force below this fraction of the mean steady force is noise.
+pub const VERDICT_OSCILLATION_FLOOR_FRACTION: f64 = 0.02;
+/// Growth ratio (last/first third peak-to-peak) at or above which an oscillation is unstable.
+pub const VERDICT_GROWTH_RATIO_THRESHOLD: f64 = 1.0;
+/// Largest number of contact losses in the steady window still judged stable.
+pub const VERDICT_MAX_CONTACT_LOSSES: u32 = 0;
+/// Joint tracking error beyond which a run has diverged (rad, or m for a prismatic joint).
+pub const VERDICT_DIVERGENCE_JOINT_ERROR_RAD: f64 = 1.0;
+/// Wall penetration beyond which a run has diverged (m).
+pub const VERDICT_DIVERGENCE_PENETRATION_M: f64 = 0.1;
+/// Shortest default impact transient left out of the verdict (s); the default is the larger of
+/// this and [`VERDICT_IMPACT_TRANSIENT_TAU_H`] compensator time constants.
+pub const VERDICT_MIN_IMPACT_TRANSIENT_S: f64 = 0.1;
+/// The default impact transient in compensator time constants τ_h.
+pub const VERDICT_IMPACT_TRANSIENT_TAU_H: f64 = 4.0;

@@ -1,0 +1,195 @@
+//! The study file (`"schema": "gaincert.study.v1"`): which robot, gains, task space,
+//! trajectory, compensator and certificate settings to analyse, and optionally the contact
+//! environment, the simulation options and reference outcomes. Paths inside it are relative to
+//! the study file.
+//!
+//! ```json
+//! { "schema": "gaincert.study.v1", "name": "umn",
+//!   "robot": { "file": "robot.json" },
+//!   "gains": "gains.json",
+//!   "task_space": { "kind": "planar_xy" },
+//!   "trajectory": { "kind": "arc", … },
+//!   "compensator": { "proposed_h0_m_per_n": 0.0003, "compare_h0_m_per_n": [0, 0.0005],
+//!                    "tau_h_s": 0.05, "directions": [[1, 0]] },
+//!   "certificate": { "tolerance": 0.001 } }
+//! ```
+//!
+//! [`Study::load`] parses the file ([`dto`]), validates everything it names, and records every
+//! file read with its SHA-256. Commands do not change a study: they ask questions of it through
+//! an immutable [`Scenario`] (the study's gains or a proposed gain file, the study's H0 values or
+//! others).
+
+pub mod dto;
+mod load;
+mod reference;
+mod scenario;
+pub mod simulation;
+
+pub use load::{load_gains, load_robot, task_space};
+pub use reference::{Reference, ReferenceOutcome, ReferenceRun};
+pub use scenario::Scenario;
+
+use crate::analysis::CertifySettings;
+use crate::input::{InputError, InputLog, checks, h0_m_per_n, parse_json};
+use crate::kinematics::TaskSpace;
+use crate::model::{Chain, Compensator, Gains};
+use crate::sim::{Environment, SimOptions};
+use crate::trajectory::BuiltTrajectory;
+use dto::{CompensatorDto, StudyDto};
+use std::path::{Path, PathBuf};
+
+/// The compensator gains H0 a study asks about (m/N), each finite and ≥ 0.
+#[derive(Debug, Clone, PartialEq)]
+pub struct H0Values {
+    /// The proposed H0: decides the exit code.
+    pub proposed_m_per_n: f64,
+    /// Further values to compare.
+    pub compare_m_per_n: Vec<f64>,
+}
+
+impl H0Values {
+    /// The study's `compensator.proposed_h0_m_per_n` and `compare_h0_m_per_n`.
+    fn from_dto(path: &Path, c: &CompensatorDto) -> Result<Self, InputError> {
+        let proposed_m_per_n = h0_m_per_n(path, "compensator.proposed_h0_m_per_n", c.proposed_h0_m_per_n)?;
+        let compare_m_per_n = c
+            .compare_h0_m_per_n
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| h0_m_per_n(path, &format!("compensator.compare_h0_m_per_n[{i}]"), v))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self {
+            proposed_m_per_n,
+            compare_m_per_n,
+        })
+    }
+
+    /// A command-line list (`--h0 H…`): the first value is the proposed one, the rest are
+    /// compared; `None` for an empty list.
+    pub fn from_list(h0_m_per_n: &[f64]) -> Result<Option<Self>, InputError> {
+        let Some((first, rest)) = h0_m_per_n.split_first() else {
+            return Ok(None);
+        };
+        for &h in h0_m_per_n {
+            checks::h0_m_per_n("--h0", h).map_err(|e| InputError::new("--h0", None, e.message))?;
+        }
+        Ok(Some(Self {
+            proposed_m_per_n: *first,
+            compare_m_per_n: rest.to_vec(),
+        }))
+    }
+
+    /// Every value, the proposed one first.
+    pub fn all(&self) -> impl Iterator<Item = f64> + '_ {
+        std::iter::once(self.proposed_m_per_n).chain(self.compare_m_per_n.iter().copied())
+    }
+}
+
+/// A loaded, validated study.
+#[derive(Debug)]
+pub struct Study {
+    /// The study file.
+    pub path: PathBuf,
+    /// Study name.
+    pub name: String,
+    /// The robot.
+    pub chain: Chain,
+    /// The study's gains.
+    pub gains: Gains,
+    /// The gains file the gains were read from (as recorded in `inputs`).
+    pub gains_path: PathBuf,
+    /// Task space.
+    pub task: TaskSpace,
+    /// The commanded trajectory.
+    pub trajectory: BuiltTrajectory,
+    /// Further named trajectories.
+    pub additional_trajectories: Vec<(String, BuiltTrajectory)>,
+    /// The compensator's filter and directions.
+    pub compensator: Compensator,
+    /// The study's H0 values.
+    pub h0: H0Values,
+    /// Refinement settings.
+    pub settings: CertifySettings,
+    /// Singular-distance flag threshold (rad).
+    pub singular_distance_rad: f64,
+    /// Validated contact environment, if the study has one.
+    pub environment: Option<Environment>,
+    /// Validated simulation options, if the study has them.
+    pub simulation: Option<SimOptions>,
+    /// Reference outcomes, if the study has them.
+    pub reference: Option<Reference>,
+    /// Every file read, with its SHA-256.
+    pub inputs: InputLog,
+}
+
+impl Study {
+    /// Loads and validates a study file and everything it names.
+    pub fn load(path: &Path) -> Result<Self, InputError> {
+        let mut log = InputLog::default();
+        let text = log.read(path)?;
+        let dto: StudyDto = parse_json(path, &text)?;
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        if dto.schema != "gaincert.study.v1" {
+            return Err(InputError::new(
+                path,
+                Some("schema"),
+                format!("expected \"gaincert.study.v1\", got {:?}", dto.schema),
+            ));
+        }
+        let chain = load_robot(path, &dir, &dto.robot, &mut log)?;
+        let gains_path = dir.join(&dto.gains);
+        let gains = load_gains(&gains_path, &chain, &mut log)?;
+        let task = task_space(path, dto.task_space)?;
+        let h0 = H0Values::from_dto(path, &dto.compensator)?;
+        let compensator = Compensator::new(dto.compensator.tau_h_s, &dto.compensator.directions, task.dim())
+            .map_err(|e| e.in_object(path, "compensator"))?;
+        let (settings, singular_distance_rad) = load::certificate_settings(path, dto.certificate)?;
+        let trajectory = load::build_trajectory(path, &dir, &dto.trajectory, &chain, &task, &mut log)?;
+        let additional_trajectories =
+            load::additional_trajectories(path, &dir, &dto.additional_trajectories, &chain, &task, &mut log)?;
+        let environment = dto
+            .environment
+            .as_ref()
+            .map(|e| simulation::environment_from_dto(path, "environment", e))
+            .transpose()?;
+        let simulation = dto
+            .simulation
+            .as_ref()
+            .map(|o| simulation::options_from_dto(path, "simulation", o))
+            .transpose()?;
+        let reference = dto
+            .reference
+            .as_ref()
+            .map(|r| reference::reference_from_dto(path, r))
+            .transpose()?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            name: dto.name,
+            chain,
+            gains,
+            gains_path,
+            task,
+            trajectory,
+            additional_trajectories,
+            compensator,
+            h0,
+            settings,
+            singular_distance_rad,
+            environment,
+            simulation,
+            reference,
+            inputs: log,
+        })
+    }
+
+    /// The question the study itself asks: its gains, its H0 values.
+    pub fn scenario(&self) -> Scenario<'_> {
+        Scenario::new(self)
+    }
+
+    /// All trajectories with their names: the main one (named `trajectory`) first.
+    pub fn trajectories(&self) -> Vec<(&str, &BuiltTrajectory)> {
+        std::iter::once(("trajectory", &self.trajectory))
+            .chain(self.additional_trajectories.iter().map(|(n, t)| (n.as_str(), t)))
+            .collect()
+    }
+}
