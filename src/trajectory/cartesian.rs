@@ -207,79 +207,11 @@ fn build_inner(
     task: &TaskSpace,
     log: &mut InputLog,
 ) -> Result<BuiltTrajectory, InputError> {
-    let err = |field: &str, msg: String| {
-        let field = if field.is_empty() {
-            "trajectory".to_owned()
-        } else {
-            format!("trajectory.{field}")
-        };
-        InputError::new(file, Some(&field), msg)
-    };
-    let planar = *task == TaskSpace::PlanarXy;
-    let dim = if planar { 2 } else { 3 };
-    let finite = |field: &str, v: f64| {
-        if v.is_finite() {
-            Ok(v)
-        } else {
-            Err(err(field, format!("expected a finite number, got {v}")))
-        }
-    };
-    let positive = |field: &str, v: f64, unit: &str| {
-        if v.is_finite() && v > 0.0 {
-            Ok(v)
-        } else {
-            Err(err(field, format!("expected a finite number > 0 ({unit}), got {v}")))
-        }
-    };
-    let point = |field: &str, v: &[f64]| -> Result<Vector3<f64>, InputError> {
-        if v.len() != dim {
-            return Err(err(
-                field,
-                format!(
-                    "expected {dim} coordinates (m) for the `{}` task ({}), got {}",
-                    task.name(),
-                    if planar { "[x, y]" } else { "[x, y, z]" },
-                    v.len()
-                ),
-            ));
-        }
-        for (i, &x) in v.iter().enumerate() {
-            finite(&format!("{field}[{i}]"), x)?;
-        }
-        Ok(Vector3::new(v[0], v[1], if planar { 0.0 } else { v[2] }))
-    };
-    let (prim, length_m, speed, elbow, seed, spacing, what) = match spec {
+    let fields = Fields::new(file, task);
+    let (path, common) = match spec {
         TrajectorySpec::JointCsv { path, .. } | TrajectorySpec::Ros { path, .. } => {
             let csv = matches!(spec, TrajectorySpec::JointCsv { .. });
-            let ext = Path::new(path)
-                .extension()
-                .and_then(|e| e.to_str())
-                .map(str::to_ascii_lowercase);
-            let ok = match ext.as_deref() {
-                Some("csv") => csv,
-                Some("yaml" | "yml" | "json") => !csv,
-                _ => false,
-            };
-            if !ok {
-                let expected = if csv {
-                    "a `.csv` file"
-                } else {
-                    "a `.yaml`, `.yml` or `.json` file"
-                };
-                return Err(err(
-                    "path",
-                    format!(
-                        "`{path}`: a `{}` trajectory expects {expected}",
-                        if csv { "joint_csv" } else { "ros" }
-                    ),
-                ));
-            }
-            let full: PathBuf = base_dir.join(path);
-            let trajectory = load_file(&full, chain, log)?;
-            return Ok(BuiltTrajectory {
-                trajectory,
-                cartesian: None,
-            });
+            return load_referenced(&fields, path, csv, base_dir, chain, log);
         }
         TrajectorySpec::Arc {
             center_m,
@@ -294,80 +226,16 @@ fn build_inner(
             knot_spacing_m,
             ..
         } => {
-            let c = point("center_m", center_m)?;
-            let r = positive("radius_m", *radius_m, "m")?;
-            let a0 = finite("start_angle_deg", *start_angle_deg)?;
-            let a1 = finite("end_angle_deg", *end_angle_deg)?;
-            if a0 == a1 {
-                return Err(err(
-                    "end_angle_deg",
-                    format!("equals start_angle_deg ({a0}°): the arc has no length"),
-                ));
-            }
-            let (u, v) = if planar {
-                for (name, p) in [("plane_u", plane_u), ("plane_v", plane_v)] {
-                    if p.is_some() {
-                        return Err(err(
-                            name,
-                            "not allowed for the planar_xy task: the arc lies in the world xy plane".into(),
-                        ));
-                    }
-                }
-                (Vector3::x(), Vector3::y())
-            } else {
-                let get = |name: &str, p: &Option<[f64; 3]>| -> Result<Vector3<f64>, InputError> {
-                    let Some(p) = p else {
-                        return Err(err(
-                            name,
-                            format!(
-                                "required for the `{}` task: the arc's plane is spanned by unit vectors plane_u, plane_v",
-                                task.name()
-                            ),
-                        ));
-                    };
-                    let w = Vector3::from(*p);
-                    if !w.iter().all(|x| x.is_finite()) || (w.norm() - 1.0).abs() > PLANE_TOL {
-                        return Err(err(
-                            name,
-                            format!(
-                                "expected a unit vector (|v| = 1 within {PLANE_TOL:e}), got {p:?} of length {}",
-                                w.norm()
-                            ),
-                        ));
-                    }
-                    Ok(w)
-                };
-                let (u, v) = (get("plane_u", plane_u)?, get("plane_v", plane_v)?);
-                if u.dot(&v).abs() > PLANE_TOL {
-                    return Err(err(
-                        "plane_v",
-                        format!(
-                            "must be orthogonal to plane_u (|u·v| ≤ {PLANE_TOL:e}), got u·v = {}",
-                            u.dot(&v)
-                        ),
-                    ));
-                }
-                (u, v)
+            let arc = ArcFields {
+                center_m,
+                radius_m: *radius_m,
+                start_angle_deg: *start_angle_deg,
+                end_angle_deg: *end_angle_deg,
+                plane_u,
+                plane_v,
             };
-            let sweep_rad = (a1 - a0).to_radians();
-            let prim = Primitive::Arc {
-                c,
-                u,
-                v,
-                r,
-                phi0_rad: a0.to_radians(),
-                dir: sweep_rad.signum(),
-            };
-            let len = r * sweep_rad.abs();
-            (
-                prim,
-                len,
-                speed_m_per_s,
-                elbow,
-                ik_seed_rad,
-                knot_spacing_m,
-                format!("arc of radius {r} m over {a0}°..{a1}°"),
-            )
+            let common = CommonFields::new(speed_m_per_s, elbow, ik_seed_rad, knot_spacing_m);
+            (fields.arc(&arc)?, common)
         }
         TrajectorySpec::Line {
             start_m,
@@ -378,187 +246,314 @@ fn build_inner(
             knot_spacing_m,
             ..
         } => {
-            let p0 = point("start_m", start_m)?;
-            let p1 = point("end_m", end_m)?;
-            let len = (p1 - p0).norm();
-            if !(len.is_finite() && len > 0.0) {
-                return Err(err("end_m", "equals start_m: the line has no length".into()));
-            }
-            let prim = Primitive::Line {
-                p0,
-                unit: (p1 - p0) / len,
-            };
-            (
-                prim,
-                len,
-                speed_m_per_s,
-                elbow,
-                ik_seed_rad,
-                knot_spacing_m,
-                "line".to_owned(),
-            )
+            let common = CommonFields::new(speed_m_per_s, elbow, ik_seed_rad, knot_spacing_m);
+            (fields.line(start_m, end_m)?, common)
         }
     };
-    let speed = positive("speed_m_per_s", *speed, "m/s")?;
-    let spacing = match spacing {
-        Some(s) => positive("knot_spacing_m", *s, "m")?,
-        None => DEFAULT_KNOT_SPACING_M,
-    };
-    let segments_f = (length_m / spacing).ceil().max(1.0);
-    if segments_f.is_nan() || segments_f >= MAX_KNOTS as f64 {
-        return Err(err(
-            "knot_spacing_m",
-            format!("{spacing} m over a {length_m} m path gives more than {MAX_KNOTS} IK knots: increase the spacing"),
-        ));
-    }
-    let segments = segments_f as usize;
-    let duration_s = length_m / speed;
+    build_cartesian(&fields, &path, &common, chain)
+}
 
-    // Solver choice: closed form for a planar 2R arm, DLS from the seed otherwise.
-    let arm = Planar2R::detect(chain, task);
-    let dof = chain.dof();
-    let mut q = vec![0.0; dof];
-    let solver = match (&arm, elbow, seed) {
-        (Some(_), None, _) => {
-            return Err(err(
-                "elbow",
-                "required for a planar 2R arm: choose the branch, `positive` or `negative` (the sign of the relative link angle, q2 for an arm without offsets)".into(),
-            ));
+/// Field validation of a trajectory spec: errors name `trajectory.<field>` in `file`.
+struct Fields<'a> {
+    file: &'a Path,
+    task: &'a TaskSpace,
+    planar: bool,
+}
+
+impl<'a> Fields<'a> {
+    fn new(file: &'a Path, task: &'a TaskSpace) -> Self {
+        Self {
+            file,
+            task,
+            planar: *task == TaskSpace::PlanarXy,
         }
-        (Some(_), Some(_), Some(_)) => {
-            return Err(err(
-                "ik_seed_rad",
-                "not used for a planar 2R arm (closed-form IK): remove it and choose the branch with `elbow`".into(),
-            ));
+    }
+
+    /// An error about `trajectory.<field>` (`trajectory` itself when `field` is empty).
+    fn err(&self, field: &str, msg: String) -> InputError {
+        let field = if field.is_empty() {
+            "trajectory".to_owned()
+        } else {
+            format!("trajectory.{field}")
+        };
+        InputError::new(self.file, Some(&field), msg)
+    }
+
+    fn finite(&self, field: &str, v: f64) -> Result<f64, InputError> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(self.err(field, format!("expected a finite number, got {v}")))
         }
-        (Some(_), Some(e), None) => format!("closed-form planar 2R IK, elbow {}", e.name()),
-        (None, Some(_), _) => {
-            return Err(err(
-                "elbow",
-                "only for a planar 2R arm (2 revolute joints with world axes ±z and the planar_xy task); this arm uses damped least squares from `ik_seed_rad`".into(),
-            ));
+    }
+
+    fn positive(&self, field: &str, v: f64, unit: &str) -> Result<f64, InputError> {
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(self.err(field, format!("expected a finite number > 0 ({unit}), got {v}")))
         }
-        (None, None, None) => {
-            return Err(err(
-                "ik_seed_rad",
+    }
+
+    /// A point of the task's dimension (2 for `planar_xy`, 3 otherwise), z = 0 when planar.
+    fn point(&self, field: &str, v: &[f64]) -> Result<Vector3<f64>, InputError> {
+        let dim = if self.planar { 2 } else { 3 };
+        if v.len() != dim {
+            return Err(self.err(
+                field,
                 format!(
-                    "required: the damped-least-squares IK starts from this configuration, a map from joint name to value (rad or m) for every joint: {}",
-                    chain.joint_names().join(", ")
+                    "expected {dim} coordinates (m) for the `{}` task ({}), got {}",
+                    self.task.name(),
+                    if self.planar { "[x, y]" } else { "[x, y, z]" },
+                    v.len()
                 ),
             ));
         }
-        (None, None, Some(seed)) => {
-            for (name, &v) in seed {
-                let Some(j) = chain.joint_index(name) else {
-                    return Err(err(
-                        &format!("ik_seed_rad.{name}"),
-                        format!(
-                            "unknown joint `{name}`; the chain's joints are {}",
-                            chain.joint_names().join(", ")
-                        ),
-                    ));
-                };
-                q[j] = finite(&format!("ik_seed_rad.{name}"), v)?;
-            }
-            if let Some(j) = chain.joints.iter().find(|j| !seed.contains_key(&j.name)) {
-                return Err(err(
-                    "ik_seed_rad",
-                    format!("missing joint `{}`: give a seed value for every joint", j.name),
-                ));
-            }
-            "damped-least-squares IK continued knot to knot from ik_seed_rad (minimal-motion branch)".to_owned()
+        for (i, &x) in v.iter().enumerate() {
+            self.finite(&format!("{field}[{i}]"), x)?;
         }
-    };
+        Ok(Vector3::new(v[0], v[1], if self.planar { 0.0 } else { v[2] }))
+    }
 
-    let fmt_point = |p: &Vector3<f64>| {
-        if planar {
+    /// A point for messages, with the task's coordinates.
+    fn fmt_point(&self, p: &Vector3<f64>) -> String {
+        if self.planar {
             format!("[{:.6}, {:.6}]", p.x, p.y)
         } else {
             format!("[{:.6}, {:.6}, {:.6}]", p.x, p.y, p.z)
         }
+    }
+
+    /// The validated arc.
+    fn arc(&self, a: &ArcFields) -> Result<TipPath, InputError> {
+        let c = self.point("center_m", a.center_m)?;
+        let r = self.positive("radius_m", a.radius_m, "m")?;
+        let a0 = self.finite("start_angle_deg", a.start_angle_deg)?;
+        let a1 = self.finite("end_angle_deg", a.end_angle_deg)?;
+        if a0 == a1 {
+            return Err(self.err(
+                "end_angle_deg",
+                format!("equals start_angle_deg ({a0}°): the arc has no length"),
+            ));
+        }
+        let (u, v) = self.arc_plane(a.plane_u, a.plane_v)?;
+        let sweep_rad = (a1 - a0).to_radians();
+        let primitive = Primitive::Arc {
+            c,
+            u,
+            v,
+            r,
+            phi0_rad: a0.to_radians(),
+            dir: sweep_rad.signum(),
+        };
+        Ok(TipPath {
+            primitive,
+            length_m: r * sweep_rad.abs(),
+            what: format!("arc of radius {r} m over {a0}°..{a1}°"),
+        })
+    }
+
+    /// The arc's plane (u, v): world x, y for `planar_xy` (where giving them is an error),
+    /// otherwise the given unit vectors, which must be orthogonal.
+    fn arc_plane(
+        &self,
+        plane_u: &Option<[f64; 3]>,
+        plane_v: &Option<[f64; 3]>,
+    ) -> Result<(Vector3<f64>, Vector3<f64>), InputError> {
+        if self.planar {
+            for (name, p) in [("plane_u", plane_u), ("plane_v", plane_v)] {
+                if p.is_some() {
+                    return Err(self.err(
+                        name,
+                        "not allowed for the planar_xy task: the arc lies in the world xy plane".into(),
+                    ));
+                }
+            }
+            return Ok((Vector3::x(), Vector3::y()));
+        }
+        let (u, v) = (
+            self.plane_vector("plane_u", plane_u)?,
+            self.plane_vector("plane_v", plane_v)?,
+        );
+        if u.dot(&v).abs() > PLANE_TOL {
+            return Err(self.err(
+                "plane_v",
+                format!(
+                    "must be orthogonal to plane_u (|u·v| ≤ {PLANE_TOL:e}), got u·v = {}",
+                    u.dot(&v)
+                ),
+            ));
+        }
+        Ok((u, v))
+    }
+
+    /// One of the arc's plane vectors of a 3-D task: required, unit length.
+    fn plane_vector(&self, name: &str, p: &Option<[f64; 3]>) -> Result<Vector3<f64>, InputError> {
+        let Some(p) = p else {
+            return Err(self.err(
+                name,
+                format!(
+                    "required for the `{}` task: the arc's plane is spanned by unit vectors plane_u, plane_v",
+                    self.task.name()
+                ),
+            ));
+        };
+        let w = Vector3::from(*p);
+        if !w.iter().all(|x| x.is_finite()) || (w.norm() - 1.0).abs() > PLANE_TOL {
+            return Err(self.err(
+                name,
+                format!(
+                    "expected a unit vector (|v| = 1 within {PLANE_TOL:e}), got {p:?} of length {}",
+                    w.norm()
+                ),
+            ));
+        }
+        Ok(w)
+    }
+
+    /// The validated line.
+    fn line(&self, start_m: &[f64], end_m: &[f64]) -> Result<TipPath, InputError> {
+        let p0 = self.point("start_m", start_m)?;
+        let p1 = self.point("end_m", end_m)?;
+        let len = (p1 - p0).norm();
+        if !(len.is_finite() && len > 0.0) {
+            return Err(self.err("end_m", "equals start_m: the line has no length".into()));
+        }
+        Ok(TipPath {
+            primitive: Primitive::Line {
+                p0,
+                unit: (p1 - p0) / len,
+            },
+            length_m: len,
+            what: "line".to_owned(),
+        })
+    }
+}
+
+/// The arc's own fields of a [`TrajectorySpec::Arc`].
+struct ArcFields<'s> {
+    center_m: &'s [f64],
+    radius_m: f64,
+    start_angle_deg: f64,
+    end_angle_deg: f64,
+    plane_u: &'s Option<[f64; 3]>,
+    plane_v: &'s Option<[f64; 3]>,
+}
+
+/// The fields every Cartesian primitive has (speed, IK choice, knot spacing), unvalidated.
+struct CommonFields<'s> {
+    speed_m_per_s: &'s f64,
+    elbow: &'s Option<Elbow>,
+    ik_seed_rad: &'s Option<BTreeMap<String, f64>>,
+    knot_spacing_m: &'s Option<f64>,
+}
+
+impl<'s> CommonFields<'s> {
+    fn new(
+        speed_m_per_s: &'s f64,
+        elbow: &'s Option<Elbow>,
+        ik_seed_rad: &'s Option<BTreeMap<String, f64>>,
+        knot_spacing_m: &'s Option<f64>,
+    ) -> Self {
+        Self {
+            speed_m_per_s,
+            elbow,
+            ik_seed_rad,
+            knot_spacing_m,
+        }
+    }
+}
+
+/// A validated primitive with its length and a description for the trajectory's scheme.
+struct TipPath {
+    primitive: Primitive,
+    length_m: f64,
+    what: String,
+}
+
+/// A `joint_csv` (`csv`) or `ros` trajectory: the file extension must fit the kind.
+fn load_referenced(
+    fields: &Fields,
+    path: &str,
+    csv: bool,
+    base_dir: &Path,
+    chain: &Chain,
+    log: &mut InputLog,
+) -> Result<BuiltTrajectory, InputError> {
+    let ext = Path::new(path)
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    let ok = match ext.as_deref() {
+        Some("csv") => csv,
+        Some("yaml" | "yml" | "json") => !csv,
+        _ => false,
     };
+    if !ok {
+        let expected = if csv {
+            "a `.csv` file"
+        } else {
+            "a `.yaml`, `.yml` or `.json` file"
+        };
+        return Err(fields.err(
+            "path",
+            format!(
+                "`{path}`: a `{}` trajectory expects {expected}",
+                if csv { "joint_csv" } else { "ros" }
+            ),
+        ));
+    }
+    let full: PathBuf = base_dir.join(path);
+    let trajectory = load_file(&full, chain, log)?;
+    Ok(BuiltTrajectory {
+        trajectory,
+        cartesian: None,
+    })
+}
+
+/// The joint trajectory of a validated primitive: IK at the knots, the clamped spline with
+/// end velocities J⁺ẋ, and the midpoint deviation check.
+fn build_cartesian(
+    fields: &Fields,
+    path: &TipPath,
+    common: &CommonFields,
+    chain: &Chain,
+) -> Result<BuiltTrajectory, InputError> {
+    let length_m = path.length_m;
+    let speed = fields.positive("speed_m_per_s", *common.speed_m_per_s, "m/s")?;
+    let (spacing, segments) = knot_segments(fields, length_m, common.knot_spacing_m)?;
+    let duration_s = length_m / speed;
+
+    let arm = Planar2R::detect(chain, fields.task);
+    let (ik, solver) = ik_method(fields, chain, arm, common)?;
     let names: Vec<String> = chain.joints.iter().map(|j| j.name.clone()).collect();
     let mut times = Vec::with_capacity(segments + 1);
     let mut knots: Vec<Vec<f64>> = Vec::with_capacity(segments + 1);
+    let mut q = ik.start;
     for i in 0..=segments {
         let frac = i as f64 / segments as f64;
         let (s, t) = (length_m * frac, duration_s * frac);
-        let target = prim.point(s);
-        let fail = |msg: String| {
-            err(
-                "",
-                format!(
-                    "IK fails at t = {t:.6} s for the target point {} m: {msg}",
-                    fmt_point(&target)
-                ),
-            )
-        };
-        if let (Some(arm), Some(e)) = (&arm, elbow) {
-            let sol = arm.solve([target.x, target.y], *e).map_err(|e| fail(e.to_string()))?;
-            for j in 0..2 {
-                q[j] = match knots.last() {
-                    // Continuity: the 2π representative nearest the previous knot.
-                    Some(prev) => sol[j] + 2.0 * PI * ((prev[j] - sol[j]) / (2.0 * PI)).round(),
-                    None => first_representative(chain, j, sol[j]),
-                };
-            }
-        } else {
-            solve_dls(chain, task, &target, &mut q).map_err(|e| fail(e.to_string()))?;
-        }
-        for (j, joint) in chain.joints.iter().enumerate() {
-            if let Some(l) = joint.limits
-                && !(q[j] >= l.lower && q[j] <= l.upper)
-            {
-                return Err(err(
-                    "",
-                    format!(
-                        "at t = {t:.6} s (target point {} m) the IK puts joint `{}` at {:.6} {}, outside its limits [{}, {}]",
-                        fmt_point(&target),
-                        joint.name,
-                        q[j],
-                        if joint.kind == JointKind::Revolute { "rad" } else { "m" },
-                        l.lower,
-                        l.upper
-                    ),
-                ));
-            }
-        }
+        let target = path.primitive.point(s);
+        ik_knot(
+            fields,
+            chain,
+            ik.planar_2r,
+            &target,
+            t,
+            knots.last().map(Vec::as_slice),
+            &mut q,
+        )?;
         times.push(t);
         knots.push(q.clone());
     }
 
-    // End velocities q̇ = J⁺ ẋ from the exact path velocity.
     let mut jac = Jacobian::default();
-    let mut end_vel = [vec![0.0; dof], vec![0.0; dof]];
-    for (k, (idx, s, label)) in [(0, 0.0, "start"), (segments, length_m, "end")].into_iter().enumerate() {
-        jacobian(chain, &knots[idx], &mut jac);
-        let xd = prim.tangent(s) * speed;
-        pseudo_inverse_velocity(&jac, task, &xd, &mut end_vel[k]).ok_or_else(|| {
-            err("", format!("the arm is singular at the {label} of the path ({} m): no joint velocity gives the tip speed there", fmt_point(&prim.point(s))))
-        })?;
-    }
+    let end_vel = end_velocities(fields, chain, path, &knots, speed, &mut jac)?;
     let tr = JointTrajectory::clamped_cubic(names, &times, &knots, &end_vel[0], &end_vel[1])
-        .map_err(|e| err("", format!("internal spline construction failed: {e}")))?;
-
-    // Tip deviation at segment midpoints, in the task's position rows.
-    let mut qm = vec![0.0; dof];
-    let mut max_dev: f64 = 0.0;
-    for i in 0..segments {
-        let tm = 0.5 * (times[i] + times[i + 1]);
-        tr.position(tm, &mut qm);
-        jacobian(chain, &qm, &mut jac);
-        let mut d = jac.world_tip_m - prim.point(speed * tm);
-        if planar {
-            d.z = 0.0;
-        }
-        // NaN-propagating maximum: a NaN deviation must fail the check below.
-        let dn = d.norm();
-        if dn.is_nan() || dn > max_dev {
-            max_dev = dn;
-        }
-    }
+        .map_err(|e| fields.err("", format!("internal spline construction failed: {e}")))?;
+    let max_dev = max_tip_deviation(fields, chain, &path.primitive, &tr, &times, speed, &mut jac);
     if max_dev.is_nan() || max_dev > MAX_TIP_DEVIATION_M {
-        return Err(err(
+        return Err(fields.err(
             "knot_spacing_m",
             format!(
                 "the joint spline through the IK knots deviates from the path by up to {max_dev:.3e} m at segment midpoints (accepted: {MAX_TIP_DEVIATION_M:e} m): reduce knot_spacing_m (now {spacing} m); a large deviation can also mean the IK switched branch near a singularity"
@@ -567,7 +562,8 @@ fn build_inner(
     }
     let n_knots = segments + 1;
     let scheme = format!(
-        "clamped cubic spline through {n_knots} IK knots ({what}, {length_m:.6} m at {speed} m/s, knots every {:.3e} m of path; {solver}; end velocities J⁺ẋ)",
+        "clamped cubic spline through {n_knots} IK knots ({}, {length_m:.6} m at {speed} m/s, knots every {:.3e} m of path; {solver}; end velocities J⁺ẋ)",
+        path.what,
         length_m / segments as f64
     );
     Ok(BuiltTrajectory {
@@ -579,6 +575,208 @@ fn build_inner(
             max_tip_deviation_m: max_dev,
         }),
     })
+}
+
+/// The knot spacing (m) and the number of segments over `length_m` (at most [`MAX_KNOTS`]).
+fn knot_segments(fields: &Fields, length_m: f64, spacing: &Option<f64>) -> Result<(f64, usize), InputError> {
+    let spacing = match spacing {
+        Some(s) => fields.positive("knot_spacing_m", *s, "m")?,
+        None => DEFAULT_KNOT_SPACING_M,
+    };
+    let segments_f = (length_m / spacing).ceil().max(1.0);
+    if segments_f.is_nan() || segments_f >= MAX_KNOTS as f64 {
+        return Err(fields.err(
+            "knot_spacing_m",
+            format!("{spacing} m over a {length_m} m path gives more than {MAX_KNOTS} IK knots: increase the spacing"),
+        ));
+    }
+    Ok((spacing, segments_f as usize))
+}
+
+/// How the knots are solved: closed form for a planar 2R arm (with its elbow branch), or DLS
+/// continued knot to knot from `start`.
+struct IkMethod {
+    planar_2r: Option<(Planar2R, Elbow)>,
+    /// The first knot's DLS start (the seed), zeros for the closed form.
+    start: Vec<f64>,
+}
+
+/// The IK solver of the spec (closed form for a planar 2R arm, DLS from the seed otherwise),
+/// with its description for the trajectory's scheme.
+fn ik_method(
+    fields: &Fields,
+    chain: &Chain,
+    arm: Option<Planar2R>,
+    common: &CommonFields,
+) -> Result<(IkMethod, String), InputError> {
+    let mut start = vec![0.0; chain.dof()];
+    let (planar_2r, solver) = match (arm, common.elbow, common.ik_seed_rad) {
+        (Some(_), None, _) => {
+            return Err(fields.err(
+                "elbow",
+                "required for a planar 2R arm: choose the branch, `positive` or `negative` (the sign of the relative link angle, q2 for an arm without offsets)".into(),
+            ));
+        }
+        (Some(_), Some(_), Some(_)) => {
+            return Err(fields.err(
+                "ik_seed_rad",
+                "not used for a planar 2R arm (closed-form IK): remove it and choose the branch with `elbow`".into(),
+            ));
+        }
+        (Some(arm), Some(e), None) => (Some((arm, *e)), format!("closed-form planar 2R IK, elbow {}", e.name())),
+        (None, Some(_), _) => {
+            return Err(fields.err(
+                "elbow",
+                "only for a planar 2R arm (2 revolute joints with world axes ±z and the planar_xy task); this arm uses damped least squares from `ik_seed_rad`".into(),
+            ));
+        }
+        (None, None, None) => {
+            return Err(fields.err(
+                "ik_seed_rad",
+                format!(
+                    "required: the damped-least-squares IK starts from this configuration, a map from joint name to value (rad or m) for every joint: {}",
+                    chain.joint_names().join(", ")
+                ),
+            ));
+        }
+        (None, None, Some(seed)) => {
+            read_seed(fields, chain, seed, &mut start)?;
+            (
+                None,
+                "damped-least-squares IK continued knot to knot from ik_seed_rad (minimal-motion branch)".to_owned(),
+            )
+        }
+    };
+    Ok((IkMethod { planar_2r, start }, solver))
+}
+
+/// The DLS seed into `q` (chain order): every joint, known names, finite values.
+fn read_seed(fields: &Fields, chain: &Chain, seed: &BTreeMap<String, f64>, q: &mut [f64]) -> Result<(), InputError> {
+    for (name, &v) in seed {
+        let Some(j) = chain.joint_index(name) else {
+            return Err(fields.err(
+                &format!("ik_seed_rad.{name}"),
+                format!(
+                    "unknown joint `{name}`; the chain's joints are {}",
+                    chain.joint_names().join(", ")
+                ),
+            ));
+        };
+        q[j] = fields.finite(&format!("ik_seed_rad.{name}"), v)?;
+    }
+    if let Some(j) = chain.joints.iter().find(|j| !seed.contains_key(&j.name)) {
+        return Err(fields.err(
+            "ik_seed_rad",
+            format!("missing joint `{}`: give a seed value for every joint", j.name),
+        ));
+    }
+    Ok(())
+}
+
+/// Solves the knot at time `t` for `target` into `q` (which holds the previous knot's solution,
+/// or the seed) and checks the joint limits.
+fn ik_knot(
+    fields: &Fields,
+    chain: &Chain,
+    planar_2r: Option<(Planar2R, Elbow)>,
+    target: &Vector3<f64>,
+    t: f64,
+    prev: Option<&[f64]>,
+    q: &mut [f64],
+) -> Result<(), InputError> {
+    let fail = |msg: String| {
+        fields.err(
+            "",
+            format!(
+                "IK fails at t = {t:.6} s for the target point {} m: {msg}",
+                fields.fmt_point(target)
+            ),
+        )
+    };
+    if let Some((arm, e)) = planar_2r {
+        let sol = arm.solve([target.x, target.y], e).map_err(|e| fail(e.to_string()))?;
+        for j in 0..2 {
+            q[j] = match prev {
+                // Continuity: the 2π representative nearest the previous knot.
+                Some(prev) => sol[j] + 2.0 * PI * ((prev[j] - sol[j]) / (2.0 * PI)).round(),
+                None => first_representative(chain, j, sol[j]),
+            };
+        }
+    } else {
+        solve_dls(chain, fields.task, target, q).map_err(|e| fail(e.to_string()))?;
+    }
+    for (j, joint) in chain.joints.iter().enumerate() {
+        if let Some(l) = joint.limits
+            && !(q[j] >= l.lower && q[j] <= l.upper)
+        {
+            return Err(fields.err(
+                "",
+                format!(
+                    "at t = {t:.6} s (target point {} m) the IK puts joint `{}` at {:.6} {}, outside its limits [{}, {}]",
+                    fields.fmt_point(target),
+                    joint.name,
+                    q[j],
+                    if joint.kind == JointKind::Revolute { "rad" } else { "m" },
+                    l.lower,
+                    l.upper
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// End velocities q̇ = J⁺ ẋ at the first and last knot from the exact path velocity.
+fn end_velocities(
+    fields: &Fields,
+    chain: &Chain,
+    path: &TipPath,
+    knots: &[Vec<f64>],
+    speed: f64,
+    jac: &mut Jacobian,
+) -> Result<[Vec<f64>; 2], InputError> {
+    let dof = chain.dof();
+    let prim = &path.primitive;
+    let mut end_vel = [vec![0.0; dof], vec![0.0; dof]];
+    let ends = [(0, 0.0, "start"), (knots.len() - 1, path.length_m, "end")];
+    for (k, (idx, s, label)) in ends.into_iter().enumerate() {
+        jacobian(chain, &knots[idx], jac);
+        let xd = prim.tangent(s) * speed;
+        pseudo_inverse_velocity(jac, fields.task, &xd, &mut end_vel[k]).ok_or_else(|| {
+            fields.err("", format!("the arm is singular at the {label} of the path ({} m): no joint velocity gives the tip speed there", fields.fmt_point(&prim.point(s))))
+        })?;
+    }
+    Ok(end_vel)
+}
+
+/// Largest distance (m) between the spline's tip and the primitive at the segment midpoints,
+/// in the task's position rows; NaN when any distance is NaN.
+fn max_tip_deviation(
+    fields: &Fields,
+    chain: &Chain,
+    prim: &Primitive,
+    tr: &JointTrajectory,
+    times: &[f64],
+    speed: f64,
+    jac: &mut Jacobian,
+) -> f64 {
+    let mut qm = vec![0.0; chain.dof()];
+    let mut max_dev: f64 = 0.0;
+    for w in times.windows(2) {
+        let tm = 0.5 * (w[0] + w[1]);
+        tr.position(tm, &mut qm);
+        jacobian(chain, &qm, jac);
+        let mut d = jac.world_tip_m - prim.point(speed * tm);
+        if fields.planar {
+            d.z = 0.0;
+        }
+        // NaN-propagating maximum: a NaN deviation must fail the check.
+        let dn = d.norm();
+        if dn.is_nan() || dn > max_dev {
+            max_dev = dn;
+        }
+    }
+    max_dev
 }
 
 /// The first knot's angle: among q + 2πk within joint j's limits, the one nearest 0 (the
