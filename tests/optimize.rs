@@ -7,7 +7,7 @@ use gaincert::analysis::metrics::{SensitivityProblem, evaluate};
 use gaincert::analysis::{CertifySettings, certify_path};
 use gaincert::kinematics::{Jacobian, TaskSpace};
 use gaincert::model::{Chain, robot_json};
-use gaincert::optimize::formulation::{Goal, SampleColumns, Spec, build};
+use gaincert::optimize::formulation::{GainProblem, Goal, SampleColumns, build};
 use gaincert::optimize::solve::run;
 use gaincert::optimize::{
     LAPACK_PROVIDER, Objective, OptimizeError, Request, Solution, SolveStatus, Structure, TargetCompliance,
@@ -739,7 +739,7 @@ fn the_solver_reports_primal_infeasibility() {
             (1.5 * m.sigma_min_m_per_n, SolveStatus::PrimalInfeasible),
             (0.5 * m.sigma_min_m_per_n, SolveStatus::Solved),
         ] {
-            let spec = Spec {
+            let spec = GainProblem {
                 goal: Goal::Stiffest,
                 structure: Structure::Diagonal,
                 sigma_req_m_per_n: c,

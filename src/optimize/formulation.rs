@@ -173,9 +173,10 @@ pub enum Goal {
     MaxCertifiable,
 }
 
-/// Everything [`build`] needs besides the columns (validated by the caller).
+/// The gain-optimisation problem: everything [`build`] needs besides the sample columns
+/// (validated by the caller).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Spec<'a> {
+pub struct GainProblem<'a> {
     /// The objective.
     pub goal: Goal,
     /// Diagonal or full W.
@@ -294,13 +295,6 @@ pub struct ConicProblem {
     pub layout: Layout,
 }
 
-/// svec index of (i, j), i ≤ j.
-#[inline]
-pub fn svec_index(i: usize, j: usize) -> usize {
-    debug_assert!(i <= j);
-    j * (j + 1) / 2 + i
-}
-
 /// The (row, column) of each svec position, in order.
 pub fn svec_positions(m: usize) -> Vec<(usize, usize)> {
     let mut p = Vec::with_capacity(m * (m + 1) / 2);
@@ -386,7 +380,7 @@ impl Builder {
 
 /// Joints that cannot or need not be variables: a zero task column at every sample (the gain
 /// does not influence S) keeps w⁰ clamped into the bounds; coinciding bounds fix w.
-pub fn fixed_compliances(cols: &SampleColumns, spec: &Spec) -> Vec<Option<f64>> {
+pub fn fixed_compliances(cols: &SampleColumns, problem: &GainProblem) -> Vec<Option<f64>> {
     let norm = |k: usize, i: usize| cols.column(k, i).iter().map(|x| x.abs()).fold(0.0, f64::max);
     let scale = (0..cols.samples())
         .flat_map(|k| (0..cols.n).map(move |i| (k, i)))
@@ -394,11 +388,11 @@ pub fn fixed_compliances(cols: &SampleColumns, spec: &Spec) -> Vec<Option<f64>> 
         .fold(0.0, f64::max);
     (0..cols.n)
         .map(|i| {
-            let (lo, hi) = (spec.w_lo[i], spec.w_hi[i]);
+            let (lo, hi) = (problem.w_lo[i], problem.w_hi[i]);
             if hi - lo <= 1e-12 * hi {
                 Some(hi)
             } else if (0..cols.samples()).all(|k| norm(k, i) <= 1e-9 * scale) {
-                Some(spec.w0[i].clamp(lo, hi))
+                Some(problem.w0[i].clamp(lo, hi))
             } else {
                 None
             }
@@ -406,17 +400,79 @@ pub fn fixed_compliances(cols: &SampleColumns, spec: &Spec) -> Vec<Option<f64>> 
         .collect()
 }
 
-/// Builds the conic program of `spec` over the samples of `cols`.
-pub fn build(cols: &SampleColumns, spec: &Spec) -> ConicProblem {
-    build_with_fixed(cols, spec, fixed_compliances(cols, spec))
+/// Builds the conic program of `problem` over the samples of `cols`.
+pub fn build(cols: &SampleColumns, problem: &GainProblem) -> ConicProblem {
+    build_with_fixed(cols, problem, fixed_compliances(cols, problem))
 }
 
 /// [`build`] with the fixed joints given (decided on the full sample set when `cols` is a
 /// working subset of it).
-pub fn build_with_fixed(cols: &SampleColumns, spec: &Spec, fixed: Vec<Option<f64>>) -> ConicProblem {
-    let (m, n, k_samples) = (cols.m, cols.n, cols.samples());
-    let free: Vec<usize> = (0..n).filter(|&i| fixed[i].is_none()).collect();
-    let entries: Vec<(usize, usize)> = match spec.structure {
+pub fn build_with_fixed(cols: &SampleColumns, problem: &GainProblem, fixed: Vec<Option<f64>>) -> ConicProblem {
+    let free: Vec<usize> = (0..cols.n).filter(|&i| fixed[i].is_none()).collect();
+    let entries = variable_entries(problem.structure, &free);
+    let (w_ref, sigma_ref) = scales(cols, problem, &free);
+
+    // Extra variables after the W entries.
+    let k_samples = cols.samples();
+    let mut next = entries.len();
+    let mut take = |count: usize| {
+        let v = next;
+        next += count;
+        v
+    };
+    let t_var = matches!(problem.goal, Goal::Stiffest).then(|| take(1));
+    let c_var = matches!(problem.goal, Goal::MaxCertifiable).then(|| take(1));
+    let tau_vars = matches!(problem.goal, Goal::Target(_)).then(|| (take(k_samples), k_samples));
+    let mut layout = Layout {
+        n: cols.n,
+        structure: problem.structure,
+        entries,
+        fixed,
+        w_ref,
+        sigma_ref,
+        t_var,
+        c_var,
+        tau_vars,
+        objective_scale: 1.0,
+        objective_offset: 0.0,
+    };
+
+    let mut bld = Builder::default();
+    let (m, soc) = (cols.m, problem.lmi2_as_soc);
+    let positions = svec_positions(m);
+    let c_hat = problem.sigma_req_m_per_n / sigma_ref;
+    for k in 0..k_samples {
+        let s = sensitivity_rows(cols, k, &layout, &positions);
+        bld.lmi(m, &certificate_rows(&s, &positions, layout.c_var, c_hat), soc);
+        if let Some(tv) = t_var {
+            bld.lmi(m, &upper_bound_rows(&s, &positions, tv), soc);
+        }
+        if let (Goal::Target(cstar), Some((tau0, _))) = (&problem.goal, tau_vars) {
+            push_target_cone(&mut bld, &s, &positions, cstar, tau0 + k, sigma_ref);
+        }
+    }
+    push_gain_bounds(&mut bld, problem, &layout, &free);
+    let (q, objective_scale, objective_offset) = objective(problem, &layout, k_samples);
+    layout.objective_scale = objective_scale;
+    layout.objective_offset = objective_offset;
+
+    let n_vars = layout.n_vars();
+    let n_rows = bld.b.len();
+    let a = CscMatrix::new_from_triplets(n_rows, n_vars, bld.ii, bld.jj, bld.vv);
+    ConicProblem {
+        p: CscMatrix::zeros((n_vars, n_vars)),
+        q,
+        a,
+        b: bld.b,
+        cones: bld.cones,
+        layout,
+    }
+}
+
+/// The W entries (i, j), i ≤ j, that are variables: the free diagonal, or the free block's
+/// upper triangle column by column.
+fn variable_entries(structure: Structure, free: &[usize]) -> Vec<(usize, usize)> {
+    match structure {
         Structure::Diagonal => free.iter().map(|&i| (i, i)).collect(),
         Structure::Full => {
             let mut e = Vec::new();
@@ -427,19 +483,20 @@ pub fn build_with_fixed(cols: &SampleColumns, spec: &Spec, fixed: Vec<Option<f64
             }
             e
         }
-    };
-    let var_of = |i: usize, j: usize| entries.iter().position(|&e| e == (i.min(j), i.max(j)));
-    let nw = entries.len();
+    }
+}
 
-    // Scales (see the module docs).
+/// (w_ref, σ_ref) of the module docs, over the free joints (every joint when none is free).
+fn scales(cols: &SampleColumns, problem: &GainProblem, free: &[usize]) -> (f64, f64) {
+    let (m, n, k_samples) = (cols.m, cols.n, cols.samples());
     let basis: Vec<usize> = if free.is_empty() {
         (0..n).collect()
     } else {
-        free.clone()
+        free.to_vec()
     };
     let w_ref = (basis
         .iter()
-        .map(|&i| 0.5 * (spec.w_lo[i] * spec.w_hi[i]).ln())
+        .map(|&i| 0.5 * (problem.w_lo[i] * problem.w_hi[i]).ln())
         .sum::<f64>()
         / basis.len() as f64)
         .exp();
@@ -457,106 +514,108 @@ pub fn build_with_fixed(cols: &SampleColumns, spec: &Spec, fixed: Vec<Option<f64
     } else {
         w_ref
     };
+    (w_ref, sigma_ref)
+}
 
-    // Extra variables after the W entries.
-    let mut next = nw;
-    let mut take = |count: usize| {
-        let v = next;
-        next += count;
-        v
-    };
-    let t_var = matches!(spec.goal, Goal::Stiffest).then(|| take(1));
-    let c_var = matches!(spec.goal, Goal::MaxCertifiable).then(|| take(1));
-    let tau_vars = matches!(spec.goal, Goal::Target(_)).then(|| (take(k_samples), k_samples));
-    let n_vars = next;
+/// The svec weight of position (r, s): 1 on the diagonal, √2 off it.
+fn beta(r: usize, s: usize) -> f64 {
+    if r == s { 1.0 } else { SQRT_2 }
+}
 
-    let positions = svec_positions(m);
-    let beta = |r: usize, s: usize| if r == s { 1.0 } else { SQRT_2 };
-    // svec(S_k)/σ_ref as affine rows in x (fixed joints give the constant part).
-    let s_rows = |k: usize| -> Vec<Row> {
-        positions
-            .iter()
-            .map(|&(r, s)| {
-                let bt = beta(r, s);
-                let mut row = Row::default();
-                for (v, &(i, j)) in entries.iter().enumerate() {
-                    let (a, b) = (cols.column(k, i), cols.column(k, j));
-                    let g = if i == j { a[r] * a[s] } else { a[r] * b[s] + b[r] * a[s] };
-                    row.terms.push((v, bt * g * w_ref / sigma_ref));
-                }
-                for (i, f) in fixed.iter().enumerate() {
-                    if let Some(w) = f {
-                        let a = cols.column(k, i);
-                        row.constant += bt * w * a[r] * a[s] / sigma_ref;
-                    }
-                }
-                row
-            })
-            .collect()
-    };
-
-    let mut bld = Builder::default();
-    let c_hat = spec.sigma_req_m_per_n / sigma_ref;
-    for k in 0..k_samples {
-        let s = s_rows(k);
-        // Certificate (eq. 19 with margin): S_k/σ_ref − ĉ·I ⪰ 0, or − c·I with c a variable.
-        let lower: Vec<Row> = s
-            .iter()
-            .zip(&positions)
-            .map(|(row, &(r, q))| {
-                let mut row = row.clone();
-                if r == q {
-                    match c_var {
-                        Some(v) => row.terms.push((v, -1.0)),
-                        None => row.constant -= c_hat,
-                    }
-                }
-                row
-            })
-            .collect();
-        bld.lmi(m, &lower, spec.lmi2_as_soc);
-        if let Some(tv) = t_var {
-            // t·I − S_k/σ_ref ⪰ 0.
-            let upper: Vec<Row> = s
-                .iter()
-                .zip(&positions)
-                .map(|(row, &(r, q))| {
-                    let mut row = row.scaled(-1.0);
-                    if r == q {
-                        row.terms.push((tv, 1.0));
-                    }
-                    row
-                })
-                .collect();
-            bld.lmi(m, &upper, spec.lmi2_as_soc);
-        }
-        if let (Goal::Target(cstar), Some((tau0, _))) = (&spec.goal, tau_vars) {
-            // (τ_k, svec(S_k − C*)/σ_ref) ∈ SOC: ‖S_k − C*‖_F ≤ σ_ref·τ_k.
-            bld.push(&Row {
-                terms: vec![(tau0 + k, 1.0)],
-                constant: 0.0,
-            });
-            for (row, &(r, q)) in s.iter().zip(&positions) {
-                let mut row = row.clone();
-                row.constant -= beta(r, q) * cstar[(r, q)] / sigma_ref;
-                bld.push(&row);
+/// svec(S_k)/σ_ref (eq. 14) as affine rows in x: the variables' entries give the terms, the
+/// fixed joints the constant part.
+fn sensitivity_rows(cols: &SampleColumns, k: usize, layout: &Layout, positions: &[(usize, usize)]) -> Vec<Row> {
+    let (w_ref, sigma_ref) = (layout.w_ref, layout.sigma_ref);
+    positions
+        .iter()
+        .map(|&(r, s)| {
+            let bt = beta(r, s);
+            let mut row = Row::default();
+            for (v, &(i, j)) in layout.entries.iter().enumerate() {
+                let (a, b) = (cols.column(k, i), cols.column(k, j));
+                let g = if i == j { a[r] * a[s] } else { a[r] * b[s] + b[r] * a[s] };
+                row.terms.push((v, bt * g * w_ref / sigma_ref));
             }
-            bld.cones.push(SupportedConeT::SecondOrderConeT(1 + positions.len()));
-        }
-    }
+            for (i, f) in layout.fixed.iter().enumerate() {
+                if let Some(w) = f {
+                    let a = cols.column(k, i);
+                    row.constant += bt * w * a[r] * a[s] / sigma_ref;
+                }
+            }
+            row
+        })
+        .collect()
+}
 
-    // Gain bounds.
-    match spec.structure {
+/// Certificate (eq. 19 with margin) rows of one sample: S_k/σ_ref − ĉ·I ⪰ 0, or − c·I with c
+/// the variable `c_var`.
+fn certificate_rows(s: &[Row], positions: &[(usize, usize)], c_var: Option<usize>, c_hat: f64) -> Vec<Row> {
+    s.iter()
+        .zip(positions)
+        .map(|(row, &(r, q))| {
+            let mut row = row.clone();
+            if r == q {
+                match c_var {
+                    Some(v) => row.terms.push((v, -1.0)),
+                    None => row.constant -= c_hat,
+                }
+            }
+            row
+        })
+        .collect()
+}
+
+/// Stiffest-objective rows of one sample: t·I − S_k/σ_ref ⪰ 0 with t the variable `t_var`.
+fn upper_bound_rows(s: &[Row], positions: &[(usize, usize)], t_var: usize) -> Vec<Row> {
+    s.iter()
+        .zip(positions)
+        .map(|(row, &(r, q))| {
+            let mut row = row.scaled(-1.0);
+            if r == q {
+                row.terms.push((t_var, 1.0));
+            }
+            row
+        })
+        .collect()
+}
+
+/// Target-objective cone of one sample: (τ_k, svec(S_k − C*)/σ_ref) ∈ SOC, i.e.
+/// ‖S_k − C*‖_F ≤ σ_ref·τ_k, with τ_k the variable `tau_var`.
+fn push_target_cone(
+    bld: &mut Builder,
+    s: &[Row],
+    positions: &[(usize, usize)],
+    cstar: &DMatrix<f64>,
+    tau_var: usize,
+    sigma_ref: f64,
+) {
+    bld.push(&Row {
+        terms: vec![(tau_var, 1.0)],
+        constant: 0.0,
+    });
+    for (row, &(r, q)) in s.iter().zip(positions) {
+        let mut row = row.clone();
+        row.constant -= beta(r, q) * cstar[(r, q)] / sigma_ref;
+        bld.push(&row);
+    }
+    bld.cones.push(SupportedConeT::SecondOrderConeT(1 + positions.len()));
+}
+
+/// Gain bounds w_lo ≤ W ≤ w_hi on the variables: per entry for a diagonal W, as two LMIs on
+/// the free block for a full one.
+fn push_gain_bounds(bld: &mut Builder, problem: &GainProblem, layout: &Layout, free: &[usize]) {
+    let w_ref = layout.w_ref;
+    match problem.structure {
         Structure::Diagonal => {
             let mut count = 0;
-            for (v, &(i, _)) in entries.iter().enumerate() {
+            for (v, &(i, _)) in layout.entries.iter().enumerate() {
                 bld.push(&Row {
                     terms: vec![(v, 1.0)],
-                    constant: -spec.w_lo[i] / w_ref,
+                    constant: -problem.w_lo[i] / w_ref,
                 });
                 bld.push(&Row {
                     terms: vec![(v, -1.0)],
-                    constant: spec.w_hi[i] / w_ref,
+                    constant: problem.w_hi[i] / w_ref,
                 });
                 count += 2;
             }
@@ -566,6 +625,7 @@ pub fn build_with_fixed(cols: &SampleColumns, spec: &Spec, fixed: Vec<Option<f64
         }
         Structure::Full if !free.is_empty() => {
             // (W − diag(w_lo))/w_ref ⪰ 0 and (diag(w_hi) − W)/w_ref ⪰ 0 on the free block.
+            let var_of = |i: usize, j: usize| layout.entries.iter().position(|&e| e == (i.min(j), i.max(j)));
             let pos = svec_positions(free.len());
             for sign in [1.0, -1.0] {
                 let rows: Vec<Row> = pos
@@ -574,69 +634,55 @@ pub fn build_with_fixed(cols: &SampleColumns, spec: &Spec, fixed: Vec<Option<f64
                         let (i, j) = (free[p], free[q]);
                         // Every free pair is a variable by construction of `entries`.
                         let v = var_of(i, j).expect("free pair is a variable");
-                        let bound = if sign > 0.0 { -spec.w_lo[i] } else { spec.w_hi[i] };
+                        let bound = if sign > 0.0 { -problem.w_lo[i] } else { problem.w_hi[i] };
                         Row {
                             terms: vec![(v, sign * beta(p, q))],
                             constant: if p == q { bound / w_ref } else { 0.0 },
                         }
                     })
                     .collect();
-                bld.lmi(free.len(), &rows, spec.lmi2_as_soc);
+                bld.lmi(free.len(), &rows, problem.lmi2_as_soc);
             }
         }
         Structure::Full => {}
     }
+}
 
-    // Objective.
-    let mut q = vec![0.0; n_vars];
-    let (objective_scale, objective_offset) = match &spec.goal {
+/// The linear cost q and the map back to the physical objective (scale, offset).
+fn objective(problem: &GainProblem, layout: &Layout, k_samples: usize) -> (Vec<f64>, f64, f64) {
+    let (w_ref, sigma_ref) = (layout.w_ref, layout.sigma_ref);
+    let mut q = vec![0.0; layout.n_vars()];
+    let (objective_scale, objective_offset) = match &problem.goal {
         Goal::Stiffest => {
-            q[t_var.unwrap_or(0)] = 1.0;
+            q[layout.t_var.unwrap_or(0)] = 1.0;
             (sigma_ref, 0.0)
         }
         Goal::Nominal => {
-            for (v, &(i, j)) in entries.iter().enumerate() {
+            for (v, &(i, j)) in layout.entries.iter().enumerate() {
                 if i == j {
-                    q[v] = w_ref / spec.w0[i];
+                    q[v] = w_ref / problem.w0[i];
                 }
             }
             (
                 1.0,
-                fixed.iter().zip(spec.w0).filter_map(|(f, w0)| f.map(|w| w / w0)).sum(),
+                layout
+                    .fixed
+                    .iter()
+                    .zip(problem.w0)
+                    .filter_map(|(f, w0)| f.map(|w| w / w0))
+                    .sum(),
             )
         }
         Goal::Target(_) => {
-            if let Some((tau0, k)) = tau_vars {
+            if let Some((tau0, k)) = layout.tau_vars {
                 q[tau0..tau0 + k].iter_mut().for_each(|x| *x = 1.0 / k as f64);
             }
             (sigma_ref * k_samples as f64, 0.0)
         }
         Goal::MaxCertifiable => {
-            q[c_var.unwrap_or(0)] = -1.0;
+            q[layout.c_var.unwrap_or(0)] = -1.0;
             (-sigma_ref, 0.0)
         }
     };
-
-    let n_rows = bld.b.len();
-    let a = CscMatrix::new_from_triplets(n_rows, n_vars, bld.ii, bld.jj, bld.vv);
-    ConicProblem {
-        p: CscMatrix::zeros((n_vars, n_vars)),
-        q,
-        a,
-        b: bld.b,
-        cones: bld.cones,
-        layout: Layout {
-            n,
-            structure: spec.structure,
-            entries,
-            fixed,
-            w_ref,
-            sigma_ref,
-            t_var,
-            c_var,
-            tau_vars,
-            objective_scale,
-            objective_offset,
-        },
-    }
+    (q, objective_scale, objective_offset)
 }

@@ -52,7 +52,7 @@ use lapack_faer as _;
 
 use crate::kinematics::TaskSpace;
 use crate::model::Chain;
-use formulation::{Goal, SampleColumns, Spec};
+use formulation::{GainProblem, Goal, SampleColumns};
 use nalgebra::DMatrix;
 use std::time::Instant;
 use thiserror::Error;
@@ -485,7 +485,7 @@ fn optimize_impl(cols: &SampleColumns, request: &Request, names: Option<&[String
         Objective::Nominal => Goal::Nominal,
         Objective::Target => Goal::Target(target.unwrap_or_else(|| DMatrix::zeros(0, 0))),
     };
-    let spec = Spec {
+    let spec = GainProblem {
         goal,
         structure: request.structure,
         sigma_req_m_per_n: c,
@@ -612,7 +612,7 @@ const MAX_ROUNDS: u32 = 60;
 
 /// First working set: evenly spaced samples and the samples with the smallest λmin and largest
 /// λmax at the most compliant and the mid-range gains.
-fn initial_working_set(cols: &SampleColumns, spec: &Spec) -> Vec<usize> {
+fn initial_working_set(cols: &SampleColumns, spec: &GainProblem) -> Vec<usize> {
     let k = cols.samples();
     let mut set: Vec<usize> = (0..INITIAL_WORKING_SET)
         .map(|i| i * (k - 1) / (INITIAL_WORKING_SET - 1))
@@ -642,7 +642,7 @@ fn initial_working_set(cols: &SampleColumns, spec: &Spec) -> Vec<usize> {
 /// When the solution violates the certificate constraint at a sample of the program itself by
 /// more than the check tolerance (the solver's absolute accuracy relative to a small λmin), the
 /// program is solved again with c raised by twice the shortfall (at most three times).
-fn solve_program(cols: &SampleColumns, spec: &Spec, opts: &SolverOptions) -> Result<Program, OptimizeError> {
+fn solve_program(cols: &SampleColumns, spec: &GainProblem, opts: &SolverOptions) -> Result<Program, OptimizeError> {
     let fixed = formulation::fixed_compliances(cols, spec);
     let k = cols.samples();
     let every = !opts.working_set || matches!(spec.goal, Goal::Target(_)) || k <= 2 * INITIAL_WORKING_SET;
@@ -660,7 +660,7 @@ fn solve_program(cols: &SampleColumns, spec: &Spec, opts: &SolverOptions) -> Res
         } else {
             cols.subset(&working)
         };
-        let spec_r = Spec {
+        let spec_r = GainProblem {
             sigma_req_m_per_n: c_solve,
             goal: spec.goal.clone(),
             ..*spec
@@ -772,7 +772,7 @@ fn max_certifiable_impl(
     lo: &[f64],
     hi: &[f64],
 ) -> Result<MaxCertifiable, OptimizeError> {
-    let spec = Spec {
+    let spec = GainProblem {
         goal: Goal::MaxCertifiable,
         structure: request.structure,
         sigma_req_m_per_n: 0.0,

@@ -3,7 +3,7 @@
 //! which pins the svec convention (order and √2), the SOC form of 2 × 2 LMIs, the scaling and
 //! the objective maps.
 
-use super::formulation::{ConicProblem, Goal, SampleColumns, Spec, build, svec_positions};
+use super::formulation::{ConicProblem, GainProblem, Goal, SampleColumns, build, svec_positions};
 use super::{Structure, rescale_kv};
 use clarabel::solver::SupportedConeT;
 use nalgebra::DMatrix;
@@ -88,7 +88,7 @@ proptest! {
         let (lo, hi, w0) = (vec![1e-4; n], vec![1e-2; n], vec![1e-3; n]);
         let c = 2e-4;
         let structure = if full { Structure::Full } else { Structure::Diagonal };
-        let spec = Spec { goal: Goal::Stiffest, structure, sigma_req_m_per_n: c, w_lo: &lo, w_hi: &hi, w0: &w0, lmi2_as_soc: soc };
+        let spec = GainProblem { goal: Goal::Stiffest, structure, sigma_req_m_per_n: c, w_lo: &lo, w_hi: &hi, w0: &w0, lmi2_as_soc: soc };
         let p = build(&cols, &spec);
         prop_assert!(p.layout.fixed_joints().is_empty());
         let w = random_w(n, &v[7..], full);
@@ -163,7 +163,7 @@ proptest! {
         let w0: Vec<f64> = (0..n).map(|i| 1e-3 * (1.0 + i as f64)).collect();
         let cstar = DMatrix::from_fn(m, m, |i, j| 1e-4 * (1.0 + (i + j) as f64));
         let w = random_w(n, &v[3..], false);
-        let spec = Spec { goal: Goal::Target(cstar.clone()), structure: Structure::Diagonal, sigma_req_m_per_n: 1e-4,
+        let spec = GainProblem { goal: Goal::Target(cstar.clone()), structure: Structure::Diagonal, sigma_req_m_per_n: 1e-4,
             w_lo: &lo, w_hi: &hi, w0: &w0, lmi2_as_soc: false };
         let p = build(&cols, &spec);
         let tau: Vec<f64> = (0..k).map(|kk| (cols.sensitivity(kk, &w) - &cstar).norm()).collect();
@@ -183,14 +183,14 @@ proptest! {
         let want: f64 = tau.iter().sum();
         prop_assert!((p.layout.objective(qx) - want).abs() <= 1e-12 * want);
 
-        let spec = Spec { goal: Goal::Nominal, ..spec.clone() };
+        let spec = GainProblem { goal: Goal::Nominal, ..spec.clone() };
         let p = build(&cols, &spec);
         let x = p.layout.variables(&w, 0.0, &[]);
         let qx: f64 = p.q.iter().zip(&x).map(|(a, b)| a * b).sum();
         let want: f64 = (0..n).map(|i| w[(i, i)] / w0[i]).sum();
         prop_assert!((p.layout.objective(qx) - want).abs() <= 1e-12 * want);
 
-        let spec = Spec { goal: Goal::MaxCertifiable, ..spec };
+        let spec = GainProblem { goal: Goal::MaxCertifiable, ..spec };
         let p = build(&cols, &spec);
         let c = 5e-5;
         let x = p.layout.variables(&w, c, &[]);
@@ -213,7 +213,7 @@ fn zero_columns_and_equal_bounds_fix_the_joint() {
     ];
     let cols = SampleColumns::new(m, 3, data).unwrap();
     let (lo, hi, w0) = (vec![1e-4, 1e-4, 2e-3], vec![1e-2, 1e-2, 2e-3], vec![1e-3, 5e-2, 1e-3]);
-    let spec = Spec {
+    let spec = GainProblem {
         goal: Goal::Stiffest,
         structure: Structure::Full,
         sigma_req_m_per_n: 1e-4,
