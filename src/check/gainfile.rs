@@ -177,8 +177,10 @@ fn load_json(path: &Path, text: &str, chain: &Chain) -> Result<(Gains, BTreeMap<
 
 type Loaded = (GainFormat, Gains, BTreeMap<String, Pos>, Vec<Note>);
 
-fn at(e: InputError, p: Option<Pos>) -> InputError {
-    match p {
+/// An error about `field` of the file at `path`, at `pos` when known.
+fn field_error(path: &Path, field: &str, msg: impl Into<String>, pos: Option<Pos>) -> InputError {
+    let e = InputError::new(path, Some(field), msg);
+    match pos {
         Some(p) => e.at(p.line, p.column),
         None => e,
     }
@@ -186,6 +188,56 @@ fn at(e: InputError, p: Option<Pos>) -> InputError {
 
 fn load_ros2(path: &Path, text: &str, chain: &Chain, wanted: Option<&str>) -> Result<Loaded, InputError> {
     let file = ros2::parse(path, text)?;
+    let c = select_controller(path, &file, wanted)?;
+    let prefix = format!("{}.ros__parameters", c.name);
+    let params = &c.params;
+    let (gains_pos, entries) = params.gains.as_ref().expect("candidates have gains");
+    check_params(path, &prefix, params)?;
+    let gfield = format!("{prefix}.gains");
+    let known = chain.joint_names().join(", ");
+    let read = read_entries(path, chain, params, entries, &gfield, &known)?;
+    if let Some(missing) = chain.joints.iter().find(|j| !read.kp.contains_key(&j.name)) {
+        return Err(field_error(
+            path,
+            &gfield,
+            format!(
+                "no gains for joint `{}`; every chain joint needs `{{p: …, d: …}}` (joints: {known})",
+                missing.name
+            ),
+            *gains_pos,
+        ));
+    }
+    let g = Gains::from_named(chain, &read.kp, &read.kv).map_err(|(field, e)| {
+        // Unreachable for values checked in `pd`, kept as an error rather than a panic.
+        let joint = match &e {
+            GainsError::UnknownJoint { joint, .. }
+            | GainsError::Missing(joint)
+            | GainsError::NotPositive { joint, .. } => joint.clone(),
+        };
+        let key = if field == "kp" { "p" } else { "d" };
+        field_error(
+            path,
+            &format!("{gfield}.{joint}.{key}"),
+            e.to_string(),
+            read.pos.get(&joint).copied(),
+        )
+    })?;
+    Ok((
+        GainFormat::Ros2Control {
+            controller: c.name.clone(),
+        },
+        g,
+        read.pos,
+        read.notes,
+    ))
+}
+
+/// The controller whose gains are read: `wanted`, or the only one with a `gains` block.
+fn select_controller<'f>(
+    path: &Path,
+    file: &'f ros2::ParamFile,
+    wanted: Option<&str>,
+) -> Result<&'f ControllerDto, InputError> {
     let candidates: Vec<&ControllerDto> = file.nodes.iter().filter(|n| n.params.gains.is_some()).collect();
     let list = || {
         if candidates.is_empty() {
@@ -199,62 +251,59 @@ fn load_ros2(path: &Path, text: &str, chain: &Chain, wanted: Option<&str>) -> Re
         }
     };
     let trim = |s: &str| s.trim_start_matches('/').to_owned();
-    let c: &ControllerDto = match wanted {
-        Some(w) => match candidates.iter().find(|c| trim(&c.name) == trim(w)) {
-            Some(c) => c,
-            None => {
-                return Err(InputError::new(
+    if let Some(w) = wanted {
+        return candidates
+            .iter()
+            .find(|c| trim(&c.name) == trim(w))
+            .copied()
+            .ok_or_else(|| {
+                InputError::new(
                     path,
                     None,
                     format!(
                         "no controller `{w}` with a `gains` block; controllers with gains: {}",
                         list()
                     ),
-                ));
-            }
-        },
-        None => match candidates.as_slice() {
-            [c] => c,
-            [] => {
-                if let Some(n) = file.nodes.iter().find(|n| n.params.dotted_gains_key.is_some()) {
-                    let (p, k) = n.params.dotted_gains_key.as_ref().expect("filtered on is_some");
-                    return Err(at(
-                        InputError::new(
-                            path,
-                            Some(&format!("{}.ros__parameters.{k}", n.name)),
-                            "dotted gain parameter names are not read; write the nested form `gains: {<joint>: {p: …, d: …}}`",
-                        ),
-                        *p,
-                    ));
-                }
-                return Err(InputError::new(
+                )
+            });
+    }
+    match candidates.as_slice() {
+        [c] => Ok(c),
+        [] => {
+            if let Some(n) = file.nodes.iter().find(|n| n.params.dotted_gains_key.is_some()) {
+                let (p, k) = n.params.dotted_gains_key.as_ref().expect("filtered on is_some");
+                return Err(field_error(
                     path,
-                    None,
-                    "no controller with a `gains` block; expected `<controller>: {ros__parameters: {gains: {<joint>: {p: …, d: …}}}}`",
+                    &format!("{}.ros__parameters.{k}", n.name),
+                    "dotted gain parameter names are not read; write the nested form `gains: {<joint>: {p: …, d: …}}`",
+                    *p,
                 ));
             }
-            _ => {
-                return Err(InputError::new(
-                    path,
-                    None,
-                    format!(
-                        "several controllers have a `gains` block: {}; choose one with --controller NAME",
-                        list()
-                    ),
-                ));
-            }
-        },
-    };
-    let prefix = format!("{}.ros__parameters", c.name);
-    let params = &c.params;
-    let (gains_pos, entries) = params.gains.as_ref().expect("candidates have gains");
-    if let Some((p, k)) = &params.dotted_gains_key {
-        return Err(at(
-            InputError::new(
+            Err(InputError::new(
                 path,
-                Some(&format!("{prefix}.{k}")),
-                "dotted gain parameter names are not read; put this gain in the nested `gains` block",
+                None,
+                "no controller with a `gains` block; expected `<controller>: {ros__parameters: {gains: {<joint>: {p: …, d: …}}}}`",
+            ))
+        }
+        _ => Err(InputError::new(
+            path,
+            None,
+            format!(
+                "several controllers have a `gains` block: {}; choose one with --controller NAME",
+                list()
             ),
+        )),
+    }
+}
+
+/// The chosen controller's parameters besides the gains: no dotted gain names, and an
+/// `effort` command interface when one is named.
+fn check_params(path: &Path, prefix: &str, params: &ros2::ParamsDto) -> Result<(), InputError> {
+    if let Some((p, k)) = &params.dotted_gains_key {
+        return Err(field_error(
+            path,
+            &format!("{prefix}.{k}"),
+            "dotted gain parameter names are not read; put this gain in the nested `gains` block",
             *p,
         ));
     }
@@ -273,33 +322,51 @@ fn load_ros2(path: &Path, text: &str, chain: &Chain, wanted: Option<&str>) -> Re
     if let Some((p, list, key)) = interfaces
         && !list.iter().any(|i| i == "effort")
     {
-        return Err(at(
-            InputError::new(
-                path,
-                Some(&format!("{prefix}.{key}")),
-                format!(
-                    "the gains drive the {list:?} command interface(s); only an `effort` loop's p and d are the joint \
-                     stiffness Kp (N·m/rad) and damping Kv the analysis needs"
-                ),
+        return Err(field_error(
+            path,
+            &format!("{prefix}.{key}"),
+            format!(
+                "the gains drive the {list:?} command interface(s); only an `effort` loop's p and d are the joint \
+                 stiffness Kp (N·m/rad) and damping Kv the analysis needs"
             ),
             p,
         ));
     }
-    let gfield = format!("{prefix}.gains");
-    let known = chain.joint_names().join(", ");
-    let mut kp = BTreeMap::new();
-    let mut kv = BTreeMap::new();
-    let mut pos = BTreeMap::new();
-    let mut notes = Vec::new();
+    Ok(())
+}
+
+/// The gains entries of a controller, by joint name.
+struct ReadGains {
+    kp: BTreeMap<String, f64>,
+    kv: BTreeMap<String, f64>,
+    /// Position of each entry's key.
+    pos: BTreeMap<String, Pos>,
+    notes: Vec<Note>,
+}
+
+/// Reads the gains entries (under `gfield`): chain joints listed in the controller's `joints`,
+/// valid p and d, and a note for the keys the analysis ignores.
+fn read_entries(
+    path: &Path,
+    chain: &Chain,
+    params: &ros2::ParamsDto,
+    entries: &[GainEntry],
+    gfield: &str,
+    known: &str,
+) -> Result<ReadGains, InputError> {
+    let mut read = ReadGains {
+        kp: BTreeMap::new(),
+        kv: BTreeMap::new(),
+        pos: BTreeMap::new(),
+        notes: Vec::new(),
+    };
     for e in entries {
         let jf = format!("{gfield}.{}", e.joint);
         let Some(j) = chain.joint_index(&e.joint) else {
-            return Err(at(
-                InputError::new(
-                    path,
-                    Some(&jf),
-                    format!("`{}` is not a joint of the chain (joints: {known})", e.joint),
-                ),
+            return Err(field_error(
+                path,
+                &jf,
+                format!("`{}` is not a joint of the chain (joints: {known})", e.joint),
                 e.key_pos,
             ));
         };
@@ -307,62 +374,27 @@ fn load_ros2(path: &Path, text: &str, chain: &Chain, wanted: Option<&str>) -> Re
             && !joints.contains(&e.joint)
         {
             let line = jp.map(|p| format!(" (line {})", p.line)).unwrap_or_default();
-            return Err(at(
-                InputError::new(
-                    path,
-                    Some(&jf),
-                    format!(
-                        "joint `{}` has gains but is not in the controller's `joints` list{line}: {joints:?}",
-                        e.joint
-                    ),
+            return Err(field_error(
+                path,
+                &jf,
+                format!(
+                    "joint `{}` has gains but is not in the controller's `joints` list{line}: {joints:?}",
+                    e.joint
                 ),
                 e.key_pos,
             ));
         }
         let (p_value, d_value) = pd(path, &jf, e, chain.joints[j].kind)?;
-        kp.insert(e.joint.clone(), p_value);
-        kv.insert(e.joint.clone(), d_value);
+        read.kp.insert(e.joint.clone(), p_value);
+        read.kv.insert(e.joint.clone(), d_value);
         if let Some(p) = e.key_pos {
-            pos.insert(e.joint.clone(), p);
+            read.pos.insert(e.joint.clone(), p);
         }
         if let Some(n) = ignored_note(path, &jf, e)? {
-            notes.push(n);
+            read.notes.push(n);
         }
     }
-    if let Some(missing) = chain.joints.iter().find(|j| !kp.contains_key(&j.name)) {
-        return Err(at(
-            InputError::new(
-                path,
-                Some(&gfield),
-                format!(
-                    "no gains for joint `{}`; every chain joint needs `{{p: …, d: …}}` (joints: {known})",
-                    missing.name
-                ),
-            ),
-            *gains_pos,
-        ));
-    }
-    let g = Gains::from_named(chain, &kp, &kv).map_err(|(field, e)| {
-        // Unreachable for values checked in `pd`, kept as an error rather than a panic.
-        let joint = match &e {
-            GainsError::UnknownJoint { joint, .. }
-            | GainsError::Missing(joint)
-            | GainsError::NotPositive { joint, .. } => joint.clone(),
-        };
-        let key = if field == "kp" { "p" } else { "d" };
-        at(
-            InputError::new(path, Some(&format!("{gfield}.{joint}.{key}")), e.to_string()),
-            pos.get(&joint).copied(),
-        )
-    })?;
-    Ok((
-        GainFormat::Ros2Control {
-            controller: c.name.clone(),
-        },
-        g,
-        pos,
-        notes,
-    ))
+    Ok(read)
 }
 
 /// p and d of one entry: required, finite and > 0.
@@ -373,21 +405,17 @@ fn pd(path: &Path, jf: &str, e: &GainEntry, kind: JointKind) -> Result<(f64, f64
     };
     let get = |key: &str, v: &Option<serde_saphyr::Spanned<f64>>, what: &str, unit: &str| -> Result<f64, InputError> {
         match v {
-            None => Err(at(
-                InputError::new(
-                    path,
-                    Some(&format!("{jf}.{key}")),
-                    format!("missing: the {what} ({unit}) is required (ros2_control would default it to 0)"),
-                ),
+            None => Err(field_error(
+                path,
+                &format!("{jf}.{key}"),
+                format!("missing: the {what} ({unit}) is required (ros2_control would default it to 0)"),
                 e.key_pos,
             )),
             Some(s) if s.value.is_finite() && s.value > 0.0 => Ok(s.value),
-            Some(s) => Err(at(
-                InputError::new(
-                    path,
-                    Some(&format!("{jf}.{key}")),
-                    format!("expected the {what} as a finite number > 0 ({unit}), got {}", s.value),
-                ),
+            Some(s) => Err(field_error(
+                path,
+                &format!("{jf}.{key}"),
+                format!("expected the {what} as a finite number > 0 ({unit}), got {}", s.value),
                 Pos::of(&s.referenced).or(e.key_pos),
             )),
         }
@@ -400,98 +428,11 @@ fn pd(path: &Path, jf: &str, e: &GainEntry, kind: JointKind) -> Result<(f64, f64
 
 /// Validates the keys the analysis does not use and reports them in one note.
 fn ignored_note(path: &Path, jf: &str, e: &GainEntry) -> Result<Option<Note>, InputError> {
-    let g = &e.pid;
-    let mut items: Vec<String> = Vec::new();
-    let numeric = [
-        ("i", &g.i),
-        ("i_clamp", &g.i_clamp),
-        ("i_clamp_max", &g.i_clamp_max),
-        ("i_clamp_min", &g.i_clamp_min),
-        ("u_clamp_max", &g.u_clamp_max),
-        ("u_clamp_min", &g.u_clamp_min),
-        ("ff_velocity_scale", &g.ff_velocity_scale),
-        ("feedforward_gain", &g.feedforward_gain),
-        ("tracking_time_constant", &g.tracking_time_constant),
-        ("error_deadband", &g.error_deadband),
-    ];
-    for (key, v) in numeric {
-        if let Some(s) = v {
-            // Clamps may be ±.inf (their ros2_control defaults); NaN is never meaningful.
-            let clamp = key.contains("clamp");
-            if s.value.is_nan() || (!clamp && !s.value.is_finite()) {
-                let expected = if clamp {
-                    "a number (±.inf allowed)"
-                } else {
-                    "a finite number"
-                };
-                return Err(at(
-                    InputError::new(
-                        path,
-                        Some(&format!("{jf}.{key}")),
-                        format!("expected {expected}, got {}", s.value),
-                    ),
-                    Pos::of(&s.referenced).or(e.key_pos),
-                ));
-            }
-            items.push(format!("{key} = {}", s.value));
-        }
-    }
-    if g.i_clamp.is_some() && (g.i_clamp_max.is_some() || g.i_clamp_min.is_some()) {
-        return Err(at(
-            InputError::new(
-                path,
-                Some(&format!("{jf}.i_clamp")),
-                "give either the symmetric `i_clamp` or `i_clamp_max`/`i_clamp_min`, not both generations",
-            ),
-            e.key_pos,
-        ));
-    }
-    for (lo, hi, name) in [
-        (&g.i_clamp_min, &g.i_clamp_max, "i_clamp"),
-        (&g.u_clamp_min, &g.u_clamp_max, "u_clamp"),
-    ] {
-        if let (Some(lo), Some(hi)) = (lo, hi)
-            && lo.value > hi.value
-        {
-            return Err(at(
-                InputError::new(
-                    path,
-                    Some(&format!("{jf}.{name}_min")),
-                    format!("{name}_min = {} is above {name}_max = {}", lo.value, hi.value),
-                ),
-                Pos::of(&lo.referenced).or(e.key_pos),
-            ));
-        }
-    }
-    if let Some(s) = &g.antiwindup_strategy {
-        if !["none", "back_calculation", "conditional_integration"].contains(&s.value.as_str()) {
-            return Err(at(
-                InputError::new(
-                    path,
-                    Some(&format!("{jf}.antiwindup_strategy")),
-                    format!(
-                        "expected `none`, `back_calculation` or `conditional_integration`, got {:?}",
-                        s.value
-                    ),
-                ),
-                Pos::of(&s.referenced).or(e.key_pos),
-            ));
-        }
-        items.push(format!("antiwindup_strategy = {}", s.value));
-    }
-    for (key, v) in [
-        ("antiwindup", g.antiwindup),
-        ("angle_wraparound", g.angle_wraparound),
-        ("normalize_error", g.normalize_error),
-    ] {
-        if let Some(b) = v {
-            items.push(format!("{key} = {b}"));
-        }
-    }
+    let items = ignored_items(path, jf, e)?;
     if items.is_empty() {
         return Ok(None);
     }
-    let integral = g.i.as_ref().map(|s| s.value).filter(|&i| i != 0.0);
+    let integral = e.pid.i.as_ref().map(|s| s.value).filter(|&i| i != 0.0);
     let (severity, message) = match integral {
         Some(i) => (
             Severity::Warning,
@@ -518,4 +459,85 @@ fn ignored_note(path: &Path, jf: &str, e: &GainEntry) -> Result<Option<Note>, In
         pos: e.key_pos,
         message,
     }))
+}
+
+/// The ignored keys of one entry as `key = value`, validated: numbers not NaN (and finite
+/// except the clamps), one clamp generation, min ≤ max, a known anti-windup strategy.
+fn ignored_items(path: &Path, jf: &str, e: &GainEntry) -> Result<Vec<String>, InputError> {
+    let g = &e.pid;
+    let mut items = numeric_items(path, jf, e)?;
+    if g.i_clamp.is_some() && (g.i_clamp_max.is_some() || g.i_clamp_min.is_some()) {
+        return Err(field_error(
+            path,
+            &format!("{jf}.i_clamp"),
+            "give either the symmetric `i_clamp` or `i_clamp_max`/`i_clamp_min`, not both generations",
+            e.key_pos,
+        ));
+    }
+    for (lo, hi, name) in [
+        (&g.i_clamp_min, &g.i_clamp_max, "i_clamp"),
+        (&g.u_clamp_min, &g.u_clamp_max, "u_clamp"),
+    ] {
+        if let (Some(lo), Some(hi)) = (lo, hi)
+            && lo.value > hi.value
+        {
+            return Err(field_error(
+                path,
+                &format!("{jf}.{name}_min"),
+                format!("{name}_min = {} is above {name}_max = {}", lo.value, hi.value),
+                Pos::of(&lo.referenced).or(e.key_pos),
+            ));
+        }
+    }
+    if let Some(s) = &g.antiwindup_strategy {
+        if !["none", "back_calculation", "conditional_integration"].contains(&s.value.as_str()) {
+            return Err(field_error(
+                path,
+                &format!("{jf}.antiwindup_strategy"),
+                format!(
+                    "expected `none`, `back_calculation` or `conditional_integration`, got {:?}",
+                    s.value
+                ),
+                Pos::of(&s.referenced).or(e.key_pos),
+            ));
+        }
+        items.push(format!("antiwindup_strategy = {}", s.value));
+    }
+    for (key, v) in [
+        ("antiwindup", g.antiwindup),
+        ("angle_wraparound", g.angle_wraparound),
+        ("normalize_error", g.normalize_error),
+    ] {
+        if let Some(b) = v {
+            items.push(format!("{key} = {b}"));
+        }
+    }
+    Ok(items)
+}
+
+/// The ignored numeric keys of one entry as `key = value`: not NaN, finite except the clamps.
+fn numeric_items(path: &Path, jf: &str, e: &GainEntry) -> Result<Vec<String>, InputError> {
+    let mut items: Vec<String> = Vec::new();
+    // p and d are the analysed gains (see `pd`).
+    for (key, v) in e.pid.numeric().into_iter().skip(2) {
+        if let Some(s) = v {
+            // Clamps may be ±.inf (their ros2_control defaults); NaN is never meaningful.
+            let clamp = key.contains("clamp");
+            if s.value.is_nan() || (!clamp && !s.value.is_finite()) {
+                let expected = if clamp {
+                    "a number (±.inf allowed)"
+                } else {
+                    "a finite number"
+                };
+                return Err(field_error(
+                    path,
+                    &format!("{jf}.{key}"),
+                    format!("expected {expected}, got {}", s.value),
+                    Pos::of(&s.referenced).or(e.key_pos),
+                ));
+            }
+            items.push(format!("{key} = {}", s.value));
+        }
+    }
+    Ok(items)
 }

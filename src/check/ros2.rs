@@ -98,6 +98,27 @@ pub const NUMERIC_KEYS: [&str; 12] = [
     "error_deadband",
 ];
 
+impl PidGainsDto {
+    /// The numeric keys with their values, in [`NUMERIC_KEYS`] order (`p` and `d` first).
+    pub fn numeric(&self) -> [(&'static str, &Option<Spanned<f64>>); 12] {
+        let values = [
+            &self.p,
+            &self.d,
+            &self.i,
+            &self.i_clamp,
+            &self.i_clamp_max,
+            &self.i_clamp_min,
+            &self.u_clamp_max,
+            &self.u_clamp_min,
+            &self.ff_velocity_scale,
+            &self.feedforward_gain,
+            &self.tracking_time_constant,
+            &self.error_deadband,
+        ];
+        std::array::from_fn(|k| (NUMERIC_KEYS[k], values[k]))
+    }
+}
+
 /// One `gains.<joint>` entry with the positions of its key and value.
 #[derive(Debug)]
 pub struct GainEntry {
