@@ -165,14 +165,6 @@ pub fn render(doc: &Document) -> String {
     inline(&mut o, &doc.subtitle);
     o.push_str("</p>\n</header>\n");
     // Table of contents after the verdict (the verdict comes first).
-    let toc: Vec<(u8, &str, &str)> = doc
-        .blocks
-        .iter()
-        .filter_map(|b| match b {
-            Block::Heading(l, id, text) => Some((*l, id.as_str(), text.as_str())),
-            _ => None,
-        })
-        .collect();
     let mut toc_done = false;
     for block in &doc.blocks {
         if let Block::Heading(2, id, _) = block
@@ -180,101 +172,107 @@ pub fn render(doc: &Document) -> String {
             && !toc_done
         {
             toc_done = true;
-            o.push_str("<nav class=\"toc\"><strong>Contents</strong><ul>");
-            let (mut open_li, mut open_sub) = (false, false);
-            for (l, id, text) in &toc {
-                let link = format!("<a href=\"#{}\">{}</a>", escape(id), escape(text));
-                if *l == 2 {
-                    if open_sub {
-                        o.push_str("</ul>");
-                        open_sub = false;
-                    }
-                    if open_li {
-                        o.push_str("</li>");
-                    }
-                    let _ = write!(o, "<li>{link}");
-                    open_li = true;
-                } else {
-                    if !open_sub {
-                        o.push_str("<ul>");
-                        open_sub = true;
-                    }
-                    let _ = write!(o, "<li>{link}</li>");
-                }
-            }
+            toc(&mut o, doc);
+        }
+        block_html(&mut o, doc, block);
+    }
+    o.push_str("<footer>Self-contained report: no scripts, fonts or network resources. The same content is in report.md beside this file.</footer>\n</main>\n</body>\n</html>\n");
+    o
+}
+
+/// The table of contents: the level-2 headings, each with its level-3 headings nested.
+fn toc(o: &mut String, doc: &Document) {
+    o.push_str("<nav class=\"toc\"><strong>Contents</strong><ul>");
+    let (mut open_li, mut open_sub) = (false, false);
+    for block in &doc.blocks {
+        let Block::Heading(l, id, text) = block else {
+            continue;
+        };
+        let link = format!("<a href=\"#{}\">{}</a>", escape(id), escape(text));
+        if *l == 2 {
             if open_sub {
                 o.push_str("</ul>");
+                open_sub = false;
             }
             if open_li {
                 o.push_str("</li>");
             }
-            o.push_str("</ul></nav>\n");
-        }
-        match block {
-            Block::Heading(l, id, text) => {
-                let _ = writeln!(o, "<h{l} id=\"{}\">{}</h{l}>", escape(id), escape(text));
+            let _ = write!(o, "<li>{link}");
+            open_li = true;
+        } else {
+            if !open_sub {
+                o.push_str("<ul>");
+                open_sub = true;
             }
-            Block::Para(xs) => {
-                o.push_str("<p>");
-                inline(&mut o, xs);
-                o.push_str("</p>\n");
-            }
-            Block::Callout(t, paras) => {
-                let _ = write!(o, "<div class=\"callout {}\">", tone_class(*t));
-                for p in paras {
-                    o.push_str("<p>");
-                    inline(&mut o, p);
-                    o.push_str("</p>");
-                }
-                o.push_str("</div>\n");
-            }
-            Block::Facts(rows) => {
-                o.push_str("<table class=\"facts\"><tbody>\n");
-                for (k, v) in rows {
-                    let _ = write!(o, "<tr><th scope=\"row\">{}</th><td>", escape(k));
-                    inline(&mut o, v);
-                    o.push_str("</td></tr>\n");
-                }
-                o.push_str("</tbody></table>\n");
-            }
-            Block::Table(id, header, rows) => {
-                let _ = write!(o, "<div class=\"table-wrap\"><table id=\"{}\"><thead><tr>", escape(id));
-                for h in header {
-                    let _ = write!(o, "<th scope=\"col\">{}</th>", escape(h));
-                }
-                o.push_str("</tr></thead><tbody>\n");
-                for r in rows {
-                    o.push_str("<tr>");
-                    for c in r {
-                        o.push_str("<td>");
-                        inline(&mut o, c);
-                        o.push_str("</td>");
-                    }
-                    o.push_str("</tr>\n");
-                }
-                o.push_str("</tbody></table></div>\n");
-            }
-            Block::Figure(i) => {
-                if let Some(f) = doc.figures.get(*i) {
-                    figure(&mut o, f);
-                }
-            }
-            Block::List(items) => {
-                o.push_str("<ul>\n");
-                for it in items {
-                    o.push_str("<li>");
-                    inline(&mut o, it);
-                    o.push_str("</li>\n");
-                }
-                o.push_str("</ul>\n");
-            }
-            Block::Code(s) => {
-                let _ = writeln!(o, "<pre><code>{}</code></pre>", escape(s));
-            }
+            let _ = write!(o, "<li>{link}</li>");
         }
     }
-    o.push_str("<footer>Self-contained report: no scripts, fonts or network resources. The same content is in report.md beside this file.</footer>\n</main>\n</body>\n</html>\n");
-    o
+    if open_sub {
+        o.push_str("</ul>");
+    }
+    if open_li {
+        o.push_str("</li>");
+    }
+    o.push_str("</ul></nav>\n");
+}
+
+/// Each item's inlines between `open` and `close`.
+fn each(o: &mut String, items: &[Vec<Inline>], open: &str, close: &str) {
+    for it in items {
+        o.push_str(open);
+        inline(o, it);
+        o.push_str(close);
+    }
+}
+
+/// One block.
+fn block_html(o: &mut String, doc: &Document, block: &Block) {
+    match block {
+        Block::Heading(l, id, text) => {
+            let _ = writeln!(o, "<h{l} id=\"{}\">{}</h{l}>", escape(id), escape(text));
+        }
+        Block::Para(xs) => each(o, std::slice::from_ref(xs), "<p>", "</p>\n"),
+        Block::Callout(t, paras) => {
+            let _ = write!(o, "<div class=\"callout {}\">", tone_class(*t));
+            each(o, paras, "<p>", "</p>");
+            o.push_str("</div>\n");
+        }
+        Block::Facts(rows) => {
+            o.push_str("<table class=\"facts\"><tbody>\n");
+            for (k, v) in rows {
+                let _ = write!(o, "<tr><th scope=\"row\">{}</th><td>", escape(k));
+                inline(o, v);
+                o.push_str("</td></tr>\n");
+            }
+            o.push_str("</tbody></table>\n");
+        }
+        Block::Table(id, header, rows) => {
+            let _ = write!(o, "<div class=\"table-wrap\"><table id=\"{}\"><thead><tr>", escape(id));
+            for h in header {
+                let _ = write!(o, "<th scope=\"col\">{}</th>", escape(h));
+            }
+            o.push_str("</tr></thead><tbody>\n");
+            for r in rows {
+                o.push_str("<tr>");
+                each(o, r, "<td>", "</td>");
+                o.push_str("</tr>\n");
+            }
+            o.push_str("</tbody></table></div>\n");
+        }
+        Block::Figure(i) => {
+            if let Some(f) = doc.figures.get(*i) {
+                figure(o, f);
+            }
+        }
+        Block::List(items) => {
+            o.push_str("<ul>\n");
+            each(o, items, "<li>", "</li>\n");
+            o.push_str("</ul>\n");
+        }
+        Block::Code(s) => {
+            let _ = writeln!(o, "<pre><code>{}</code></pre>", escape(s));
+        }
+    }
 }
 
 #[cfg(test)]

@@ -13,16 +13,21 @@ pub mod workspace;
 use std::io::Write;
 use std::path::Path;
 
-/// Writes a file atomically: the bytes go to a temporary file in the same folder, which is
-/// flushed to disk and then renamed over the target, so readers never see half a file.
-pub fn atomic_write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+/// The temporary sibling `path` is written through (its folder created).
+fn tmp_sibling(path: &Path) -> std::io::Result<std::path::PathBuf> {
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir)?;
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    Ok(dir.join(format!(".{name}.{}.tmp", std::process::id())))
+}
+
+/// Writes a file atomically: the bytes go to a temporary file in the same folder, which is
+/// flushed to disk and then renamed over the target, so readers never see half a file.
+pub fn atomic_write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = tmp_sibling(path)?;
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
@@ -47,13 +52,7 @@ pub struct AtomicFile {
 impl AtomicFile {
     /// Starts writing `path`.
     pub fn create(path: &Path) -> std::io::Result<Self> {
-        let dir = path
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        std::fs::create_dir_all(dir)?;
-        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
-        let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+        let tmp = tmp_sibling(path)?;
         let f = std::fs::File::create(&tmp)?;
         Ok(Self {
             tmp,
