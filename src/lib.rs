@@ -21,7 +21,9 @@ pub mod kinematics;
 pub mod model;
 /// Convex gain synthesis.
 pub mod optimize;
-/// Reports and output files.
+/// The output layer: atomic files, CSV, JSON and JSON Lines.
+pub mod output;
+/// Reports: the certificate summary and the certificate report.
 pub mod report;
 /// Closed-loop contact simulation.
 pub mod sim;

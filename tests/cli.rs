@@ -427,6 +427,63 @@ fn scan_configs_csv_rows_and_bad_header() {
     bad(&o, &["q.csv:1:2", "elbow"]);
 }
 
+/// Joint names are data: a quote or a backslash in one must not break the JSON Lines rows (serde
+/// escapes them) nor the CSV header (quoted where needed).
+#[test]
+fn scan_rows_escape_joint_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let names = ["sh\"oulder\\1", "el\\bow \"3\""];
+    let mut robot: Value = serde_json::from_str(&std::fs::read_to_string("specs/umn/robot.json").unwrap()).unwrap();
+    for (j, name) in names.iter().enumerate() {
+        robot["joints"][j]["name"] = json!(name);
+    }
+    let robot_path = dir.path().join("robot.json");
+    std::fs::write(&robot_path, serde_json::to_string(&robot).unwrap()).unwrap();
+    let gains = json!({
+        "kp": { names[0]: 315.0, names[1]: 111.0 },
+        "kv": { names[0]: 35.0, names[1]: 13.1 },
+    });
+    let gains_path = dir.path().join("gains.json");
+    std::fs::write(&gains_path, gains.to_string()).unwrap();
+    let scan = |out: &Path| {
+        run(&[
+            "scan",
+            "--robot",
+            robot_path.to_str().unwrap(),
+            "--gains",
+            gains_path.to_str().unwrap(),
+            "--task",
+            "planar_xy",
+            "--box",
+            "--grid",
+            "4",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    let jsonl = dir.path().join("rows.jsonl");
+    let o = scan(&jsonl);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&jsonl).unwrap();
+    assert_eq!(text.lines().count(), 16);
+    for line in text.lines() {
+        let row: Value = serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {line}"));
+        for name in names {
+            assert!(row[name].is_number(), "{name} missing in {line}");
+        }
+        assert!(row["sigma_min_s"].as_f64().unwrap() > 0.0);
+    }
+
+    let csv_path = dir.path().join("rows.csv");
+    let o = scan(&csv_path);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&csv_path).unwrap();
+    let mut rdr = csv::Reader::from_reader(text.as_bytes());
+    let header: Vec<String> = rdr.headers().unwrap().iter().map(str::to_owned).collect();
+    assert_eq!(&header[..2], &names.map(str::to_owned));
+    assert_eq!(rdr.records().count(), 16);
+}
+
 #[test]
 fn scan_box_bound_is_below_grid_minimum() {
     let args = [

@@ -6,7 +6,10 @@ pub mod certificate;
 pub mod certify;
 pub mod eig;
 pub mod metrics;
+pub mod run_files;
+pub mod samples;
 pub mod scan;
+pub mod scan_files;
 pub mod validation;
 
 pub use certify::{CertifySettings, JointPath, PathCertificate, certify_path};

@@ -34,7 +34,7 @@ pub use source::{Inputs, Item, ItemKind, Source};
 pub use summary::Summary;
 
 use crate::analysis::CertifySettings;
-use crate::report::atomic_write;
+use crate::output::atomic_write;
 use crate::spec::input::sha256_hex;
 use crate::spec::{InputError, Study};
 use rayon::prelude::*;

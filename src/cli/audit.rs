@@ -2,7 +2,7 @@
 
 use super::Outcome;
 use crate::audit::{self, AuditConfig, Shard, Source, Summary, summary};
-use crate::report::atomic_write;
+use crate::output::atomic_write;
 use crate::spec::{InputError, Study};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -109,21 +109,12 @@ fn report(
     Ok((s, outcome))
 }
 
-pub(super) fn run(a: AuditArgs) -> anyhow::Result<Outcome> {
-    let study = Study::load(&a.study)?;
-    let h0 = a.h0.unwrap_or(study.compensator.proposed_h0_m_per_n);
-    if !(h0.is_finite() && h0 >= 0.0) {
-        return Err(InputError::new(
-            "--h0",
-            None,
-            format!("expected a compensator gain H0 ≥ 0 in m/N, got {h0}"),
-        )
-        .into());
-    }
+/// The audit's configuration from the arguments (`h0` is the checked H0, `out` the rows file).
+fn config(a: &AuditArgs, h0: f64, out: PathBuf) -> Result<AuditConfig, InputError> {
     let settings = audit::validate_settings(a.tolerance, a.initial_samples, a.max_samples)?;
-    let source = match (a.trajectories, a.manifest, a.generate, a.seed) {
-        (Some(d), None, None, None) => Source::Directory(d),
-        (None, Some(m), None, None) => Source::Manifest(m),
+    let source = match (&a.trajectories, &a.manifest, a.generate, a.seed) {
+        (Some(d), None, None, None) => Source::Directory(d.clone()),
+        (None, Some(m), None, None) => Source::Manifest(m.clone()),
         (None, None, Some(count), Some(seed)) => Source::Generate { count, seed },
         // clap's group and `requires` admit only the three forms above.
         _ => {
@@ -131,8 +122,7 @@ pub(super) fn run(a: AuditArgs) -> anyhow::Result<Outcome> {
                 "audit",
                 None,
                 "give one of --trajectories, --manifest or --generate with --seed",
-            )
-            .into());
+            ));
         }
     };
     let shard = match &a.shard {
@@ -140,22 +130,22 @@ pub(super) fn run(a: AuditArgs) -> anyhow::Result<Outcome> {
         None => Shard::ALL,
     };
     if a.jobs == Some(0) {
-        return Err(InputError::new("--jobs", None, "expected at least 1 worker thread").into());
+        return Err(InputError::new("--jobs", None, "expected at least 1 worker thread"));
     }
-    let out = a
-        .out
-        .unwrap_or_else(|| PathBuf::from("out").join(&study.name).join("audit.csv"));
-    let cfg = AuditConfig {
+    Ok(AuditConfig {
         source,
         h0_m_per_n: h0,
         settings,
-        out: out.clone(),
+        out,
         resume: a.resume,
         shard,
         jobs: a.jobs,
         progress: std::io::stderr().is_terminal() && std::env::var_os("CI").is_none(),
-    };
-    let r = audit::run(&study, &cfg)?;
+    })
+}
+
+/// The run's throughput, resumed rows and shard.
+fn print_progress(r: &audit::AuditReport, shard: Shard) {
     let rate = if r.compute_s > 0.0 {
         r.audited as f64 / r.compute_s
     } else {
@@ -183,6 +173,26 @@ pub(super) fn run(a: AuditArgs) -> anyhow::Result<Outcome> {
             r.meta.inputs
         );
     }
+}
+
+pub(super) fn run(a: AuditArgs) -> anyhow::Result<Outcome> {
+    let study = Study::load(&a.study)?;
+    let h0 = a.h0.unwrap_or(study.compensator.proposed_h0_m_per_n);
+    if !(h0.is_finite() && h0 >= 0.0) {
+        return Err(InputError::new(
+            "--h0",
+            None,
+            format!("expected a compensator gain H0 ≥ 0 in m/N, got {h0}"),
+        )
+        .into());
+    }
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(&study.name).join("audit.csv"));
+    let cfg = config(&a, h0, out.clone())?;
+    let r = audit::run(&study, &cfg)?;
+    print_progress(&r, cfg.shard);
     let svg = a.histogram.unwrap_or_else(|| audit::histogram_path(&out));
     let title = format!("{}: certified H0 of {} trajectories", study.name, r.rows.len());
     Ok(report(&r.rows, h0, &title, &svg, a.worst, &out)?.1)

@@ -2,11 +2,11 @@
 
 use super::{CertifyArgs, Outcome};
 use crate::analysis::certificate::certify_study;
+use crate::analysis::samples::samples_table;
 use crate::analysis::validation::validate;
-use crate::report::{atomic_write, summary};
+use crate::output;
+use crate::report::summary;
 use crate::spec::Study;
-use anyhow::Context;
-use std::fmt::Write;
 use std::path::PathBuf;
 
 pub(super) fn run(a: CertifyArgs) -> anyhow::Result<Outcome> {
@@ -21,44 +21,15 @@ pub(super) fn run(a: CertifyArgs) -> anyhow::Result<Outcome> {
         runs = Some(r);
     }
     let out = a.out.unwrap_or_else(|| PathBuf::from("out").join(&study.name));
-    let json = serde_json::to_string_pretty(&cert)? + "\n";
-    atomic_write(&out.join("certificate.json"), json.as_bytes())
-        .with_context(|| format!("cannot write {}", out.join("certificate.json").display()))?;
-    let mut csv = String::from("t_s");
-    for j in &study.chain.joints {
-        let _ = write!(csv, ",{}", j.name);
-    }
-    csv.push_str(",x_m,y_m,z_m,sigma_min_s,sigma_max_s,sigma_min_j,manipulability,structured_gain_n_per_m\n");
-    let mut q = vec![0.0; study.chain.dof()];
-    for s in &pc.samples {
-        study.trajectory.trajectory.position(s.t_s, &mut q);
-        let _ = write!(csv, "{}", s.t_s);
-        for v in &q {
-            let _ = write!(csv, ",{v}");
-        }
-        let m = &s.m;
-        let _ = writeln!(
-            csv,
-            ",{},{},{},{},{},{},{},{}",
-            m.world_tip_m[0],
-            m.world_tip_m[1],
-            m.world_tip_m[2],
-            m.sigma_min_s,
-            m.sigma_max_s,
-            m.sigma_min_j,
-            m.manipulability,
-            m.structured_gain_n_per_m
-        );
-    }
-    atomic_write(&out.join("samples.csv"), csv.as_bytes())
-        .with_context(|| format!("cannot write {}", out.join("samples.csv").display()))?;
+    let json = output::write_json(&out.join("certificate.json"), &cert)?;
+    samples_table(&study.chain, &study.trajectory.trajectory, &pc).write_to(&out.join("samples.csv"))?;
     if let Some(dir) = &a.report {
         super::report::write_for_certify(&study, &pc, &cert, runs, dir)?;
     }
     if a.json {
-        print!("{json}");
+        output::print_text(&json);
     } else {
-        print!("{}", summary::certificate_text(&cert));
+        output::print_text(&summary::certificate_text(&cert));
         println!("\nwrote {}", out.join("certificate.json").display());
     }
     let consistent = cert.validation.as_ref().is_none_or(|v| v.consistent);

@@ -2,9 +2,9 @@
 //! and writes the gains files.
 
 use super::Outcome;
-use crate::optimize::pipeline::{self, JointValues, KvPolicy, PipelineError, PipelineOptions};
+use crate::optimize::pipeline::{self, JointValues, KvPolicy, OptimizeReport, PipelineError, PipelineOptions};
 use crate::optimize::{Objective, SolverOptions, Structure};
-use crate::report::atomic_write;
+use crate::output;
 use crate::spec::{InputError, Study};
 use anyhow::Context;
 use std::path::PathBuf;
@@ -121,7 +121,9 @@ fn joint_values(flag: &str, items: &[String]) -> Result<JointValues, InputError>
     Ok(v)
 }
 
-pub(super) fn run(a: OptimizeArgs) -> anyhow::Result<Outcome> {
+/// The checks of `--certify-h0`, `--margin`, `--objective` with `--target-compliance`, and
+/// `--structure` with the gain files, before the study is loaded.
+fn objective_and_structure(a: &OptimizeArgs) -> Result<(Objective, Structure), InputError> {
     if !(a.certify_h0.is_finite() && a.certify_h0 > 0.0) {
         return Err(InputError::new(
             "--certify-h0",
@@ -130,16 +132,14 @@ pub(super) fn run(a: OptimizeArgs) -> anyhow::Result<Outcome> {
                 "expected a compensator gain H0 > 0 in m/N, got {} (H0 = 0 needs no synthesis: every gain certifies it)",
                 a.certify_h0
             ),
-        )
-        .into());
+        ));
     }
     if !(a.margin.is_finite() && a.margin >= 0.0) {
         return Err(InputError::new(
             "--margin",
             None,
             format!("expected a finite relative margin ≥ 0 (0.1 = 10 %), got {}", a.margin),
-        )
-        .into());
+        ));
     }
     let objective = match a.objective {
         ObjectiveArg::Stiffest => Objective::Stiffest,
@@ -148,15 +148,18 @@ pub(super) fn run(a: OptimizeArgs) -> anyhow::Result<Outcome> {
     };
     match (objective, a.target_compliance.is_empty()) {
         (Objective::Target, true) => {
-            return Err(InputError::new("--objective", None, "`target` needs --target-compliance C,… (m/N)").into());
+            return Err(InputError::new(
+                "--objective",
+                None,
+                "`target` needs --target-compliance C,… (m/N)",
+            ));
         }
         (Objective::Stiffest | Objective::Nominal, false) => {
             return Err(InputError::new(
                 "--target-compliance",
                 None,
                 format!("only for --objective target (the objective is `{}`)", objective.name()),
-            )
-            .into());
+            ));
         }
         _ => {}
     }
@@ -174,12 +177,18 @@ pub(super) fn run(a: OptimizeArgs) -> anyhow::Result<Outcome> {
             None,
             "--structure full synthesises a coupled Kp matrix, which per-joint gain files cannot hold; the matrix is in the \
              summary and in --json",
-        )
-        .into());
+        ));
     }
-    let kp_min = joint_values("--kp-min", &a.kp_min)?;
-    let kp_max = joint_values("--kp-max", &a.kp_max)?;
-    let study = Study::load(&a.study)?;
+    Ok((objective, structure))
+}
+
+/// The pipeline's options from the arguments, their checked parts and the loaded study.
+fn pipeline_options(
+    a: &OptimizeArgs,
+    study: &Study,
+    (objective, structure): (Objective, Structure),
+    (kp_min, kp_max): (JointValues, JointValues),
+) -> Result<PipelineOptions, InputError> {
     let target = if a.target_compliance.is_empty() {
         None
     } else {
@@ -189,7 +198,7 @@ pub(super) fn run(a: OptimizeArgs) -> anyhow::Result<Outcome> {
             "--target-compliance",
         )?)
     };
-    let opts = PipelineOptions {
+    Ok(PipelineOptions {
         h0_req_m_per_n: a.certify_h0,
         margin: a.margin,
         objective,
@@ -200,23 +209,87 @@ pub(super) fn run(a: OptimizeArgs) -> anyhow::Result<Outcome> {
         kv: if a.keep_kv { KvPolicy::Keep } else { KvPolicy::Rescale },
         validate: !a.no_validate,
         solver: SolverOptions::default(),
-    };
+    })
+}
+
+/// Writes the gains file and the ros2_control file of re-certified diagonal gains; returns the
+/// files written. Re-certified gains are written even when the simulation fails (exit 1 either
+/// way): the guaranteed certificate holds for them, and the summary states the simulation's
+/// verdict.
+fn write_gains(a: &OptimizeArgs, report: &OptimizeReport, name: &str) -> anyhow::Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    let recertified = report.recertification.as_ref().is_some_and(|c| c.certified);
+    if !(recertified && report.structure == Structure::Diagonal) {
+        return Ok(written);
+    }
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(name).join("optimized_gains.json"));
+    let text = pipeline::gains_json(report).context("gains file for a diagonal Kp")?;
+    output::write_file(&out, text.as_bytes())?;
+    written.push(out);
+    if let Some(y) = &a.ros2_yaml {
+        let controller = a
+            .ros2_controller
+            .clone()
+            .unwrap_or_else(|| format!("{name}_controller"));
+        let text = pipeline::ros2_yaml(report, &controller).context("ros2_control file for a diagonal Kp")?;
+        output::write_file(y, text.as_bytes())?;
+        written.push(y.clone());
+    }
+    Ok(written)
+}
+
+/// Prints the report: JSON with the files written, or the summary.
+fn print_report(report: &OptimizeReport, written: &[PathBuf], json: bool) -> anyhow::Result<()> {
+    if json {
+        let mut v = serde_json::to_value(report)?;
+        v["written"] = serde_json::json!(written);
+        output::print_json(&v)?;
+        return Ok(());
+    }
+    output::print_text(&pipeline::summary_text(report));
+    if written.is_empty() {
+        if report.structure == Structure::Diagonal {
+            println!("no gains file written: the gains are not re-certified");
+        }
+    } else {
+        let list: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
+        println!("wrote {}", list.join(", "));
+    }
+    Ok(())
+}
+
+/// Prints why no gains certify the request.
+fn print_infeasible(inf: &pipeline::Infeasible, json: bool) -> anyhow::Result<()> {
+    if json {
+        output::print_json(&serde_json::json!({
+            "schema": pipeline::SCHEMA,
+            "tool_version": env!("CARGO_PKG_VERSION"),
+            "status": "infeasible",
+            "message": inf.to_string(),
+            "infeasible": inf,
+        }))?;
+    } else {
+        println!("{inf}");
+    }
+    Ok(())
+}
+
+pub(super) fn run(a: OptimizeArgs) -> anyhow::Result<Outcome> {
+    let checked = objective_and_structure(&a)?;
+    let kp = (
+        joint_values("--kp-min", &a.kp_min)?,
+        joint_values("--kp-max", &a.kp_max)?,
+    );
+    let study = Study::load(&a.study)?;
+    let opts = pipeline_options(&a, &study, checked, kp)?;
     let name = study.name.clone();
     let report = match pipeline::run(study, &opts) {
         Ok(r) => r,
         Err(PipelineError::Infeasible(inf)) => {
-            if a.json {
-                let v = serde_json::json!({
-                    "schema": pipeline::SCHEMA,
-                    "tool_version": env!("CARGO_PKG_VERSION"),
-                    "status": "infeasible",
-                    "message": inf.to_string(),
-                    "infeasible": inf,
-                });
-                print!("{}", serde_json::to_string_pretty(&v)? + "\n");
-            } else {
-                println!("{inf}");
-            }
+            print_infeasible(&inf, a.json)?;
             return Ok(Outcome::Fail);
         }
         Err(e) if e.is_input_error() => {
@@ -227,42 +300,7 @@ pub(super) fn run(a: OptimizeArgs) -> anyhow::Result<Outcome> {
             return Ok(Outcome::Fail);
         }
     };
-    let mut written = Vec::new();
-    // Re-certified gains are written even when the simulation fails (exit 1 either way): the
-    // guaranteed certificate holds for them, and the summary states the simulation's verdict.
-    let recertified = report.recertification.as_ref().is_some_and(|c| c.certified);
-    if recertified && structure == Structure::Diagonal {
-        let out = a
-            .out
-            .clone()
-            .unwrap_or_else(|| PathBuf::from("out").join(&name).join("optimized_gains.json"));
-        let text = pipeline::gains_json(&report).context("gains file for a diagonal Kp")?;
-        atomic_write(&out, text.as_bytes()).with_context(|| format!("cannot write {}", out.display()))?;
-        written.push(out);
-        if let Some(y) = &a.ros2_yaml {
-            let controller = a
-                .ros2_controller
-                .clone()
-                .unwrap_or_else(|| format!("{name}_controller"));
-            let text = pipeline::ros2_yaml(&report, &controller).context("ros2_control file for a diagonal Kp")?;
-            atomic_write(y, text.as_bytes()).with_context(|| format!("cannot write {}", y.display()))?;
-            written.push(y.clone());
-        }
-    }
-    if a.json {
-        let mut v = serde_json::to_value(&report)?;
-        v["written"] = serde_json::json!(written);
-        print!("{}", serde_json::to_string_pretty(&v)? + "\n");
-    } else {
-        print!("{}", pipeline::summary_text(&report));
-        if written.is_empty() {
-            if structure == Structure::Diagonal {
-                println!("no gains file written: the gains are not re-certified");
-            }
-        } else {
-            let list: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
-            println!("wrote {}", list.join(", "));
-        }
-    }
+    let written = write_gains(&a, &report, &name)?;
+    print_report(&report, &written, a.json)?;
     Ok(if report.passed { Outcome::Pass } else { Outcome::Fail })
 }

@@ -7,7 +7,6 @@
 //! [`Inline::Cert`], so the HTML can state, per number, where it comes from
 //! (`data-cert="/h0/max_certified"`) and its exact value (`data-value`, the JSON text).
 
-use super::atomic_write;
 use super::plots::{
     self, Band, BandRow, ForcePanel, ForcePlot, Level, MapPlot, MarginPlot, PathPlot, Plot, SigmaPlot, StabilityPlot,
     Trace, WallLine, colour,
@@ -17,6 +16,7 @@ use crate::analysis::certificate::Certificate;
 use crate::analysis::certify::{PathCertificate, Sample};
 use crate::analysis::metrics::evaluate;
 use crate::kinematics::Jacobian;
+use crate::output::atomic_write;
 use crate::sim::monodromy::StabilityBoundary;
 use crate::sim::{Environment, SimRun, Verdict, force_reduction};
 use crate::spec::Study;

@@ -106,6 +106,7 @@ pub mod environment;
 pub mod integrate;
 pub mod lanes;
 pub mod monodromy;
+mod series_csv;
 pub mod spec;
 pub mod verdict;
 

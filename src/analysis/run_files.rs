@@ -1,0 +1,81 @@
+//! The files and summaries of `gaincert simulate`: each run's `timeseries.csv` and
+//! `summary.json` in `sim_h0_<H>/`, the sweep document of `--json`, and the one-run text.
+//! They are documents of the closed-loop validation ([`crate::analysis::validation`]).
+
+use crate::analysis::validation::{H0Sweep, RunSummary};
+use crate::output::{self, OutputError};
+use crate::sim::SimRun;
+use crate::spec::Study;
+use std::path::{Path, PathBuf};
+
+/// The folder of the run at `h0_m_per_n` inside `out`.
+pub fn run_dir(out: &Path, h0_m_per_n: f64) -> PathBuf {
+    out.join(format!("sim_h0_{h0_m_per_n}"))
+}
+
+/// The `summary.json` of one run (schema `gaincert.simulation.v1`).
+pub fn run_summary_json(study: &Study, s: &RunSummary, run: &SimRun) -> serde_json::Value {
+    serde_json::json!({
+        "schema": "gaincert.simulation.v1",
+        "tool_version": env!("CARGO_PKG_VERSION"),
+        "inputs_sha256": study.inputs.combined_sha256(),
+        "inputs": study.inputs.files,
+        "h0_m_per_n": s.h0_m_per_n,
+        "certified_eq19": s.certified,
+        "verdict": run.report.verdict,
+        "reason": run.report.reason,
+        "explanation": run.report.explanation,
+        "metrics": run.report.metrics,
+        "force_reduction": s.force_reduction,
+        "actual_path": s.actual_path,
+        "environment": run.environment,
+        "options": run.options,
+        "warnings": run.warnings,
+    })
+}
+
+/// The `--json` document of a sweep of several H0 (schema `gaincert.simulation-sweep.v1`).
+pub fn sweep_json(study: &Study, sweep: &H0Sweep) -> serde_json::Value {
+    serde_json::json!({
+        "schema": "gaincert.simulation-sweep.v1",
+        "tool_version": env!("CARGO_PKG_VERSION"),
+        "inputs_sha256": study.inputs.combined_sha256(),
+        "sweep": sweep,
+        "reference": study.reference,
+    })
+}
+
+/// Writes one run's `timeseries.csv` and `summary.json` into `dir`; returns the summary.
+pub fn write_run(study: &Study, s: &RunSummary, run: &SimRun, dir: &Path) -> Result<serde_json::Value, OutputError> {
+    let summary = run_summary_json(study, s, run);
+    run.series
+        .csv_table(&study.chain.joint_names())
+        .write_to(&dir.join("timeseries.csv"))?;
+    output::write_json(&dir.join("summary.json"), &summary)?;
+    Ok(summary)
+}
+
+/// The text of a single run: verdict, forces, warnings and the files written into `dir`.
+pub fn single_run_text(r: &RunSummary, dir: &Path) -> String {
+    let mt = &r.metrics;
+    let f = |v: Option<f64>| v.map(|x| format!("{x:.2} N")).unwrap_or_else(|| "—".into());
+    let mut t = format!("H0 = {} m/N: {:?} — {}\n", r.h0_m_per_n, r.verdict, r.explanation);
+    t += &format!(
+        "  impact peak {}, mean steady normal force {}, reduction vs H0 = 0 {}, contact losses after the transient {}\n",
+        f(mt.impact_peak_force_n),
+        f(mt.mean_steady_normal_force_n),
+        r.force_reduction
+            .map(|x| format!("{:.1} %", 100.0 * x))
+            .unwrap_or_else(|| "—".into()),
+        mt.contact_losses_after_transient
+    );
+    for w in &r.warnings {
+        t += &format!("  warning: {w}\n");
+    }
+    t += &format!(
+        "wrote {} and {}\n",
+        dir.join("timeseries.csv").display(),
+        dir.join("summary.json").display()
+    );
+    t
+}
