@@ -23,7 +23,9 @@ pub mod kinematics;
 pub mod model;
 /// Convex gain synthesis.
 pub mod optimize;
-/// Reports and output files.
+/// The output layer: atomic files, CSV, JSON and JSON Lines.
+pub mod output;
+/// Reports: the certificate summary and the certificate report.
 pub mod report;
 /// Every default, with its unit.
 pub mod settings;

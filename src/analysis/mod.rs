@@ -5,7 +5,10 @@ pub mod bounds;
 pub mod certify;
 pub mod eig;
 pub mod metrics;
+
+pub mod samples;
 pub mod scan;
+pub mod scan_files;
 
 pub use certify::{CertifySettings, PathCertificate, certify_path};
 pub use metrics::{PointMetrics, SensitivityProblem};

@@ -34,9 +34,9 @@ pub use source::{Inputs, Item, ItemKind, Source};
 pub use summary::Summary;
 
 use crate::analysis::CertifySettings;
-use crate::report::atomic_write;
-use crate::input::sha256_hex;
 use crate::input::InputError;
+use crate::input::sha256_hex;
+use crate::output::atomic_write;
 use crate::study::Study;
 use rayon::prelude::*;
 use std::collections::{BTreeMap, HashSet};

@@ -105,6 +105,7 @@ pub mod environment;
 pub mod integrate;
 pub mod lanes;
 pub mod monodromy;
+mod series_csv;
 pub mod verdict;
 
 use controller::{Controller, Held, MAX_TASK};

@@ -6,6 +6,7 @@
 
 pub mod certificate;
 pub mod closed_loop;
+pub mod run_files;
 
 use serde::Serialize;
 use std::fmt;
