@@ -785,7 +785,7 @@ mod tests {
             let n = 2;
             let mut x0 = [0.0; MAX_STATE];
             let (mut q, mut qd, mut qdd) = ([0.0; 2], [0.0; 2], [0.0; 2]);
-            setup.commanded.eval(0.0, &mut q, &mut qd, &mut qdd);
+            setup.commanded().eval(0.0, &mut q, &mut qd, &mut qdd);
             x0[..n].copy_from_slice(&q);
             x0[n..2 * n].copy_from_slice(&qd);
             let start = LoopState {
@@ -797,9 +797,9 @@ mod tests {
             let (mut wa, mut wb) = (LoopWs::new(), LoopWs::new());
             let mut touched = false;
             for k in 0..setup.periods() {
-                let t = k as f64 * setup.options.controller_period_s;
-                let oa = lp.control(&mut wa, setup.commanded, t, &mut a);
-                let ob = lp.control(&mut wb, setup.commanded, t, &mut b);
+                let t = k as f64 * setup.options().controller_period_s;
+                let oa = lp.control(&mut wa, setup.commanded(), t, &mut a);
+                let ob = lp.control(&mut wb, setup.commanded(), t, &mut b);
                 let (mut la, mut lb) = (PeriodLog::default(), PeriodLog::default());
                 let ia = lp.integrate_period(&mut wa, t, &mut a, &oa, &mut la);
                 let ib = lp.integrate_period_portable(&mut wb, t, &mut b, &ob, &mut lb);

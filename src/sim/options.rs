@@ -1,0 +1,195 @@
+//! The simulation options ([`SimOptions`], [`JacobianAt`]) and their validation, with the field
+//! checks ([`OptionError`]) that the environment, the compensator and the setup share.
+
+use super::spec;
+use super::verdict::VerdictOptions;
+use thiserror::Error;
+
+/// Where the compensator's Jacobian J (and J̇) is evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum JacobianAt {
+    /// At the measured θ, θ̇ (the paper).
+    #[default]
+    Measured,
+    /// At the commanded θ_d, θ̇_d.
+    Desired,
+}
+
+/// Validated simulation options. Defaults of the optional ones are the paper as written
+/// (issue item 7); see [`spec::SimulationDto`] for the file form.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct SimOptions {
+    /// Controller sample period T (s).
+    pub controller_period_s: f64,
+    /// RK4 step h (s); T must be an integer multiple of h.
+    pub integration_step_s: f64,
+    /// Gravity (world, m/s²); zero for a horizontal planar arm.
+    pub gravity_world_m_per_s2: [f64; 3],
+    /// Include −Kv Δθ̇ in eq. (8) (paper: yes).
+    pub include_kv_dtheta_dot: bool,
+    /// Include the J̇ part of Δθ̇ = d/dt (J⁺ Δx) (paper: yes, the exact derivative).
+    pub include_jdot_term: bool,
+    /// Where J⁺ is evaluated (paper: measured θ).
+    pub jacobian_at: JacobianAt,
+    /// Cut-off of the force sensor's first-order low-pass (Hz), integrated with the plant and
+    /// sampled by the controller; `None` = the controller samples the contact force directly.
+    pub sensor_lowpass_hz: Option<f64>,
+    /// Computation delay: τ_k is applied at t_k + delay (s), 0 ≤ delay ≤ T, a multiple of h
+    /// (paper: 0, torque applied at the sample instant).
+    pub torque_delay_s: f64,
+    /// Fraction α ∈ [0, 1] of Kv acting continuously (an analog velocity loop on the held
+    /// reference θ̇_d − Δθ̇) instead of through the sampled controller (paper: 0).
+    pub kv_continuous_fraction: f64,
+    /// M̂ = factor · M in the feedforward (paper: 1).
+    pub model_mismatch_m: f64,
+    /// Ĉ = factor · C in the feedforward (paper: 1).
+    pub model_mismatch_c: f64,
+    /// Classifier thresholds.
+    pub verdict: VerdictOptions,
+}
+
+/// An invalid option, naming the field (relative to its object) and what is expected.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("{field}: {message}")]
+pub struct OptionError {
+    /// Field name, e.g. `controller_period_s`.
+    pub field: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// An [`OptionError`] for `field`.
+pub(super) fn opt_err(field: &str, message: impl Into<String>) -> OptionError {
+    OptionError {
+        field: field.into(),
+        message: message.into(),
+    }
+}
+
+/// `v` is finite and > 0.
+pub(super) fn check_pos(field: &str, v: f64) -> Result<(), OptionError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(opt_err(field, format!("expected a finite number > 0, got {v}")))
+    }
+}
+
+/// `v` is finite and ≥ 0.
+pub(super) fn check_nonneg(field: &str, v: f64) -> Result<(), OptionError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(opt_err(field, format!("expected a finite number ≥ 0, got {v}")))
+    }
+}
+
+/// `a / b` as an integer if it is one to 1e-9 relative.
+fn integer_ratio(a: f64, b: f64) -> Option<usize> {
+    let r = a / b;
+    let k = r.round();
+    ((r - k).abs() <= 1e-9 * r.max(1.0) && k >= 0.0).then_some(k as usize)
+}
+
+impl SimOptions {
+    /// The paper's options (issue item 7) for a given T, h and gravity.
+    pub fn paper(controller_period_s: f64, integration_step_s: f64, gravity_world_m_per_s2: [f64; 3]) -> Self {
+        Self {
+            controller_period_s,
+            integration_step_s,
+            gravity_world_m_per_s2,
+            include_kv_dtheta_dot: true,
+            include_jdot_term: true,
+            jacobian_at: JacobianAt::Measured,
+            sensor_lowpass_hz: Some(spec::PAPER_SENSOR_LOWPASS_HZ),
+            torque_delay_s: 0.0,
+            kv_continuous_fraction: 0.0,
+            model_mismatch_m: 1.0,
+            model_mismatch_c: 1.0,
+            verdict: VerdictOptions::default(),
+        }
+    }
+
+    /// Checks every option; the error names the field.
+    pub fn validate(&self) -> Result<(), OptionError> {
+        check_pos("controller_period_s", self.controller_period_s)?;
+        check_pos("integration_step_s", self.integration_step_s)?;
+        if self.integration_step_s > self.controller_period_s {
+            return Err(opt_err(
+                "integration_step_s",
+                format!(
+                    "the integration step {} s exceeds the controller period {} s",
+                    self.integration_step_s, self.controller_period_s
+                ),
+            ));
+        }
+        if integer_ratio(self.controller_period_s, self.integration_step_s).is_none() {
+            return Err(opt_err(
+                "controller_period_s",
+                format!(
+                    "the controller period {} s must be an integer multiple of the integration step {} s (ratio {})",
+                    self.controller_period_s,
+                    self.integration_step_s,
+                    self.controller_period_s / self.integration_step_s
+                ),
+            ));
+        }
+        if !self.gravity_world_m_per_s2.iter().all(|g| g.is_finite()) {
+            return Err(opt_err("gravity_world_m_per_s2", "expected finite numbers"));
+        }
+        if let Some(fc) = self.sensor_lowpass_hz {
+            check_pos("sensor_lowpass_hz", fc)?;
+        }
+        check_nonneg("torque_delay_s", self.torque_delay_s)?;
+        if self.torque_delay_s > self.controller_period_s * (1.0 + 1e-12) {
+            return Err(opt_err(
+                "torque_delay_s",
+                "the computation delay cannot exceed the controller period",
+            ));
+        }
+        if integer_ratio(self.torque_delay_s, self.integration_step_s).is_none() {
+            return Err(opt_err(
+                "torque_delay_s",
+                "the computation delay must be an integer multiple of the integration step",
+            ));
+        }
+        if !(self.kv_continuous_fraction.is_finite() && (0.0..=1.0).contains(&self.kv_continuous_fraction)) {
+            return Err(opt_err(
+                "kv_continuous_fraction",
+                format!("expected a number in [0, 1], got {}", self.kv_continuous_fraction),
+            ));
+        }
+        check_nonneg("model_mismatch_m", self.model_mismatch_m)?;
+        check_nonneg("model_mismatch_c", self.model_mismatch_c)?;
+        let v = &self.verdict;
+        if let Some(t) = v.impact_transient_s {
+            check_nonneg("verdict.impact_transient_s", t)?;
+        }
+        check_nonneg("verdict.end_margin_s", v.end_margin_s)?;
+        if !(v.steady_penetration_fraction.is_finite() && (0.0..=1.0).contains(&v.steady_penetration_fraction)) {
+            return Err(opt_err(
+                "verdict.steady_penetration_fraction",
+                "expected a number in [0, 1]",
+            ));
+        }
+        check_pos("verdict.detrend_window_s", v.detrend_window_s)?;
+        check_nonneg("verdict.oscillation_floor_fraction", v.oscillation_floor_fraction)?;
+        check_pos("verdict.growth_ratio_threshold", v.growth_ratio_threshold)?;
+        check_pos("verdict.divergence_joint_error_rad", v.divergence_joint_error_rad)?;
+        check_pos("verdict.divergence_penetration_m", v.divergence_penetration_m)?;
+        Ok(())
+    }
+
+    /// RK4 steps per controller period (valid options).
+    pub fn substeps(&self) -> usize {
+        integer_ratio(self.controller_period_s, self.integration_step_s)
+            .unwrap_or(1)
+            .max(1)
+    }
+
+    /// RK4 steps of computation delay (valid options).
+    pub fn delay_steps(&self) -> usize {
+        integer_ratio(self.torque_delay_s, self.integration_step_s).unwrap_or(0)
+    }
+}

@@ -1,0 +1,228 @@
+//! [`SimSetup`]: the validated parts of a simulation (chain, gains, task space, commanded path,
+//! wall, compensator, options) and the closed loop they form for one H0.
+
+use super::controller::{Compensator, Controller, MAX_TASK};
+use super::dense::{SquareBuf, cholesky_in_place};
+use super::dynamics::{Frames, RigidBodyModel};
+use super::integrate::{ClosedLoop, Plant};
+use super::options::{SimOptions, check_pos, opt_err};
+use super::step_estimate::PathInertia;
+use super::{Commanded, Environment, SimError};
+use crate::kinematics::TaskSpace;
+use crate::model::{Chain, Gains, MAX_JOINTS};
+use nalgebra::Vector3;
+
+/// Everything one simulation needs. Build with [`SimSetup::new`]; `Sync`, shared by sweeps.
+pub struct SimSetup<'a> {
+    chain: &'a Chain,
+    gains: &'a Gains,
+    task: TaskSpace,
+    commanded: &'a dyn Commanded,
+    environment: Environment,
+    compensator: Compensator,
+    options: SimOptions,
+    model: RigidBodyModel,
+    /// The path part of the step estimate on `environment`.
+    path_inertia: PathInertia,
+}
+
+impl<'a> SimSetup<'a> {
+    /// Validates and assembles a simulation.
+    pub fn new(
+        chain: &'a Chain,
+        gains: &'a Gains,
+        task: TaskSpace,
+        commanded: &'a dyn Commanded,
+        environment: Environment,
+        compensator: Compensator,
+        options: SimOptions,
+    ) -> Result<Self, SimError> {
+        let n = chain.dof();
+        let dim = |what: &str, expected, got| {
+            if expected == got {
+                Ok(())
+            } else {
+                Err(SimError::Dimension {
+                    what: what.into(),
+                    expected,
+                    got,
+                })
+            }
+        };
+        dim("commanded trajectory joints", n, commanded.dof())?;
+        dim("kp gains", n, gains.kp_nm_per_rad.len())?;
+        dim("kv gains", n, gains.kv_nm_s_per_rad.len())?;
+        if gains
+            .kp_nm_per_rad
+            .iter()
+            .chain(&gains.kv_nm_s_per_rad)
+            .any(|g| !(g.is_finite() && *g > 0.0))
+        {
+            return Err(SimError::Option {
+                object: "gains",
+                error: opt_err("kp/kv", "gains must be finite and > 0"),
+            });
+        }
+        let m = task.dim();
+        for (i, d) in compensator.directions_task.iter().enumerate() {
+            dim(
+                &format!("compensator.directions[{i}] components (task `{}`)", task.name()),
+                m,
+                d.len(),
+            )?;
+        }
+        if let TaskSpace::Full {
+            characteristic_length_m: l,
+        } = task
+            && !(l.is_finite() && l > 0.0)
+        {
+            return Err(SimError::Option {
+                object: "task",
+                error: opt_err("characteristic_length_m", "expected > 0"),
+            });
+        }
+        options.validate().map_err(|error| SimError::Option {
+            object: "simulation",
+            error,
+        })?;
+        environment.validate().map_err(|error| SimError::Option {
+            object: "environment",
+            error,
+        })?;
+        check_pos("time_constant_s", compensator.time_constant_s).map_err(|error| SimError::Option {
+            object: "compensator",
+            error,
+        })?;
+        let (t0, t1) = (commanded.t_start_s(), commanded.t_end_s());
+        if !(t0.is_finite() && t1.is_finite() && t1 > t0) {
+            return Err(SimError::TimeSpan(t0, t1));
+        }
+        let model = RigidBodyModel::new(chain, Vector3::from(options.gravity_world_m_per_s2));
+        let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+        commanded.eval(t0, &mut q[..n], &mut qd[..n], &mut qdd[..n]);
+        let mut fr = Frames::new();
+        let mut mm = SquareBuf::zeros(n);
+        model.mass_matrix(&q[..n], &mut fr, &mut mm);
+        cholesky_in_place(&mut mm).map_err(|_| SimError::SingularInertia)?;
+        let periods = periods_of(&options, t0, t1);
+        let path_inertia = PathInertia::along(&model, commanded, periods, options.controller_period_s, &environment);
+        Ok(Self {
+            chain,
+            gains,
+            task,
+            commanded,
+            environment,
+            compensator,
+            options,
+            model,
+            path_inertia,
+        })
+    }
+
+    /// The chain.
+    pub fn chain(&self) -> &Chain {
+        self.chain
+    }
+    /// The gains.
+    pub fn gains(&self) -> &Gains {
+        self.gains
+    }
+    /// The task space.
+    pub fn task(&self) -> TaskSpace {
+        self.task
+    }
+    /// The commanded trajectory.
+    pub fn commanded(&self) -> &dyn Commanded {
+        self.commanded
+    }
+    /// The environment.
+    pub fn environment(&self) -> &Environment {
+        &self.environment
+    }
+    /// The compensator.
+    pub fn compensator(&self) -> &Compensator {
+        &self.compensator
+    }
+    /// The options.
+    pub fn options(&self) -> &SimOptions {
+        &self.options
+    }
+    /// The dynamics model.
+    pub fn model(&self) -> &RigidBodyModel {
+        &self.model
+    }
+
+    /// Number of controller periods of a run: ⌊(t_end − t_start)/T⌋.
+    pub fn periods(&self) -> usize {
+        periods_of(&self.options, self.commanded.t_start_s(), self.commanded.t_end_s())
+    }
+
+    /// The path part of the step estimate on the setup's own wall.
+    pub(super) fn path_inertia(&self) -> PathInertia {
+        self.path_inertia
+    }
+
+    /// The closed loop for an environment and H0.
+    pub(crate) fn closed_loop<'s>(&'s self, env: &Environment, h0: f64) -> ClosedLoop<'s> {
+        let n = self.chain.dof();
+        let m = self.task.dim();
+        let o = &self.options;
+        let alpha = o.kv_continuous_fraction;
+        let mut kp = [0.0; MAX_JOINTS];
+        let mut kv_s = [0.0; MAX_JOINTS];
+        let mut kv_c = [0.0; MAX_JOINTS];
+        let mut w = [0.0; MAX_JOINTS];
+        for i in 0..n {
+            kp[i] = self.gains.kp_nm_per_rad[i];
+            w[i] = 1.0 / kp[i];
+            kv_s[i] = (1.0 - alpha) * self.gains.kv_nm_s_per_rad[i];
+            kv_c[i] = alpha * self.gains.kv_nm_s_per_rad[i];
+        }
+        let mut dirs = [[0.0; MAX_TASK]; MAX_TASK];
+        let n_dirs = self.compensator.directions_task.len().min(MAX_TASK);
+        for (j, d) in self.compensator.directions_task.iter().take(MAX_TASK).enumerate() {
+            dirs[j][..m].copy_from_slice(&d[..m]);
+        }
+        let tau_h = self.compensator.time_constant_s;
+        ClosedLoop {
+            plant: Plant {
+                model: &self.model,
+                wall: env.lanes(),
+                task: self.task,
+                n,
+                m,
+                sensor_rate_per_s: o.sensor_lowpass_hz.map(|f| 2.0 * std::f64::consts::PI * f),
+                kv_cont: kv_c,
+                has_cont: alpha > 0.0,
+            },
+            ctrl: Controller {
+                chain: self.chain,
+                model: &self.model,
+                task: self.task,
+                n,
+                m,
+                kp,
+                kv_sampled: kv_s,
+                w,
+                dirs,
+                n_dirs,
+                h0,
+                tau_h,
+                decay: (-o.controller_period_s / tau_h).exp(),
+                include_kv_dtheta_dot: o.include_kv_dtheta_dot,
+                include_jdot_term: o.include_jdot_term,
+                jacobian_at: o.jacobian_at,
+                mismatch_m: o.model_mismatch_m,
+                mismatch_c: o.model_mismatch_c,
+            },
+            h: o.integration_step_s,
+            substeps: o.substeps(),
+            delay_steps: o.delay_steps(),
+        }
+    }
+}
+
+/// Whole controller periods in the commanded span [t0_s, t1_s].
+fn periods_of(options: &SimOptions, t0_s: f64, t1_s: f64) -> usize {
+    ((t1_s - t0_s) / options.controller_period_s + 1e-9).floor() as usize
+}
