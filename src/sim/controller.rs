@@ -122,8 +122,7 @@ pub fn task_rows(task: &TaskSpace, lin: &Vector3<f64>, ang: &Vector3<f64>, out: 
 /// the reference from the wall. The moment is formed only for the task space that uses it.
 ///
 /// In lane form ([`Lane`]): the integrator's stages pass their vectors as they are, and a
-/// task space without the moment never moves the contact offset out of its register (passing
-/// `Vector3`s cost 11 instructions per RK4 stage of the UMN run).
+/// task space without the moment never moves the contact offset out of its register.
 #[inline(always)]
 pub(crate) fn task_force<L: Lane>(
     task: &TaskSpace,
@@ -306,76 +305,23 @@ impl Controller<'_> {
         xh: &mut [f64; MAX_TASK],
     ) -> ControlOut {
         let n = self.n;
-        let m = self.m;
         let mut q_des = [0.0; MAX_JOINTS];
         let mut qd_des = [0.0; MAX_JOINTS];
         let mut qdd_des = [0.0; MAX_JOINTS];
         cmd.eval(t, &mut q_des[..n], &mut qd_des[..n], &mut qdd_des[..n]);
-
-        // Feedforward M̂(θ_d) θ̈_d + Ĉ(θ_d, θ̇_d).
-        let mut ff = [0.0; MAX_JOINTS];
-        self.model.update_frames(&q_des[..n], &mut ws.fr);
-        self.model
-            .rnea_frames(&mut ws.fr, &qd_des[..n], Some(&qdd_des[..n]), true, &mut ff[..n]);
-        if self.mismatch_m != 1.0 || self.mismatch_c != 1.0 {
-            let mut bias = [0.0; MAX_JOINTS];
-            self.model
-                .rnea_frames(&mut ws.fr, &qd_des[..n], None, true, &mut bias[..n]);
-            for i in 0..n {
-                ff[i] = self.mismatch_m * (ff[i] - bias[i]) + self.mismatch_c * bias[i];
-            }
-        }
-
-        // Compensator output Δx_k = Σ d_j x_j and its rate Δẋ_k.
-        let mut dx = [0.0; MAX_TASK];
-        let mut dxd = [0.0; MAX_TASK];
-        let mut proj = [0.0; MAX_TASK];
-        let mut active = false;
-        for j in 0..self.n_dirs {
-            let d = &self.dirs[j];
-            let mut p = 0.0;
-            for r in 0..m {
-                p += d[r] * f_task[r];
-            }
-            proj[j] = p;
-            let rate = (self.h0 * p - xh[j]) / self.tau_h;
-            active |= xh[j] != 0.0 || rate != 0.0;
-            for r in 0..m {
-                dx[r] += d[r] * xh[j];
-                dxd[r] += d[r] * rate;
-            }
-        }
+        let ff = self.feedforward(ws, &q_des, &qd_des, &qdd_des);
+        let comp = self.compensator_output(f_task, xh);
 
         let mut dq = [0.0; MAX_JOINTS];
         let mut dqd = [0.0; MAX_JOINTS];
         let mut singular = false;
         // With no compensation (H0 = 0 or no force yet) Δθ = Δθ̇ = 0 exactly; skip the algebra.
-        if active {
+        if comp.active {
             let (qj, qdj) = match self.jacobian_at {
                 JacobianAt::Measured => (q, qd),
                 JacobianAt::Desired => (&q_des[..n], &qd_des[..n]),
             };
-            jacobian(self.chain, qj, &mut ws.jac);
-            let mut jt = [[0.0; MAX_JOINTS]; MAX_TASK];
-            let mut col = [0.0; MAX_TASK];
-            for i in 0..n {
-                task_rows(&self.task, &ws.jac.lin[i], &ws.jac.ang[i], &mut col);
-                for r in 0..m {
-                    jt[r][i] = col[r];
-                }
-            }
-            let mut jdt = [[0.0; MAX_JOINTS]; MAX_TASK];
-            if self.include_jdot_term {
-                jacobian_dot(&ws.jac, qdj, &mut ws.jd_lin[..n], &mut ws.jd_ang[..n]);
-                for i in 0..n {
-                    task_rows(&self.task, &ws.jd_lin[i], &ws.jd_ang[i], &mut col);
-                    for r in 0..m {
-                        jdt[r][i] = col[r];
-                    }
-                }
-            }
-            let jd = self.include_jdot_term.then_some(&jdt);
-            singular = !map_compensation(n, m, &jt, jd, &self.w, &dx, &dxd, &mut dq, &mut dqd);
+            singular = !self.joint_compensation(ws, qj, qdj, &comp, &mut dq, &mut dqd);
         }
 
         let mut held = Held::zero();
@@ -388,15 +334,113 @@ impl Controller<'_> {
 
         // Advance the ZOH-equivalent compensator filter to t_{k+1}.
         for j in 0..self.n_dirs {
-            xh[j] = self.decay * xh[j] + (1.0 - self.decay) * self.h0 * proj[j];
+            xh[j] = self.decay * xh[j] + (1.0 - self.decay) * self.h0 * comp.proj[j];
         }
         ControlOut {
             held,
-            delta_x: dx,
+            delta_x: comp.dx,
             q_des,
             singular,
         }
     }
+
+    /// Feedforward M̂(θ_d) θ̈_d + Ĉ(θ_d, θ̇_d).
+    fn feedforward(
+        &self,
+        ws: &mut CtrlWs,
+        q_des: &[f64; MAX_JOINTS],
+        qd_des: &[f64; MAX_JOINTS],
+        qdd_des: &[f64; MAX_JOINTS],
+    ) -> [f64; MAX_JOINTS] {
+        let n = self.n;
+        let mut ff = [0.0; MAX_JOINTS];
+        self.model.update_frames(&q_des[..n], &mut ws.fr);
+        self.model
+            .rnea_frames(&mut ws.fr, &qd_des[..n], Some(&qdd_des[..n]), true, &mut ff[..n]);
+        if self.mismatch_m != 1.0 || self.mismatch_c != 1.0 {
+            let mut bias = [0.0; MAX_JOINTS];
+            self.model
+                .rnea_frames(&mut ws.fr, &qd_des[..n], None, true, &mut bias[..n]);
+            for i in 0..n {
+                ff[i] = self.mismatch_m * (ff[i] - bias[i]) + self.mismatch_c * bias[i];
+            }
+        }
+        ff
+    }
+
+    /// Compensator output Δx_k = Σ d_j x_j and its rate Δẋ_k from the filter states `xh` and
+    /// the sensed force.
+    fn compensator_output(&self, f_task: &[f64; MAX_TASK], xh: &[f64; MAX_TASK]) -> Compensation {
+        let m = self.m;
+        let mut c = Compensation {
+            dx: [0.0; MAX_TASK],
+            dxd: [0.0; MAX_TASK],
+            proj: [0.0; MAX_TASK],
+            active: false,
+        };
+        for j in 0..self.n_dirs {
+            let d = &self.dirs[j];
+            let mut p = 0.0;
+            for r in 0..m {
+                p += d[r] * f_task[r];
+            }
+            c.proj[j] = p;
+            let rate = (self.h0 * p - xh[j]) / self.tau_h;
+            c.active |= xh[j] != 0.0 || rate != 0.0;
+            for r in 0..m {
+                c.dx[r] += d[r] * xh[j];
+                c.dxd[r] += d[r] * rate;
+            }
+        }
+        c
+    }
+
+    /// (Δθ, Δθ̇) of the compensation with J (and J̇) at (`qj`, `qdj`); false if J W Jᵀ is
+    /// singular.
+    fn joint_compensation(
+        &self,
+        ws: &mut CtrlWs,
+        qj: &[f64],
+        qdj: &[f64],
+        comp: &Compensation,
+        dq: &mut [f64; MAX_JOINTS],
+        dqd: &mut [f64; MAX_JOINTS],
+    ) -> bool {
+        let (n, m) = (self.n, self.m);
+        jacobian(self.chain, qj, &mut ws.jac);
+        let mut jt = [[0.0; MAX_JOINTS]; MAX_TASK];
+        let mut col = [0.0; MAX_TASK];
+        for i in 0..n {
+            task_rows(&self.task, &ws.jac.lin[i], &ws.jac.ang[i], &mut col);
+            for r in 0..m {
+                jt[r][i] = col[r];
+            }
+        }
+        let mut jdt = [[0.0; MAX_JOINTS]; MAX_TASK];
+        if self.include_jdot_term {
+            jacobian_dot(&ws.jac, qdj, &mut ws.jd_lin[..n], &mut ws.jd_ang[..n]);
+            for i in 0..n {
+                task_rows(&self.task, &ws.jd_lin[i], &ws.jd_ang[i], &mut col);
+                for r in 0..m {
+                    jdt[r][i] = col[r];
+                }
+            }
+        }
+        let jd = self.include_jdot_term.then_some(&jdt);
+        map_compensation(n, m, &jt, jd, &self.w, &comp.dx, &comp.dxd, dq, dqd)
+    }
+}
+
+/// The compensator's output at one sample.
+struct Compensation {
+    /// Δx_k (task coordinates, m).
+    dx: [f64; MAX_TASK],
+    /// Δẋ_k (m/s).
+    dxd: [f64; MAX_TASK],
+    /// d_j·F_k per direction (N).
+    proj: [f64; MAX_TASK],
+    /// Some filter state or rate is non-zero: there is a compensation to map.
+    active: bool,
 }
 
 #[cfg(test)]

@@ -178,3 +178,19 @@ pub enum SimError {
     #[error("monodromy: {0}")]
     Monodromy(String),
 }
+
+impl SimError {
+    /// Wraps an [`OptionError`] of `object` (for `map_err`).
+    pub(crate) fn in_object(object: &'static str) -> impl FnOnce(OptionError) -> SimError {
+        move |error| SimError::Option { object, error }
+    }
+
+    /// `Ok` if H0 is a finite number ≥ 0 (m/N), else [`SimError::InvalidH0`].
+    pub(crate) fn check_h0(h0_m_per_n: f64) -> Result<(), SimError> {
+        if h0_m_per_n.is_finite() && h0_m_per_n >= 0.0 {
+            Ok(())
+        } else {
+            Err(SimError::InvalidH0(h0_m_per_n))
+        }
+    }
+}

@@ -374,15 +374,7 @@ fn frozen_base(setup: &SimSetup, opts: &MonodromyOptions) -> Result<FrozenBase, 
     // Run the H0 = 0 loop to t*.
     let lp0 = setup.closed_loop(setup.environment(), 0.0);
     let mut ws = LoopWs::new();
-    let mut st = LoopState {
-        x: [0.0; MAX_STATE],
-        xh: [0.0; MAX_TASK],
-        held_prev: Held::zero(),
-    };
-    let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
-    cmd.eval(t0, &mut q[..n], &mut qd[..n], &mut qdd[..n]);
-    st.x[..n].copy_from_slice(&q[..n]);
-    st.x[n..2 * n].copy_from_slice(&qd[..n]);
+    let mut st = setup.initial_state();
     let out0 = lp0.control(&mut ws, cmd, t0, &mut st.clone());
     st.held_prev = out0.held;
     for k in 0..k_star {
@@ -390,6 +382,7 @@ fn frozen_base(setup: &SimSetup, opts: &MonodromyOptions) -> Result<FrozenBase, 
     }
 
     // Freeze the command; the wall surface carries the commanded sliding velocity.
+    let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
     cmd.eval(t_star, &mut q[..n], &mut qd[..n], &mut qdd[..n]);
     let mut env = *setup.environment();
     if opts.sliding {
@@ -502,9 +495,7 @@ fn monodromy_from_base(
 
 /// The monodromy matrix and spectral radius at the frozen sliding state for one H0.
 pub fn monodromy(setup: &SimSetup, h0_m_per_n: f64, opts: &MonodromyOptions) -> Result<Monodromy, SimError> {
-    if !(h0_m_per_n.is_finite() && h0_m_per_n >= 0.0) {
-        return Err(SimError::InvalidH0(h0_m_per_n));
-    }
+    SimError::check_h0(h0_m_per_n)?;
     let base = frozen_base(setup, opts)?;
     monodromy_from_base(setup, &base, h0_m_per_n, opts)
 }
@@ -782,17 +773,7 @@ mod tests {
     fn avx2_fma_and_portable_step_loops_are_bit_identical() {
         with_umn_setup(|setup| {
             let lp = setup.closed_loop(setup.environment(), 0.0015);
-            let n = 2;
-            let mut x0 = [0.0; MAX_STATE];
-            let (mut q, mut qd, mut qdd) = ([0.0; 2], [0.0; 2], [0.0; 2]);
-            setup.commanded().eval(0.0, &mut q, &mut qd, &mut qdd);
-            x0[..n].copy_from_slice(&q);
-            x0[n..2 * n].copy_from_slice(&qd);
-            let start = LoopState {
-                x: x0,
-                xh: [0.0; MAX_TASK],
-                held_prev: Held::zero(),
-            };
+            let start = setup.initial_state();
             let (mut a, mut b) = (start, start);
             let (mut wa, mut wb) = (LoopWs::new(), LoopWs::new());
             let mut touched = false;

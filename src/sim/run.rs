@@ -1,14 +1,13 @@
 //! Running the closed loop: one run ([`simulate`]) with its [`TimeSeries`] and verdict, a
 //! parallel H0 × k_e [`sweep`], and the chain's [`free_motion`].
 
-use super::controller::{Held, MAX_TASK};
+use super::controller::{ControlOut, Held};
 use super::dynamics::RigidBodyModel;
-use super::integrate::{self, LoopState, LoopWs, PeriodLog, Plant};
+use super::integrate::{self, LoopWs, PeriodLog, Plant};
 use super::options::check_pos;
-use super::step_estimate::{STEP_WARNING_THRESHOLD, step_estimate};
+use super::step_estimate::{friction_step_warning, step_estimate, step_warnings};
 use super::verdict::{self, Metrics, Verdict, VerdictReport};
 use super::{Environment, SimError, SimOptions, SimSetup};
-use crate::model::MAX_JOINTS;
 use rayon::prelude::*;
 
 /// Time series of a run, sampled at every controller instant t_k (index k), stored as flat
@@ -63,6 +62,49 @@ impl TimeSeries {
             delta_x_task_m: Vec::with_capacity(len * m),
             tau: Vec::with_capacity(len * n),
             commanded_penetration_m: Vec::with_capacity(len),
+        }
+    }
+
+    /// Appends the controller's sample at t_k: measured state `x` (θ then θ̇), its outputs and
+    /// the commanded penetration.
+    fn push_sample(&mut self, t_k: f64, x: &[f64], out: &ControlOut, commanded_penetration_m: f64) {
+        let (n, m) = (self.dof, self.task_dim);
+        self.t_s.push(t_k);
+        self.q.extend_from_slice(&x[..n]);
+        self.qd.extend_from_slice(&x[n..2 * n]);
+        self.q_desired.extend_from_slice(&out.q_des[..n]);
+        self.delta_x_task_m.extend_from_slice(&out.delta_x[..m]);
+        self.tau.extend_from_slice(&out.held.tau[..n]);
+        self.commanded_penetration_m.push(commanded_penetration_m);
+    }
+
+    /// Appends the contact at t_k and the period's force maximum and contact losses.
+    fn push_period(&mut self, tip_world_m: &[f64], normal_n: f64, tangential_n: f64, normal_max_n: f64, losses: u32) {
+        self.normal_force_max_n.push(normal_max_n);
+        self.contact_losses.push(losses);
+        self.tip_world_m.extend_from_slice(tip_world_m);
+        self.normal_force_n.push(normal_n);
+        self.tangential_force_n.push(tangential_n);
+    }
+
+    /// The classifier's view of the series, with the run's extremes and fault.
+    fn force_record<'a>(
+        &'a self,
+        first_contact_s: Option<f64>,
+        max_joint_error_rad: f64,
+        max_penetration_m: f64,
+        fault: Option<&'a str>,
+    ) -> verdict::ForceRecord<'a> {
+        verdict::ForceRecord {
+            t_s: &self.t_s,
+            normal_force_n: &self.normal_force_n,
+            normal_force_max_n: &self.normal_force_max_n,
+            contact_losses: &self.contact_losses,
+            commanded_penetration_m: &self.commanded_penetration_m,
+            first_contact_s,
+            max_joint_error_rad,
+            max_penetration_m,
+            fault,
         }
     }
 
@@ -129,157 +171,111 @@ pub fn simulate(setup: &SimSetup, h0_m_per_n: f64) -> SimRun {
     simulate_in(setup, setup.environment(), h0_m_per_n)
 }
 
+/// [`simulate`] against the wall `env` (a sweep point's stiffness on the setup's wall).
 fn simulate_in(setup: &SimSetup, env: &Environment, h0: f64) -> SimRun {
-    let n = setup.chain().dof();
-    let m = setup.task().dim();
     let o = setup.options();
-    let periods = setup.periods();
-    let mut series = TimeSeries::with_capacity(n, m, periods + 1);
-    let mut warnings = Vec::new();
     let transient = o.verdict.transient_s(setup.compensator().time_constant_s);
-    if !(h0.is_finite() && h0 >= 0.0) {
-        let msg = SimError::InvalidH0(h0).to_string();
-        let rec = verdict::ForceRecord {
-            t_s: &[],
-            normal_force_n: &[],
-            normal_force_max_n: &[],
-            contact_losses: &[],
-            commanded_penetration_m: &[],
-            first_contact_s: None,
-            max_joint_error_rad: 0.0,
-            max_penetration_m: 0.0,
-            fault: Some(&msg),
-        };
-        let report = verdict::classify(&rec, &o.verdict, transient);
-        return SimRun {
-            h0_m_per_n: h0,
-            environment: *env,
-            options: *o,
-            series,
-            report,
-            warnings: vec![msg],
-        };
-    }
-    let est = step_estimate(setup, env);
-    let h = o.integration_step_s;
-    if h * est.omega_max_rad_per_s > STEP_WARNING_THRESHOLD {
-        warnings.push(format!(
-            "integration step h = {h} s is large for the stiffest contact mode: h·ω_max = {:.3} > {STEP_WARNING_THRESHOLD} \
-             (ω_max = {:.1} rad/s from k_e and the contact point's effective mass along the normal)",
-            h * est.omega_max_rad_per_s,
-            est.omega_max_rad_per_s
-        ));
-    }
-    if let Some(fc) = o.sensor_lowpass_hz {
-        let wc = 2.0 * std::f64::consts::PI * fc;
-        if h * wc > STEP_WARNING_THRESHOLD {
-            warnings.push(format!(
-                "integration step h = {h} s is large for the {fc} Hz sensor filter: h·ω_c = {:.3}",
-                h * wc
-            ));
-        }
-    }
-    if est.max_commanded_penetration_m <= 0.0 {
-        warnings.push("the commanded tip path never penetrates the wall: the run cannot test the contact loop".into());
-    }
-
-    let lp = setup.closed_loop(env, h0);
-    let cmd = setup.commanded();
-    let t0 = cmd.t_start_s();
-    let period = o.controller_period_s;
-    let mut st = LoopState {
-        x: [0.0; integrate::MAX_STATE],
-        xh: [0.0; MAX_TASK],
-        held_prev: Held::zero(),
-    };
-    {
-        let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
-        cmd.eval(t0, &mut q[..n], &mut qd[..n], &mut qdd[..n]);
-        st.x[..n].copy_from_slice(&q[..n]);
-        st.x[n..2 * n].copy_from_slice(&qd[..n]);
-    }
-    let mut ws = LoopWs::new();
-    let mut log = PeriodLog::default();
-    let mut fault: Option<String> = None;
-    let mut max_err = 0.0f64;
-    let bound_err = o.verdict.divergence_joint_error_rad;
-    let bound_pen = o.verdict.divergence_penetration_m;
-    for k in 0..=periods {
-        let t_k = t0 + k as f64 * period;
-        let out = lp.control(&mut ws, cmd, t_k, &mut st);
-        if k == 0 {
-            st.held_prev = out.held;
-        }
-        let cmd_pen = env.penetration_m(&ws.ctrl.fr.tip_m());
-        series.t_s.push(t_k);
-        series.q.extend_from_slice(&st.x[..n]);
-        series.qd.extend_from_slice(&st.x[n..2 * n]);
-        series.q_desired.extend_from_slice(&out.q_des[..n]);
-        series.delta_x_task_m.extend_from_slice(&out.delta_x[..m]);
-        series.tau.extend_from_slice(&out.held.tau[..n]);
-        series.commanded_penetration_m.push(cmd_pen);
-        for i in 0..n {
-            max_err = max_err.max((st.x[i] - out.q_des[i]).abs());
-        }
-        let finite =
-            st.x[..lp.plant.nx()].iter().all(|v| v.is_finite()) && out.held.tau[..n].iter().all(|v| v.is_finite());
-        if out.singular && fault.is_none() {
-            fault = Some(format!(
-                "J W Jᵀ is singular at t = {t_k:.4} s: the compensation cannot be mapped to the joints"
-            ));
-        }
-        let stop = !finite || fault.is_some() || max_err > bound_err || log.max_penetration_m > bound_pen;
-        let info = if k < periods && !stop {
-            let info = lp.integrate_period(&mut ws, t_k, &mut st, &out, &mut log);
-            series.normal_force_max_n.push(log.normal_max_n.max(info.normal_n));
-            series.contact_losses.push(log.losses);
-            info
-        } else {
-            let info = lp.plant.contact_at(&mut ws.plant, &st.x);
-            series.normal_force_max_n.push(info.normal_n);
-            series.contact_losses.push(0);
-            info
-        };
-        series.tip_world_m.extend_from_slice(info.tip_m.as_slice());
-        series.normal_force_n.push(info.normal_n);
-        series.tangential_force_n.push(info.tangential_world_n.norm());
-        if !finite && fault.is_none() {
-            fault = Some(format!("non-finite state at t = {t_k:.4} s"));
-        }
-        if log.singular_inertia && fault.is_none() {
-            fault = Some("the joint-space inertia became singular".into());
-        }
-        if stop {
-            break;
-        }
-    }
-    // Friction stiffness: the regularised law is viscous with up to μ f_n / v_s at low slip.
-    let rate = log.max_friction_viscosity * est.max_inverse_mass_per_kg;
-    if h * rate > STEP_WARNING_THRESHOLD {
-        warnings.push(format!(
-            "integration step h = {h} s is large for the friction regularisation: h·μ f_n/(v_s m_eff) reached {:.3}",
-            h * rate
-        ));
-    }
-    let rec = verdict::ForceRecord {
-        t_s: &series.t_s,
-        normal_force_n: &series.normal_force_n,
-        normal_force_max_n: &series.normal_force_max_n,
-        contact_losses: &series.contact_losses,
-        commanded_penetration_m: &series.commanded_penetration_m,
-        first_contact_s: log.first_contact_s,
-        max_joint_error_rad: max_err,
-        max_penetration_m: log.max_penetration_m,
-        fault: fault.as_deref(),
-    };
-    let report = verdict::classify(&rec, &o.verdict, transient);
-    SimRun {
+    let run = |series, report, warnings| SimRun {
         h0_m_per_n: h0,
         environment: *env,
         options: *o,
         series,
         report,
         warnings,
+    };
+    if let Err(e) = SimError::check_h0(h0) {
+        let msg = e.to_string();
+        let series = TimeSeries::with_capacity(setup.chain().dof(), setup.task().dim(), 0);
+        let report = verdict::classify(&series.force_record(None, 0.0, 0.0, Some(&msg)), &o.verdict, transient);
+        return run(series, report, vec![msg]);
+    }
+    let est = step_estimate(setup, env);
+    let mut warnings = step_warnings(o, &est);
+    let trace = Trace::record(setup, env, h0);
+    warnings.extend(friction_step_warning(o, trace.log.max_friction_viscosity, &est));
+    let rec = trace.series.force_record(
+        trace.log.first_contact_s,
+        trace.max_joint_error_rad,
+        trace.log.max_penetration_m,
+        trace.fault.as_deref(),
+    );
+    let report = verdict::classify(&rec, &o.verdict, transient);
+    run(trace.series, report, warnings)
+}
+
+/// A run's time series and what the classifier needs besides it.
+struct Trace {
+    series: TimeSeries,
+    log: PeriodLog,
+    max_joint_error_rad: f64,
+    fault: Option<String>,
+}
+
+impl Trace {
+    /// Runs the closed loop with H0 = `h0` against `env` from the commanded start, period by
+    /// period, until the end of the command or the first fault or divergence.
+    fn record(setup: &SimSetup, env: &Environment, h0: f64) -> Self {
+        let n = setup.chain().dof();
+        let o = setup.options();
+        let periods = setup.periods();
+        let lp = setup.closed_loop(env, h0);
+        let cmd = setup.commanded();
+        let t0 = cmd.t_start_s();
+        let mut st = setup.initial_state();
+        let mut ws = LoopWs::new();
+        let mut tr = Trace {
+            series: TimeSeries::with_capacity(n, setup.task().dim(), periods + 1),
+            log: PeriodLog::default(),
+            max_joint_error_rad: 0.0,
+            fault: None,
+        };
+        for k in 0..=periods {
+            let t_k = t0 + k as f64 * o.controller_period_s;
+            let out = lp.control(&mut ws, cmd, t_k, &mut st);
+            if k == 0 {
+                st.held_prev = out.held;
+            }
+            let cmd_pen = env.penetration_m(&ws.ctrl.fr.tip_m());
+            tr.series.push_sample(t_k, &st.x, &out, cmd_pen);
+            for i in 0..n {
+                tr.max_joint_error_rad = tr.max_joint_error_rad.max((st.x[i] - out.q_des[i]).abs());
+            }
+            let finite =
+                st.x[..lp.plant.nx()].iter().all(|v| v.is_finite()) && out.held.tau[..n].iter().all(|v| v.is_finite());
+            if out.singular && tr.fault.is_none() {
+                tr.fault = Some(format!(
+                    "J W Jᵀ is singular at t = {t_k:.4} s: the compensation cannot be mapped to the joints"
+                ));
+            }
+            let stop = !finite
+                || tr.fault.is_some()
+                || tr.max_joint_error_rad > o.verdict.divergence_joint_error_rad
+                || tr.log.max_penetration_m > o.verdict.divergence_penetration_m;
+            let (info, normal_max_n, losses) = if k < periods && !stop {
+                let info = lp.integrate_period(&mut ws, t_k, &mut st, &out, &mut tr.log);
+                (info, tr.log.normal_max_n.max(info.normal_n), tr.log.losses)
+            } else {
+                let info = lp.plant.contact_at(&mut ws.plant, &st.x);
+                (info, info.normal_n, 0)
+            };
+            tr.series.push_period(
+                info.tip_m.as_slice(),
+                info.normal_n,
+                info.tangential_world_n.norm(),
+                normal_max_n,
+                losses,
+            );
+            if !finite && tr.fault.is_none() {
+                tr.fault = Some(format!("non-finite state at t = {t_k:.4} s"));
+            }
+            if tr.log.singular_inertia && tr.fault.is_none() {
+                tr.fault = Some("the joint-space inertia became singular".into());
+            }
+            if stop {
+                break;
+            }
+        }
+        tr
     }
 }
 
@@ -300,15 +296,10 @@ pub struct SweepPoint {
 /// identical for any thread count (each run is sequential and independent).
 pub fn sweep(setup: &SimSetup, h0s_m_per_n: &[f64], stiffnesses_n_per_m: &[f64]) -> Result<Vec<SweepPoint>, SimError> {
     for &h0 in h0s_m_per_n {
-        if !(h0.is_finite() && h0 >= 0.0) {
-            return Err(SimError::InvalidH0(h0));
-        }
+        SimError::check_h0(h0)?;
     }
     for &k in stiffnesses_n_per_m {
-        check_pos("stiffness_n_per_m", k).map_err(|error| SimError::Option {
-            object: "environment",
-            error,
-        })?;
+        check_pos("stiffness_n_per_m", k).map_err(SimError::in_object("environment"))?;
     }
     let grid: Vec<(f64, f64)> = stiffnesses_n_per_m
         .iter()

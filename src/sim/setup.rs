@@ -1,10 +1,10 @@
 //! [`SimSetup`]: the validated parts of a simulation (chain, gains, task space, commanded path,
 //! wall, compensator, options) and the closed loop they form for one H0.
 
-use super::controller::{Compensator, Controller, MAX_TASK};
+use super::controller::{Compensator, Controller, Held, MAX_TASK};
 use super::dense::{SquareBuf, cholesky_in_place};
 use super::dynamics::{Frames, RigidBodyModel};
-use super::integrate::{ClosedLoop, Plant};
+use super::integrate::{ClosedLoop, LoopState, MAX_STATE, Plant};
 use super::options::{SimOptions, check_pos, opt_err};
 use super::step_estimate::PathInertia;
 use super::{Commanded, Environment, SimError};
@@ -37,66 +37,15 @@ impl<'a> SimSetup<'a> {
         compensator: Compensator,
         options: SimOptions,
     ) -> Result<Self, SimError> {
-        let n = chain.dof();
-        let dim = |what: &str, expected, got| {
-            if expected == got {
-                Ok(())
-            } else {
-                Err(SimError::Dimension {
-                    what: what.into(),
-                    expected,
-                    got,
-                })
-            }
-        };
-        dim("commanded trajectory joints", n, commanded.dof())?;
-        dim("kp gains", n, gains.kp_nm_per_rad.len())?;
-        dim("kv gains", n, gains.kv_nm_s_per_rad.len())?;
-        if gains
-            .kp_nm_per_rad
-            .iter()
-            .chain(&gains.kv_nm_s_per_rad)
-            .any(|g| !(g.is_finite() && *g > 0.0))
-        {
-            return Err(SimError::Option {
-                object: "gains",
-                error: opt_err("kp/kv", "gains must be finite and > 0"),
-            });
-        }
-        let m = task.dim();
-        for (i, d) in compensator.directions_task.iter().enumerate() {
-            dim(
-                &format!("compensator.directions[{i}] components (task `{}`)", task.name()),
-                m,
-                d.len(),
-            )?;
-        }
-        if let TaskSpace::Full {
-            characteristic_length_m: l,
-        } = task
-            && !(l.is_finite() && l > 0.0)
-        {
-            return Err(SimError::Option {
-                object: "task",
-                error: opt_err("characteristic_length_m", "expected > 0"),
-            });
-        }
-        options.validate().map_err(|error| SimError::Option {
-            object: "simulation",
-            error,
-        })?;
-        environment.validate().map_err(|error| SimError::Option {
-            object: "environment",
-            error,
-        })?;
-        check_pos("time_constant_s", compensator.time_constant_s).map_err(|error| SimError::Option {
-            object: "compensator",
-            error,
-        })?;
+        check_parts(chain, gains, task, commanded, &compensator)?;
+        options.validate().map_err(SimError::in_object("simulation"))?;
+        environment.validate().map_err(SimError::in_object("environment"))?;
+        check_pos("time_constant_s", compensator.time_constant_s).map_err(SimError::in_object("compensator"))?;
         let (t0, t1) = (commanded.t_start_s(), commanded.t_end_s());
         if !(t0.is_finite() && t1.is_finite() && t1 > t0) {
             return Err(SimError::TimeSpan(t0, t1));
         }
+        let n = chain.dof();
         let model = RigidBodyModel::new(chain, Vector3::from(options.gravity_world_m_per_s2));
         let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
         commanded.eval(t0, &mut q[..n], &mut qd[..n], &mut qdd[..n]);
@@ -162,6 +111,23 @@ impl<'a> SimSetup<'a> {
         self.path_inertia
     }
 
+    /// The loop state at the commanded start: θ = θ_d(t_start), θ̇ = θ̇_d(t_start), filters and
+    /// hold at zero.
+    pub(crate) fn initial_state(&self) -> LoopState {
+        let n = self.chain.dof();
+        let mut st = LoopState {
+            x: [0.0; MAX_STATE],
+            xh: [0.0; MAX_TASK],
+            held_prev: Held::zero(),
+        };
+        let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+        self.commanded
+            .eval(self.commanded.t_start_s(), &mut q[..n], &mut qd[..n], &mut qdd[..n]);
+        st.x[..n].copy_from_slice(&q[..n]);
+        st.x[n..2 * n].copy_from_slice(&qd[..n]);
+        st
+    }
+
     /// The closed loop for an environment and H0.
     pub(crate) fn closed_loop<'s>(&'s self, env: &Environment, h0: f64) -> ClosedLoop<'s> {
         let n = self.chain.dof();
@@ -225,4 +191,62 @@ impl<'a> SimSetup<'a> {
 /// Whole controller periods in the commanded span [t0_s, t1_s].
 fn periods_of(options: &SimOptions, t0_s: f64, t1_s: f64) -> usize {
     ((t1_s - t0_s) / options.controller_period_s + 1e-9).floor() as usize
+}
+
+/// The parts' sizes against the chain and the task space (command, gains, compensator
+/// directions), the gains' signs and the `full` task's characteristic length.
+fn check_parts(
+    chain: &Chain,
+    gains: &Gains,
+    task: TaskSpace,
+    commanded: &dyn Commanded,
+    compensator: &Compensator,
+) -> Result<(), SimError> {
+    let n = chain.dof();
+    check_dim("commanded trajectory joints", n, commanded.dof())?;
+    check_dim("kp gains", n, gains.kp_nm_per_rad.len())?;
+    check_dim("kv gains", n, gains.kv_nm_s_per_rad.len())?;
+    if gains
+        .kp_nm_per_rad
+        .iter()
+        .chain(&gains.kv_nm_s_per_rad)
+        .any(|g| !(g.is_finite() && *g > 0.0))
+    {
+        return Err(SimError::Option {
+            object: "gains",
+            error: opt_err("kp/kv", "gains must be finite and > 0"),
+        });
+    }
+    let m = task.dim();
+    for (i, d) in compensator.directions_task.iter().enumerate() {
+        check_dim(
+            &format!("compensator.directions[{i}] components (task `{}`)", task.name()),
+            m,
+            d.len(),
+        )?;
+    }
+    if let TaskSpace::Full {
+        characteristic_length_m: l,
+    } = task
+        && !(l.is_finite() && l > 0.0)
+    {
+        return Err(SimError::Option {
+            object: "task",
+            error: opt_err("characteristic_length_m", "expected > 0"),
+        });
+    }
+    Ok(())
+}
+
+/// `got` is the `expected` size of `what`.
+fn check_dim(what: &str, expected: usize, got: usize) -> Result<(), SimError> {
+    if expected == got {
+        Ok(())
+    } else {
+        Err(SimError::Dimension {
+            what: what.into(),
+            expected,
+            got,
+        })
+    }
 }

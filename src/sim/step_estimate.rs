@@ -3,7 +3,7 @@
 
 use super::dense::{SquareBuf, cholesky_forward, cholesky_in_place};
 use super::dynamics::{Frames, RigidBodyModel};
-use super::{Commanded, Environment, SimSetup};
+use super::{Commanded, Environment, SimOptions, SimSetup};
 use crate::model::MAX_JOINTS;
 use nalgebra::Matrix3;
 
@@ -118,3 +118,49 @@ pub fn step_estimate(setup: &SimSetup, env: &Environment) -> StepEstimate {
 /// Threshold on h·ω above which RK4's accuracy on the mode is doubtful (its stability limit on
 /// the imaginary axis is 2.83; at 0.5 the per-step amplitude error is ≈ 0.5⁶/144 ≈ 1e-4).
 pub const STEP_WARNING_THRESHOLD: f64 = 0.5;
+
+/// Warnings on the integration step against the run's stiffest modes known before it starts
+/// (contact, sensor filter), and on a commanded path that never reaches the wall.
+pub(super) fn step_warnings(o: &SimOptions, est: &StepEstimate) -> Vec<String> {
+    let mut warnings = Vec::new();
+    let h = o.integration_step_s;
+    if h * est.omega_max_rad_per_s > STEP_WARNING_THRESHOLD {
+        warnings.push(format!(
+            "integration step h = {h} s is large for the stiffest contact mode: h·ω_max = {:.3} > {STEP_WARNING_THRESHOLD} \
+             (ω_max = {:.1} rad/s from k_e and the contact point's effective mass along the normal)",
+            h * est.omega_max_rad_per_s,
+            est.omega_max_rad_per_s
+        ));
+    }
+    if let Some(fc) = o.sensor_lowpass_hz {
+        let wc = 2.0 * std::f64::consts::PI * fc;
+        if h * wc > STEP_WARNING_THRESHOLD {
+            warnings.push(format!(
+                "integration step h = {h} s is large for the {fc} Hz sensor filter: h·ω_c = {:.3}",
+                h * wc
+            ));
+        }
+    }
+    if est.max_commanded_penetration_m <= 0.0 {
+        warnings.push("the commanded tip path never penetrates the wall: the run cannot test the contact loop".into());
+    }
+    warnings
+}
+
+/// The warning on the integration step against the friction law's stiffness reached in a run,
+/// `max_friction_viscosity_n_s_per_m`: the regularised law is viscous with up to μ f_n / v_s at
+/// low slip.
+pub(super) fn friction_step_warning(
+    o: &SimOptions,
+    max_friction_viscosity_n_s_per_m: f64,
+    est: &StepEstimate,
+) -> Option<String> {
+    let h = o.integration_step_s;
+    let rate = max_friction_viscosity_n_s_per_m * est.max_inverse_mass_per_kg;
+    (h * rate > STEP_WARNING_THRESHOLD).then(|| {
+        format!(
+            "integration step h = {h} s is large for the friction regularisation: h·μ f_n/(v_s m_eff) reached {:.3}",
+            h * rate
+        )
+    })
+}

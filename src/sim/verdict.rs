@@ -247,124 +247,34 @@ fn peak_to_peak(v: &[f64]) -> f64 {
 /// Classifies a run (rules in the module documentation). `transient_s` is the impact transient
 /// length, usually [`VerdictOptions::transient_s`].
 pub fn classify(rec: &ForceRecord, opts: &VerdictOptions, transient_s: f64) -> VerdictReport {
-    let mut m = Metrics {
-        first_contact_s: rec.first_contact_s,
-        impact_peak_force_n: None,
-        steady_window_s: None,
-        mean_steady_normal_force_n: None,
-        contact_losses_after_transient: 0,
-        oscillation_pp_first_n: None,
-        oscillation_pp_last_n: None,
-        envelope_growth_ratio: None,
-        envelope_growth_rate_per_s: None,
-        max_joint_error_rad: rec.max_joint_error_rad,
-        max_penetration_m: rec.max_penetration_m,
-        diverged: false,
-    };
-    let report = |verdict, reason, explanation: String, metrics| VerdictReport {
-        verdict,
-        reason,
-        explanation,
-        metrics,
-    };
-    let non_finite = rec.normal_force_n.iter().any(|f| !f.is_finite())
-        || !rec.max_joint_error_rad.is_finite()
-        || !rec.max_penetration_m.is_finite();
-    if rec.fault.is_some() || non_finite {
+    let mut m = Metrics::of_record(rec);
+    if let Some(why) = divergence(rec, opts) {
         m.diverged = true;
-        let why = rec.fault.unwrap_or("non-finite state");
-        return report(
-            Verdict::Unstable,
-            VerdictReason::Divergent,
-            format!("the run diverged: {why}"),
-            m,
-        );
-    }
-    if rec.max_joint_error_rad > opts.divergence_joint_error_rad {
-        m.diverged = true;
-        return report(
-            Verdict::Unstable,
-            VerdictReason::Divergent,
-            format!(
-                "joint tracking error {:.3} exceeds the divergence bound {}",
-                rec.max_joint_error_rad, opts.divergence_joint_error_rad
-            ),
-            m,
-        );
-    }
-    if rec.max_penetration_m > opts.divergence_penetration_m {
-        m.diverged = true;
-        return report(
-            Verdict::Unstable,
-            VerdictReason::Divergent,
-            format!(
-                "wall penetration {:.4} m exceeds the divergence bound {} m",
-                rec.max_penetration_m, opts.divergence_penetration_m
-            ),
-            m,
-        );
+        return VerdictReport::new(Verdict::Unstable, VerdictReason::Divergent, why, m);
     }
     let Some(t_contact) = rec.first_contact_s else {
-        return report(
+        return VerdictReport::new(
             Verdict::Inconclusive,
             VerdictReason::NoContact,
             "the robot never touched the wall".into(),
             m,
         );
     };
-    let t = rec.t_s;
-    let n = t.len();
-    // End of the first commanded-contact interval that ends after the first contact.
-    let mut t_cmd_end = None;
-    for k in 0..n {
-        let inside = rec.commanded_penetration_m[k] > 0.0;
-        let next_out = k + 1 == n || rec.commanded_penetration_m[k + 1] <= 0.0;
-        if inside && next_out && t[k] >= t_contact {
-            t_cmd_end = Some(t[k]);
-            break;
-        }
-    }
-    let w_transient = t_contact + transient_s;
-    let w0 = w_transient;
-    // Impact peak over the periods overlapping [first contact, end of transient].
-    let mut peak: Option<f64> = None;
-    for k in 0..n {
-        let t_next = if k + 1 < n { t[k + 1] } else { f64::INFINITY };
-        if t_next > t_contact && t[k] <= w_transient {
-            let v = rec.normal_force_max_n[k].max(rec.normal_force_n[k]);
-            peak = Some(peak.map_or(v, |p| p.max(v)));
-        }
-    }
-    m.impact_peak_force_n = peak;
-    let Some(t_cmd_end) = t_cmd_end else {
-        return report(
+    let t_transient_end = t_contact + transient_s;
+    m.impact_peak_force_n = impact_peak_n(rec, t_contact, t_transient_end);
+    let Some(t_cmd_end) = commanded_contact_end_s(rec, t_contact) else {
+        return VerdictReport::new(
             Verdict::Inconclusive,
             VerdictReason::NoSteadyWindow,
             "the commanded path is not in contact after the first contact".into(),
             m,
         );
     };
-    // The steady part of the commanded contact: δ_d ≥ fraction · max δ_d over the interval.
-    let k_end = t.iter().rposition(|&tk| tk <= t_cmd_end).unwrap_or(0);
-    let mut k_begin = k_end;
-    while k_begin > 0 && rec.commanded_penetration_m[k_begin - 1] > 0.0 {
-        k_begin -= 1;
-    }
-    let pen = &rec.commanded_penetration_m[k_begin..=k_end];
-    let pen_max = pen.iter().cloned().fold(0.0, f64::max);
-    let level = opts.steady_penetration_fraction * pen_max;
-    let steady: Vec<usize> = (k_begin..=k_end)
-        .filter(|&k| rec.commanded_penetration_m[k] >= level)
-        .collect();
-    let (s0, s1) = match (steady.first(), steady.last()) {
-        (Some(&a), Some(&b)) => (t[a], t[b]),
-        _ => (t_cmd_end, t_cmd_end),
-    };
-    let w0 = w0.max(s0);
-    let w1 = (t_cmd_end - opts.end_margin_s).min(s1);
-    let idx: Vec<usize> = (0..n).filter(|&k| t[k] >= w0 && t[k] <= w1).collect();
+    let [w0, w1] = steady_window_s(rec, opts, t_transient_end, t_cmd_end);
+    let t = rec.t_s;
+    let idx: Vec<usize> = (0..t.len()).filter(|&k| t[k] >= w0 && t[k] <= w1).collect();
     if idx.len() < 9 {
-        return report(
+        return VerdictReport::new(
             Verdict::Inconclusive,
             VerdictReason::NoSteadyWindow,
             format!(
@@ -375,31 +285,155 @@ pub fn classify(rec: &ForceRecord, opts: &VerdictOptions, transient_s: f64) -> V
         );
     }
     m.steady_window_s = Some([w0, w1]);
-    let mean = mean_over(t, rec.normal_force_n, [w0, w1]);
-    m.mean_steady_normal_force_n = mean;
-    let mean = mean.unwrap_or(0.0);
+    m.mean_steady_normal_force_n = mean_over(t, rec.normal_force_n, [w0, w1]);
     m.contact_losses_after_transient = idx.iter().map(|&k| rec.contact_losses[k]).sum();
+    let env = Envelope::over(t, rec.normal_force_n, opts.detrend_window_s, &idx);
+    m.oscillation_pp_first_n = Some(env.pp_first_n);
+    m.oscillation_pp_last_n = Some(env.pp_last_n);
+    m.envelope_growth_ratio = Some(env.growth_ratio);
+    m.envelope_growth_rate_per_s = env.growth_rate_per_s;
+    judge_steady(m, opts, [w0, w1], &env)
+}
 
-    let resid = detrended(t, rec.normal_force_n, opts.detrend_window_s);
-    let third = idx.len() / 3;
-    let first: Vec<f64> = idx[..third].iter().map(|&k| resid[k]).collect();
-    let last: Vec<f64> = idx[idx.len() - third..].iter().map(|&k| resid[k]).collect();
-    let (pp1, pp3) = (peak_to_peak(&first), peak_to_peak(&last));
-    let ratio = if pp1 > 0.0 {
-        pp3 / pp1
-    } else if pp3 > 0.0 {
-        f64::INFINITY
-    } else {
-        1.0
+impl VerdictReport {
+    fn new(verdict: Verdict, reason: VerdictReason, explanation: String, metrics: Metrics) -> Self {
+        Self {
+            verdict,
+            reason,
+            explanation,
+            metrics,
+        }
+    }
+}
+
+impl Metrics {
+    /// The metrics known before any window is found: the record's first contact and extremes.
+    fn of_record(rec: &ForceRecord) -> Self {
+        Self {
+            first_contact_s: rec.first_contact_s,
+            impact_peak_force_n: None,
+            steady_window_s: None,
+            mean_steady_normal_force_n: None,
+            contact_losses_after_transient: 0,
+            oscillation_pp_first_n: None,
+            oscillation_pp_last_n: None,
+            envelope_growth_ratio: None,
+            envelope_growth_rate_per_s: None,
+            max_joint_error_rad: rec.max_joint_error_rad,
+            max_penetration_m: rec.max_penetration_m,
+            diverged: false,
+        }
+    }
+}
+
+/// Rule (1): why the run diverged, if it did.
+fn divergence(rec: &ForceRecord, opts: &VerdictOptions) -> Option<String> {
+    let non_finite = rec.normal_force_n.iter().any(|f| !f.is_finite())
+        || !rec.max_joint_error_rad.is_finite()
+        || !rec.max_penetration_m.is_finite();
+    if rec.fault.is_some() || non_finite {
+        let why = rec.fault.unwrap_or("non-finite state");
+        return Some(format!("the run diverged: {why}"));
+    }
+    if rec.max_joint_error_rad > opts.divergence_joint_error_rad {
+        return Some(format!(
+            "joint tracking error {:.3} exceeds the divergence bound {}",
+            rec.max_joint_error_rad, opts.divergence_joint_error_rad
+        ));
+    }
+    if rec.max_penetration_m > opts.divergence_penetration_m {
+        return Some(format!(
+            "wall penetration {:.4} m exceeds the divergence bound {} m",
+            rec.max_penetration_m, opts.divergence_penetration_m
+        ));
+    }
+    None
+}
+
+/// Impact peak: the largest force over the periods overlapping [first contact, end of the
+/// transient], at integration-step resolution (N).
+fn impact_peak_n(rec: &ForceRecord, t_contact_s: f64, t_transient_end_s: f64) -> Option<f64> {
+    let t = rec.t_s;
+    let n = t.len();
+    let mut peak: Option<f64> = None;
+    for k in 0..n {
+        let t_next = if k + 1 < n { t[k + 1] } else { f64::INFINITY };
+        if t_next > t_contact_s && t[k] <= t_transient_end_s {
+            let v = rec.normal_force_max_n[k].max(rec.normal_force_n[k]);
+            peak = Some(peak.map_or(v, |p| p.max(v)));
+        }
+    }
+    peak
+}
+
+/// Last sample of the first commanded-contact interval that ends after the first contact (s).
+fn commanded_contact_end_s(rec: &ForceRecord, t_contact_s: f64) -> Option<f64> {
+    let (t, pen) = (rec.t_s, rec.commanded_penetration_m);
+    let n = t.len();
+    (0..n)
+        .find(|&k| pen[k] > 0.0 && (k + 1 == n || pen[k + 1] <= 0.0) && t[k] >= t_contact_s)
+        .map(|k| t[k])
+}
+
+/// The steady sliding window [w0, w1] (s): the part of the commanded contact ending at
+/// `t_cmd_end_s` where δ_d ≥ fraction · max δ_d, after the transient and `end_margin_s` before
+/// the end.
+fn steady_window_s(rec: &ForceRecord, opts: &VerdictOptions, t_transient_end_s: f64, t_cmd_end_s: f64) -> [f64; 2] {
+    let (t, pen) = (rec.t_s, rec.commanded_penetration_m);
+    let k_end = t.iter().rposition(|&tk| tk <= t_cmd_end_s).unwrap_or(0);
+    let mut k_begin = k_end;
+    while k_begin > 0 && pen[k_begin - 1] > 0.0 {
+        k_begin -= 1;
+    }
+    let pen_max = pen[k_begin..=k_end].iter().copied().fold(0.0, f64::max);
+    let level = opts.steady_penetration_fraction * pen_max;
+    let steady = |k: &usize| pen[*k] >= level;
+    let (s0, s1) = match ((k_begin..=k_end).find(steady), (k_begin..=k_end).rfind(steady)) {
+        (Some(a), Some(b)) => (t[a], t[b]),
+        _ => (t_cmd_end_s, t_cmd_end_s),
     };
-    let span = t[idx[idx.len() - 1 - third / 2]] - t[idx[third / 2]];
-    m.oscillation_pp_first_n = Some(pp1);
-    m.oscillation_pp_last_n = Some(pp3);
-    m.envelope_growth_ratio = Some(ratio);
-    m.envelope_growth_rate_per_s = (span > 0.0 && ratio.is_finite() && ratio > 0.0).then(|| ratio.ln() / span);
+    [t_transient_end_s.max(s0), (t_cmd_end_s - opts.end_margin_s).min(s1)]
+}
 
+/// The oscillation envelope over the steady window's samples `idx`: peak-to-peak of the
+/// detrended force in its first and last thirds, their ratio and the implied rate.
+struct Envelope {
+    pp_first_n: f64,
+    pp_last_n: f64,
+    growth_ratio: f64,
+    growth_rate_per_s: Option<f64>,
+}
+
+impl Envelope {
+    fn over(t: &[f64], f: &[f64], detrend_window_s: f64, idx: &[usize]) -> Self {
+        let resid = detrended(t, f, detrend_window_s);
+        let third = idx.len() / 3;
+        let first: Vec<f64> = idx[..third].iter().map(|&k| resid[k]).collect();
+        let last: Vec<f64> = idx[idx.len() - third..].iter().map(|&k| resid[k]).collect();
+        let (pp1, pp3) = (peak_to_peak(&first), peak_to_peak(&last));
+        let ratio = if pp1 > 0.0 {
+            pp3 / pp1
+        } else if pp3 > 0.0 {
+            f64::INFINITY
+        } else {
+            1.0
+        };
+        let span = t[idx[idx.len() - 1 - third / 2]] - t[idx[third / 2]];
+        Self {
+            pp_first_n: pp1,
+            pp_last_n: pp3,
+            growth_ratio: ratio,
+            growth_rate_per_s: (span > 0.0 && ratio.is_finite() && ratio > 0.0).then(|| ratio.ln() / span),
+        }
+    }
+}
+
+/// Rules (4)–(7) on a steady window [w0, w1] with its metrics filled in.
+fn judge_steady(m: Metrics, opts: &VerdictOptions, [w0, w1]: [f64; 2], env: &Envelope) -> VerdictReport {
+    let (pp3, ratio) = (env.pp_last_n, env.growth_ratio);
+    let mean = m.mean_steady_normal_force_n.unwrap_or(0.0);
     if m.contact_losses_after_transient > opts.max_contact_losses {
-        return report(
+        return VerdictReport::new(
             Verdict::Unstable,
             VerdictReason::ContactLoss,
             format!(
@@ -411,7 +445,7 @@ pub fn classify(rec: &ForceRecord, opts: &VerdictOptions, transient_s: f64) -> V
     }
     let floor = opts.oscillation_floor_fraction * mean.abs();
     if pp3 > floor && ratio >= opts.growth_ratio_threshold {
-        return report(
+        return VerdictReport::new(
             Verdict::Unstable,
             VerdictReason::GrowingOscillation,
             format!("force oscillation of {pp3:.3} N peak-to-peak does not decay (growth ratio {ratio:.3})"),
@@ -419,14 +453,14 @@ pub fn classify(rec: &ForceRecord, opts: &VerdictOptions, transient_s: f64) -> V
         );
     }
     if pp3 > floor {
-        return report(
+        return VerdictReport::new(
             Verdict::Stable,
             VerdictReason::DecayingOscillation,
             format!("force oscillation decays (growth ratio {ratio:.3}, {pp3:.3} N peak-to-peak at the end)"),
             m,
         );
     }
-    report(
+    VerdictReport::new(
         Verdict::Stable,
         VerdictReason::SteadyContact,
         format!("steady contact: mean normal force {mean:.2} N, oscillation {pp3:.3} N peak-to-peak"),
