@@ -10,7 +10,8 @@ use crate::model::Chain;
 use crate::output;
 use crate::input::InputError;
 use crate::input::InputLog;
-use crate::study::{RobotRefDto, load_gains, load_robot};
+use crate::study::dto::RobotRefDto;
+use crate::study::{load_gains, load_robot};
 use std::path::Path;
 
 pub(super) fn run(a: ScanArgs) -> anyhow::Result<Outcome> {

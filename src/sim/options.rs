@@ -1,7 +1,6 @@
 //! The simulation options ([`SimOptions`], [`JacobianAt`]) and their validation, with the field
 //! checks ([`OptionError`]) that the environment, the compensator and the setup share.
 
-use super::spec;
 use super::verdict::VerdictOptions;
 use thiserror::Error;
 

@@ -140,7 +140,7 @@ impl Study {
         let gains = load_gains(&gains_path, &chain, &mut log)?;
         let task = task_space(path, dto.task_space)?;
         let h0 = H0Values::from_dto(path, &dto.compensator)?;
-        let compensator = Compensator::new(dto.compensator.tau_h_s, &dto.compensator.directions_task, task.dim())
+        let compensator = Compensator::new(dto.compensator.tau_h_s, &dto.compensator.directions, task.dim())
             .map_err(|e| e.in_object(path, "compensator"))?;
         let (settings, singular_distance_rad) = load::certificate_settings(path, dto.certificate)?;
         let trajectory = load::build_trajectory(path, &dir, &dto.trajectory, &chain, &task, &mut log)?;

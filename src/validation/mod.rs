@@ -45,3 +45,9 @@ impl fmt::Display for RunRole {
         f.write_str(self.name())
     }
 }
+
+impl AsRef<str> for RunRole {
+    fn as_ref(&self) -> &str {
+        self.name()
+    }
+}

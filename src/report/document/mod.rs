@@ -17,7 +17,7 @@ mod verdict;
 
 pub use evidence::{MAP_CELLS, actual_path_samples};
 
-use super::atomic_write;
+use crate::output::atomic_write;
 use crate::validation::certificate::Certificate;
 use crate::analysis::certify::PathCertificate;
 use crate::sim::monodromy::StabilityBoundary;
