@@ -27,13 +27,7 @@ fn bench(c: &mut Criterion) {
             q
         })
         .collect();
-    let r = Request::stiffest(
-        study.h0.proposed_m_per_n,
-        0.1,
-        50.0,
-        2000.0,
-        study.gains.compliance(),
-    );
+    let r = Request::stiffest(study.h0.proposed_m_per_n, 0.1, 50.0, 2000.0, study.gains.compliance());
     let mut all = r.clone();
     all.options.working_set = false;
     for (name, req) in [("working_set", &r), ("one_program", &all)] {

@@ -3,10 +3,10 @@
 
 use gaincert::analysis::bounds::lipschitz;
 use gaincert::analysis::certify::{CertifySettings, certify_path};
-use gaincert::trajectory::CommandedPath;
 use gaincert::analysis::metrics::{SensitivityProblem, evaluate};
 use gaincert::kinematics::{Jacobian, TaskSpace};
 use gaincert::model::{Chain, robot_json, urdf};
+use gaincert::trajectory::CommandedPath;
 use proptest::prelude::*;
 use std::path::Path;
 

@@ -6,7 +6,6 @@
 //! numbers, byte-identical regeneration, bad input); and headless Chromium on the reports
 //! (skipped, saying so, when /usr/bin/chromium, or $GAINCERT_CHROMIUM, is absent).
 
-use gaincert::validation::certificate::{Certificate, certify_scenario};
 use gaincert::analysis::certify::PathCertificate;
 use gaincert::kinematics::TaskSpace;
 use gaincert::report::document::{
@@ -15,8 +14,9 @@ use gaincert::report::document::{
 use gaincert::report::workspace::{MapKind, workspace_map};
 use gaincert::sim::monodromy::{BoundaryOptions, MonodromyOptions, monodromy, stability_boundary};
 use gaincert::sim::{Commanded, Compensator, Environment, SimOptions, SimSetup, Verdict, simulate};
-use gaincert::study::Study;
+use gaincert::study::{Scenario, Study};
 use gaincert::trajectory::JointTrajectory;
+use gaincert::validation::certificate::{Certificate, certify_scenario};
 use nalgebra::Vector3;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -134,9 +134,15 @@ fn keep(dir: &Path, name: &str) {
     }
 }
 
+/// The UMN study's own scenario (for the report inputs that borrow it).
+fn umn_scenario() -> &'static Scenario<'static> {
+    static S: OnceLock<Scenario<'static>> = OnceLock::new();
+    S.get_or_init(|| umn().study.scenario())
+}
+
 fn umn_input<'a>(u: &'a Umn, paper: &'a PaperComparison, validated: bool) -> ReportInput<'a> {
     ReportInput {
-        study: &u.study,
+        scenario: umn_scenario(),
         certificate: &u.cert,
         path: &u.pc,
         validation: validated.then_some(&u.validation),
@@ -449,8 +455,9 @@ fn report_is_deterministic_and_says_when_validation_was_not_run() {
 fn mismatched_inputs_are_an_error_not_a_panic() {
     let u = umn();
     let panda = Study::load(&repo("specs/panda/study.json")).unwrap();
+    let scenario = panda.scenario();
     let input = ReportInput {
-        study: &panda,
+        scenario: &scenario,
         certificate: &u.cert,
         path: &u.pc,
         validation: None,
@@ -482,12 +489,12 @@ fn planar_workspace_map_matches_the_closed_form_and_is_thread_count_independent(
         .num_threads(1)
         .build()
         .unwrap()
-        .install(|| workspace_map(&u.study, &u.pc, 60));
+        .install(|| workspace_map(&u.study.scenario(), &u.pc, 60));
     let map2 = rayon::ThreadPoolBuilder::new()
         .num_threads(3)
         .build()
         .unwrap()
-        .install(|| workspace_map(&u.study, &u.pc, 60));
+        .install(|| workspace_map(&u.study.scenario(), &u.pc, 60));
     let bits =
         |m: &gaincert::report::workspace::WorkspaceMap| m.sigma_min_s.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&map), bits(&map2), "the map must not depend on the thread count");
@@ -541,7 +548,7 @@ fn actual_path_metrics_equal_the_commanded_ones_on_the_commanded_configurations(
         u.study.trajectory.trajectory.position(s.t_s, &mut q);
         run.series.q.extend_from_slice(&q);
     }
-    let a = actual_path_samples(&u.study, &run);
+    let a = actual_path_samples(&u.study.scenario(), &run);
     assert_eq!(a.len(), u.pc.samples.len());
     for (x, y) in a.iter().zip(&u.pc.samples) {
         assert_eq!(x.m.sigma_min_s.to_bits(), y.m.sigma_min_s.to_bits());
@@ -554,7 +561,7 @@ fn panda_report_uses_a_joint_space_slice() {
     let study = Study::load(&repo("specs/panda/study.json")).expect("Panda study loads");
     assert_eq!(study.task, TaskSpace::Translation);
     let (pc, cert) = certify_scenario(&study.scenario());
-    let map = workspace_map(&study, &pc, 40);
+    let map = workspace_map(&study.scenario(), &pc, 40);
     let MapKind::JointSlice { joints, fixed } = &map.kind else {
         panic!("the Panda gets a joint slice")
     };
@@ -564,8 +571,9 @@ fn panda_report_uses_a_joint_space_slice() {
     // trajectory's smallest σmin(S) (the grid misses the exact point by half a cell).
     assert!(map.sigma_min_s.iter().all(|v| v.is_finite() && *v >= 0.0));
     let dir = tempfile::tempdir().unwrap();
+    let scenario = study.scenario();
     let input = ReportInput {
-        study: &study,
+        scenario: &scenario,
         certificate: &cert,
         path: &pc,
         validation: None,
@@ -740,8 +748,8 @@ fn paper_outcomes_are_the_published_ones() {
 fn numbers_from_the_certificates_validation_section_are_quoted_from_it() {
     // A certificate carrying its `validation` section (as `certify --validate` writes it): the
     // report quotes verdicts, force reductions and the boundary from certificate.json.
-    use gaincert::validation::closed_loop::{RunSummary, Validation, actual_path};
     use gaincert::sim::force_reduction;
+    use gaincert::validation::closed_loop::{RunSummary, Validation, actual_path};
     let u = umn();
     let runs = &u.validation.runs;
     let base = runs.iter().find(|r| r.h0_m_per_n == 0.0).unwrap();
@@ -757,7 +765,7 @@ fn numbers_from_the_certificates_validation_section_are_quoted_from_it() {
             explanation: r.report.explanation.clone(),
             metrics: *r.metrics(),
             force_reduction: force_reduction(base, r),
-            actual_path: actual_path(&u.study, r),
+            actual_path: actual_path(&u.study.scenario(), r),
             warnings: r.warnings.clone(),
         })
         .collect();
@@ -780,8 +788,9 @@ fn numbers_from_the_certificates_validation_section_are_quoted_from_it() {
         ..Default::default()
     };
     let paper = PaperComparison::kazerouni_kim_umn();
+    let scenario = u.study.scenario();
     let input = ReportInput {
-        study: &u.study,
+        scenario: &scenario,
         certificate: &cert,
         path: &u.pc,
         validation: Some(&data),

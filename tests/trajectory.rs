@@ -1,9 +1,9 @@
 //! Trajectory module: splines, the velocity bound, file loaders, Cartesian primitives and IK.
 
+use gaincert::input::{InputError, InputLog};
 use gaincert::kinematics::ik::{Elbow, Planar2R, solve_dls};
 use gaincert::kinematics::{Jacobian, TaskSpace, jacobian, tip_position};
 use gaincert::model::{Chain, robot_json, urdf};
-use gaincert::input::{InputError, InputLog};
 use gaincert::trajectory::{
     JointTrajectory, TrajectorySpec, build, build_for_study, load_file, parse_csv, parse_ros_yaml,
 };

@@ -4,11 +4,11 @@
 
 use super::metrics::{PointMetrics, SensitivityProblem};
 use super::scan::{BoxBound, JointBox, ScanRow, ScanSummary, grid_config, random_config, scan_indexed};
+use crate::input::InputError;
+use crate::input::InputLog;
 use crate::kinematics::TaskSpace;
 use crate::model::Chain;
 use crate::output::{AtomicFile, CsvTable, OutputError, json_line};
-use crate::input::InputError;
-use crate::input::InputLog;
 use rayon::prelude::*;
 use serde::ser::{Serialize, SerializeMap, Serializer};
 use std::path::Path;

@@ -2,13 +2,13 @@
 //! ([`certify_path`]), and reduce it to one [`Row`].
 
 use super::generate::Generator;
-use super::row::{Row, AuditVerdict};
+use super::row::{AuditVerdict, Row};
 use super::source::{Item, ItemKind, relative_error};
 use crate::analysis::{CertifySettings, PathCertificate, SensitivityProblem, certify_path};
+use crate::input::InputError;
+use crate::input::InputLog;
 use crate::kinematics::TaskSpace;
 use crate::model::Chain;
-use crate::input::InputLog;
-use crate::input::InputError;
 use crate::study::Scenario;
 use crate::trajectory::{self, BuiltTrajectory, load_file};
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -133,7 +133,11 @@ pub fn row_of(id: String, t: &BuiltTrajectory, pc: &PathCertificate, h0_m_per_n:
     let tr = &t.trajectory;
     Row {
         id,
-        verdict: if h0_m_per_n < lb { AuditVerdict::Pass } else { AuditVerdict::Fail },
+        verdict: if h0_m_per_n < lb {
+            AuditVerdict::Pass
+        } else {
+            AuditVerdict::Fail
+        },
         length_m: fin(path_length_m(t, pc)),
         duration_s: fin(tr.t_end_s() - tr.t_start_s()),
         inf_sigma_min_s_lower_bound_m_per_n: fin(lb),

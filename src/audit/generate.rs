@@ -17,11 +17,11 @@
 //! segment of the first attempt: every index yields a trajectory.
 
 use crate::analysis::scan::splitmix64;
+use crate::input::InputLog;
 use crate::kinematics::TaskSpace;
 use crate::kinematics::ik::{Elbow, Planar2R};
 use crate::kinematics::tip_position;
 use crate::model::{Chain, JointKind};
-use crate::input::InputLog;
 use crate::trajectory::{self, BuiltTrajectory, JointTrajectory, TrajectorySpec};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;

@@ -528,7 +528,11 @@ mod tests {
     fn any_row() -> impl Strategy<Value = Row> {
         (
             "[ -~]{0,20}|[a-z,\"# ]{0,8}|.{0,6}",
-            prop_oneof![Just(AuditVerdict::Pass), Just(AuditVerdict::Fail), Just(AuditVerdict::Error)],
+            prop_oneof![
+                Just(AuditVerdict::Pass),
+                Just(AuditVerdict::Fail),
+                Just(AuditVerdict::Error)
+            ],
             proptest::collection::vec(any_f64(), 8),
             proptest::option::of(any::<bool>()),
             proptest::option::of(any::<u64>()),

@@ -1,7 +1,7 @@
 //! The audit summary: counts, the worst trajectories, every bad input with its reason, and a
 //! histogram of the certified H0 (eq. 19) as SVG with the requested H0 drawn on it.
 
-use super::row::{Row, AuditVerdict};
+use super::row::{AuditVerdict, Row};
 use plotters::prelude::*;
 use std::fmt::Write;
 

@@ -4,9 +4,9 @@
 //! which is the study's main trajectory (named `trajectory`), or a previous `gaincert check
 //! --format json` report (schema `gaincert.check.v1`), which holds every trajectory by name.
 
-use crate::validation::certificate::SCHEMA as CERTIFICATE_SCHEMA;
 use crate::input::InputError;
 use crate::input::{parse_json, read_text};
+use crate::validation::certificate::SCHEMA as CERTIFICATE_SCHEMA;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 

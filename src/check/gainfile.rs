@@ -6,10 +6,10 @@
 //! anti-windup) is outside the analysed law and is reported as a [`Note`], never dropped silently.
 
 use super::ros2::{self, ControllerDto, GainEntry, Pos};
-use crate::model::gains::{self, Gains, GainsError};
-use crate::model::{Chain, JointKind};
 use crate::input::InputError;
 use crate::input::{parse_json, sha256_hex};
+use crate::model::gains::{self, Gains, GainsError};
+use crate::model::{Chain, JointKind};
 use serde::de::{self, MapAccess, Visitor};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;

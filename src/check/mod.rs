@@ -20,13 +20,13 @@ pub mod format;
 pub mod gainfile;
 pub mod ros2;
 
-use crate::validation::certificate::{Certificate, certify_trajectory};
 use crate::analysis::eig::sym_extremes;
 use crate::analysis::metrics::sensitivity;
+use crate::input::InputError;
 use crate::kinematics::{Jacobian, TaskSpace, jacobian};
 use crate::model::{Chain, JointKind};
-use crate::input::InputError;
 use crate::study::Study;
+use crate::validation::certificate::{Certificate, certify_trajectory};
 use baseline::Baseline;
 use gainfile::{GainFile, GainFormat, Note, Severity};
 use nalgebra::SymmetricEigen;
@@ -307,10 +307,11 @@ fn baseline_notes(b: &Baseline, names: &[&str]) -> Vec<Note> {
         pos: None,
         message,
     };
-    let missing = names
-        .iter()
-        .filter(|name| b.get(name).is_none())
-        .map(|name| note(format!("the baseline has no trajectory `{name}`: its baseline checks are not run")));
+    let missing = names.iter().filter(|name| b.get(name).is_none()).map(|name| {
+        note(format!(
+            "the baseline has no trajectory `{name}`: its baseline checks are not run"
+        ))
+    });
     let extra = b
         .trajectories
         .iter()

@@ -2,8 +2,8 @@
 
 use super::Outcome;
 use crate::audit::{self, AuditConfig, Shard, Source, Summary, summary};
-use crate::output::atomic_write;
 use crate::input::InputError;
+use crate::output::atomic_write;
 use crate::study::Study;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};

@@ -1,12 +1,12 @@
 //! `gaincert certify`.
 
 use super::{CertifyArgs, Outcome};
-use crate::validation::certificate::certify_scenario;
 use crate::analysis::samples::samples_table;
-use crate::validation::closed_loop::validate;
 use crate::output;
 use crate::report::summary;
 use crate::study::Study;
+use crate::validation::certificate::certify_scenario;
+use crate::validation::closed_loop::validate;
 use std::path::PathBuf;
 
 pub(super) fn run(a: CertifyArgs) -> anyhow::Result<Outcome> {

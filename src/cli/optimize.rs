@@ -2,10 +2,10 @@
 //! and writes the gains files.
 
 use super::Outcome;
+use crate::input::InputError;
 use crate::optimize::pipeline::{self, JointValues, KvPolicy, OptimizeReport, PipelineError, PipelineOptions};
 use crate::optimize::{Objective, SolverOptions, Structure};
 use crate::output;
-use crate::input::InputError;
 use crate::study::Study;
 use anyhow::Context;
 use std::path::PathBuf;

@@ -2,12 +2,12 @@
 //! [`crate::report::generate`].
 
 use super::Outcome;
-use crate::validation::certificate::Certificate;
 use crate::analysis::certify::PathCertificate;
 use crate::report::document::PaperComparison;
 use crate::report::generate::{GeneratedReport, ReportOptions, ValidationMode, generate_report, report_certificate};
 use crate::sim::SimRun;
 use crate::study::{Scenario, Study};
+use crate::validation::certificate::Certificate;
 use anyhow::Context;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};

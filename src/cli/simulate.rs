@@ -3,15 +3,15 @@
 //! reference outcomes.
 
 use super::{Outcome, SimulateArgs};
-use crate::validation::certificate::certify_scenario;
-use crate::validation::run_files::{self, run_dir, write_run};
-use crate::validation::closed_loop::sweep_h0;
+use crate::input::InputError;
 use crate::output;
 use crate::report::summary::sweep_table;
 use crate::sim::Verdict;
-use crate::input::InputError;
 use crate::study::Study;
 use crate::validation::RunRole;
+use crate::validation::certificate::certify_scenario;
+use crate::validation::closed_loop::sweep_h0;
+use crate::validation::run_files::{self, run_dir, write_run};
 use std::path::PathBuf;
 
 pub(super) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
@@ -31,7 +31,12 @@ pub(super) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
     let (sweep, runs) = sweep_h0(&scenario, &cert, &a.h0, a.boundary)?;
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&study.name));
     let mut summaries = Vec::new();
-    for (s, r) in sweep.runs.iter().zip(&runs).filter(|(s, _)| s.role != RunRole::Baseline) {
+    for (s, r) in sweep
+        .runs
+        .iter()
+        .zip(&runs)
+        .filter(|(s, _)| s.role != RunRole::Baseline)
+    {
         summaries.push(write_run(&study, s, r, &run_dir(&out, s.h0_m_per_n))?);
     }
     let single = a.h0.len() == 1 && !a.boundary && !a.markdown;

@@ -4,7 +4,7 @@
 //! both ±z, task `planar_xy`), and damped least squares on the position rows of the task
 //! (x, y for `planar_xy`; x, y, z for `translation` and `full`: the primitives prescribe the
 //! tip point only, orientation is left free). The trajectory builder that uses them lives in
-//! `crate::trajectory`, the layer above.
+//! the trajectory module, the layer above.
 
 use super::{Jacobian, TaskSpace, jacobian};
 use crate::model::{Chain, JointKind, MAX_JOINTS};

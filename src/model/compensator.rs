@@ -89,9 +89,15 @@ mod tests {
         assert_eq!(field(Compensator::new(0.0, &[vec![1.0, 0.0]], 2)), "tau_h_s");
         assert_eq!(field(Compensator::new(f64::NAN, &[vec![1.0, 0.0]], 2)), "tau_h_s");
         assert_eq!(field(Compensator::new(0.05, &[], 2)), "directions");
-        assert_eq!(field(Compensator::new(0.05, &[vec![1.0, 0.0, 0.0]], 2)), "directions[0]");
+        assert_eq!(
+            field(Compensator::new(0.05, &[vec![1.0, 0.0, 0.0]], 2)),
+            "directions[0]"
+        );
         assert_eq!(field(Compensator::new(0.05, &[vec![0.0, 0.0]], 2)), "directions[0]");
-        assert_eq!(field(Compensator::new(0.05, &[vec![f64::INFINITY, 0.0]], 2)), "directions[0]");
+        assert_eq!(
+            field(Compensator::new(0.05, &[vec![f64::INFINITY, 0.0]], 2)),
+            "directions[0]"
+        );
         let dependent = Compensator::new(0.05, &[vec![1.0, 0.0], vec![-3.0, 0.0]], 2);
         assert_eq!(field(dependent), "directions[1]");
     }

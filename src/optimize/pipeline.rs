@@ -31,13 +31,13 @@ use super::{
     LAPACK_PROVIDER, MaxCertifiable, Objective, OptimizeError, Request, Solution, SolverOptions, Structure,
     TargetCompliance, optimize, rescale_kv, validate_request,
 };
-use crate::validation::certificate::{Certificate, certify_scenario};
 use crate::analysis::certify::certify_path;
-use crate::validation::closed_loop::sim_setup;
+use crate::input::InputError;
 use crate::model::{Chain, Gains};
 use crate::sim::{Verdict, force_reduction, simulate};
-use crate::input::InputError;
 use crate::study::{H0Values, Scenario, Study};
+use crate::validation::certificate::{Certificate, certify_scenario};
+use crate::validation::closed_loop::sim_setup;
 use serde::Serialize;
 use std::fmt::{self, Write};
 use thiserror::Error;

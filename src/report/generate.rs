@@ -9,12 +9,12 @@
 //! the time or the machine, so regenerating a committed report gives the same bytes.
 
 use super::document::{PaperComparison, ReportError, ReportFiles, ReportInput, SpectralPoint, ValidationData};
-use crate::validation::certificate::{Certificate, certify_scenario};
 use crate::analysis::certify::PathCertificate;
-use crate::validation::closed_loop::{sim_setup, validate};
 use crate::sim::monodromy::{MonodromyOptions, monodromy};
 use crate::sim::{SimRun, SimSetup, simulate};
 use crate::study::Scenario;
+use crate::validation::certificate::{Certificate, certify_scenario};
+use crate::validation::closed_loop::{sim_setup, validate};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::path::Path;
@@ -75,7 +75,11 @@ fn bar(progress: bool, steps: u64) -> ProgressBar {
 }
 
 /// Certifies a study and writes its report into `out_dir`.
-pub fn generate_report(scenario: &Scenario, opts: &ReportOptions, out_dir: &Path) -> Result<GeneratedReport, ReportError> {
+pub fn generate_report(
+    scenario: &Scenario,
+    opts: &ReportOptions,
+    out_dir: &Path,
+) -> Result<GeneratedReport, ReportError> {
     let pb = bar(opts.progress, 1);
     pb.set_message("certifying the trajectory");
     let (pc, cert) = certify_scenario(scenario);

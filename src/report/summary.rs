@@ -1,11 +1,11 @@
 //! The readable summary `certify` prints.
 
-use crate::validation::certificate::Certificate;
-use crate::validation::closed_loop::H0Sweep;
 use crate::sim::Verdict;
 use crate::sim::monodromy::{Bracket, StabilityBoundary};
 use crate::study::{Reference, ReferenceOutcome};
 use crate::validation::RunRole;
+use crate::validation::certificate::Certificate;
+use crate::validation::closed_loop::H0Sweep;
 use std::fmt::Write;
 
 /// Formats a certificate for a terminal.

@@ -16,7 +16,7 @@ pub enum JacobianAt {
 }
 
 /// Validated simulation options. Defaults of the optional ones are the paper as written
-/// (see [`crate::settings`]); [`crate::study::simulation::SimulationDto`] is the file form.
+/// (see [`crate::settings`]); the study file's `simulation` object is their file form.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct SimOptions {
     /// Controller sample period T (s).

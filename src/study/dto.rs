@@ -1,9 +1,9 @@
 //! The study file as written (`"schema": "gaincert.study.v1"`): serde DTOs with
 //! `deny_unknown_fields`, turned into validated types by [`super::Study::load`].
 
+use super::reference::ReferenceOutcome;
 use super::simulation::{EnvironmentDto, SimulationDto};
 use crate::trajectory::TrajectorySpec;
-use super::reference::ReferenceOutcome;
 use serde::Deserialize;
 
 /// The study file as written.
@@ -153,4 +153,3 @@ pub struct CertificateDto {
     #[serde(default)]
     pub singular_distance_rad: Option<f64>,
 }
-

@@ -75,10 +75,12 @@ pub fn task_space(path: &Path, t: TaskSpaceDto) -> Result<TaskSpace, InputError>
     })
 }
 
-
 /// The certificate settings and the singular-distance threshold (rad), each absent one at its
 /// default ([`crate::settings`]).
-pub(super) fn certificate_settings(path: &Path, c: Option<CertificateDto>) -> Result<(CertifySettings, f64), InputError> {
+pub(super) fn certificate_settings(
+    path: &Path,
+    c: Option<CertificateDto>,
+) -> Result<(CertifySettings, f64), InputError> {
     let c = c.unwrap_or_default();
     let d = CertifySettings::default();
     let tolerance = match c.tolerance {
@@ -104,7 +106,8 @@ pub(super) fn certificate_settings(path: &Path, c: Option<CertificateDto>) -> Re
     let singular_distance_rad = positive(
         path,
         "certificate.singular_distance_rad",
-        c.singular_distance_rad.unwrap_or(crate::settings::SINGULAR_DISTANCE_RAD),
+        c.singular_distance_rad
+            .unwrap_or(crate::settings::SINGULAR_DISTANCE_RAD),
     )?;
     let settings = CertifySettings {
         tolerance,

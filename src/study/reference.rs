@@ -76,4 +76,3 @@ pub(super) fn reference_from_dto(path: &Path, dto: &ReferenceDto) -> Result<Refe
         runs,
     })
 }
-

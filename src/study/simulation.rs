@@ -16,10 +16,10 @@
 //! value is echoed in each run's summary ([`crate::sim::SimRun::options`],
 //! [`crate::sim::SimRun::environment`]), so none is silent.
 
-use crate::sim::verdict::VerdictOptions;
-use crate::sim::{Environment, JacobianAt, OptionError, SimOptions};
 use crate::input::InputError;
 use crate::settings::{PAPER_FRICTION_VELOCITY_SCALE_M_PER_S, PAPER_SENSOR_LOWPASS_HZ};
+use crate::sim::verdict::VerdictOptions;
+use crate::sim::{Environment, JacobianAt, OptionError, SimOptions};
 use nalgebra::Vector3;
 use serde::Deserialize;
 use std::path::Path;

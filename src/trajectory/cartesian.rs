@@ -10,10 +10,10 @@
 //! above [`MAX_TIP_DEVIATION_M`] is an error.
 
 use super::{JointTrajectory, load_file};
+use crate::input::{InputError, InputLog};
 use crate::kinematics::ik::{Elbow, Planar2R, pseudo_inverse_velocity, solve_dls};
 use crate::kinematics::{Jacobian, TaskSpace, jacobian};
 use crate::model::{Chain, JointKind};
-use crate::input::{InputError, InputLog};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 use std::f64::consts::PI;

@@ -4,8 +4,8 @@
 //! exactly once and no other joint may appear.
 
 use super::{JointTrajectory, TrajectoryError};
-use crate::model::Chain;
 use crate::input::{InputError, InputLog, parse_json};
+use crate::model::Chain;
 use serde::Deserialize;
 use serde::de::{DeserializeOwned, IgnoredAny};
 use std::path::Path;

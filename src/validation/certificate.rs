@@ -352,7 +352,12 @@ pub fn certify_scenario(scenario: &Scenario) -> (PathCertificate, Certificate) {
 
 /// Certifies one of a study's trajectories with the scenario's robot, gains and compensator.
 pub fn certify_trajectory(scenario: &Scenario, traj: &BuiltTrajectory) -> (PathCertificate, Certificate) {
-    let pc = certify_path(scenario.chain(), &scenario.problem(), &traj.trajectory, scenario.settings());
+    let pc = certify_path(
+        scenario.chain(),
+        &scenario.problem(),
+        &traj.trajectory,
+        scenario.settings(),
+    );
     let cert = build(scenario, traj, &pc);
     (pc, cert)
 }

@@ -10,9 +10,9 @@
 use super::RunRole;
 use super::certificate::Certificate;
 use crate::analysis::metrics::metrics_at;
+use crate::input::InputError;
 use crate::sim::monodromy::{BoundaryOptions, StabilityBoundary, stability_boundary};
 use crate::sim::{Commanded, Compensator, Metrics, SimRun, SimSetup, Verdict, force_reduction, simulate};
-use crate::input::InputError;
 use crate::study::Scenario;
 use crate::trajectory::JointTrajectory;
 use rayon::prelude::*;

@@ -2,10 +2,10 @@
 //! `summary.json` in `sim_h0_<H>/`, the sweep document of `--json`, and the one-run text.
 //! They are documents of the closed-loop validation ([`crate::analysis::validation`]).
 
-use crate::validation::closed_loop::{H0Sweep, RunSummary};
 use crate::output::{self, OutputError};
 use crate::sim::SimRun;
 use crate::study::Study;
+use crate::validation::closed_loop::{H0Sweep, RunSummary};
 use std::path::{Path, PathBuf};
 
 /// The folder of the run at `h0_m_per_n` inside `out`.

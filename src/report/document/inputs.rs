@@ -68,7 +68,13 @@ fn setup_inlines(cx: &Ctx) -> Vec<Inline> {
         .chain
         .joints
         .iter()
-        .zip(scenario.gains().kp_nm_per_rad.iter().zip(&scenario.gains().kv_nm_s_per_rad))
+        .zip(
+            scenario
+                .gains()
+                .kp_nm_per_rad
+                .iter()
+                .zip(&scenario.gains().kv_nm_s_per_rad),
+        )
         .map(|(j, (kp, kv))| format!("{}: Kp = {kp}, Kv = {kv}", j.name))
         .collect();
     tr.push(t(format!(

@@ -17,12 +17,12 @@ mod verdict;
 
 pub use evidence::{MAP_CELLS, actual_path_samples};
 
-use crate::output::atomic_write;
-use crate::validation::certificate::Certificate;
 use crate::analysis::certify::PathCertificate;
+use crate::output::atomic_write;
 use crate::sim::monodromy::StabilityBoundary;
 use crate::sim::{Environment, SimRun, Verdict};
 use crate::study::Scenario;
+use crate::validation::certificate::Certificate;
 use quote::At;
 use std::path::{Path, PathBuf};
 use thiserror::Error;

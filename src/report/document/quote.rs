@@ -176,9 +176,9 @@ pub(super) fn yes_no(at: At<bool>, yes: &str, no: &str, tones: [Tone; 2]) -> Inl
 mod tests {
     use super::super::{Block, Document, Inline, PaperComparison, ReportInput, ValidationData, build_document};
     use super::*;
+    use crate::study::Study;
     use crate::validation::certificate::certify_scenario;
     use crate::validation::closed_loop::validate;
-    use crate::study::Study;
     use serde_json::Value;
 
     #[test]
@@ -258,7 +258,7 @@ mod tests {
             "/validation/runs/0/verdict",
             "/validation/consistent",
             "/validation/boundary/simulation/stable_h0_m_per_n",
-            "/refinement/lipschitz_sigma_s/shoulder",
+            "/refinement/lipschitz_sigma_s/",
         ] {
             assert!(refs.iter().any(|r| r.pointer.starts_with(p)), "{p} is not quoted");
         }

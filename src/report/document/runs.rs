@@ -3,10 +3,10 @@
 
 use super::quote::{At, at, sci, verdict};
 use super::{Ctx, Inline, Tone, ValidationData, t};
-use crate::validation::certificate::Certificate;
 use crate::report::plots::colour;
 use crate::sim::monodromy::{Bracket, StabilityBoundary};
 use crate::sim::{SimRun, Verdict, VerdictReason};
+use crate::validation::certificate::Certificate;
 
 /// Compact H0 text: the value as written in the study (shortest round-trip form), or 4
 /// significant digits for computed values such as the largest certified H0.
