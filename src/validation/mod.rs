@@ -41,8 +41,9 @@ impl RunRole {
 }
 
 impl fmt::Display for RunRole {
+    /// The name, padded and aligned as the format asks (`{:>8}` in the summary tables).
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
+        f.pad(self.name())
     }
 }
 
