@@ -14,9 +14,9 @@ use std::path::Path;
 fn bench(c: &mut Criterion) {
     let study = Study::load(Path::new("specs/panda/study.json")).expect("the Panda study loads");
     let settings = audit::validate_settings(
-        audit::DEFAULT_TOLERANCE,
-        audit::DEFAULT_INITIAL_SAMPLES,
-        audit::DEFAULT_MAX_SAMPLES,
+        gaincert::settings::AUDIT_TOLERANCE,
+        gaincert::settings::AUDIT_INITIAL_SAMPLES,
+        gaincert::settings::AUDIT_MAX_SAMPLES,
     )
     .expect("default settings are valid");
     let generator = Generator::new(&study.chain, study.task, 1);

@@ -4,8 +4,10 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use gaincert::kinematics::TaskSpace;
+use gaincert::model::Compensator;
 use gaincert::model::{gains, robot_json};
-use gaincert::sim::{Commanded, Compensator, Environment, SimOptions, SimSetup, simulate, sweep};
+use gaincert::sim::{Environment, SimOptions, SimSetup, simulate, sweep};
+use gaincert::trajectory::CommandedPath;
 use nalgebra::Vector3;
 use std::f64::consts::PI;
 use std::hint::black_box;
@@ -19,7 +21,7 @@ const L2: f64 = 0.398;
 const R: f64 = 0.565;
 const V: f64 = 0.42;
 
-impl Commanded for Arc {
+impl CommandedPath for Arc {
     fn dof(&self) -> usize {
         2
     }
@@ -58,7 +60,7 @@ fn bench(c: &mut Criterion) {
         contact_radius_m: 0.0,
         surface_velocity_world_m_per_s: Vector3::zeros(),
     };
-    let comp = Compensator::new(0.05, vec![vec![1.0, 0.0]]).unwrap();
+    let comp = Compensator::new(0.05, &[vec![1.0, 0.0]], 2).unwrap();
     let setup = SimSetup::new(
         &chain,
         &gains,

@@ -19,6 +19,8 @@ pub mod cli;
 pub mod input;
 /// Forward kinematics and Jacobians.
 pub mod kinematics;
+/// Small dense linear algebra: Cholesky, LDLᵀ, symmetric eigenvalues.
+pub mod linalg;
 /// Robot models.
 pub mod model;
 /// Convex gain synthesis.

@@ -10,6 +10,7 @@ use std::path::Path;
 const LAYERS: &[&[&str]] = &[
     &["settings", "input", "output"],
     &["model"],
+    &["linalg"],
     &["kinematics"],
     &["trajectory"],
     &["analysis", "sim"],
@@ -19,10 +20,6 @@ const LAYERS: &[&[&str]] = &[
     &["report"],
     &["cli"],
 ];
-
-/// Upward edges still to remove, each with its reason. The audit histogram registers the
-/// report's figure font (`report::fonts`), which belongs in the output layer.
-const KNOWN_UPWARD: &[(&str, &str)] = &[("audit", "report")];
 
 fn layer_of(module: &str) -> Option<usize> {
     LAYERS.iter().position(|l| l.contains(&module))
@@ -117,7 +114,6 @@ fn layers_point_one_way() {
     let upward: Vec<String> = edges
         .iter()
         .filter(|((from, to), _)| layer_of(from).is_some_and(|f| layer_of(to).is_some_and(|t| t >= f)))
-        .filter(|((from, to), _)| !KNOWN_UPWARD.contains(&(from.as_str(), to.as_str())))
         .map(|((from, to), file)| format!("{from} -> {to} (first in src/{file})"))
         .collect();
     assert!(

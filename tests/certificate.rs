@@ -6,7 +6,7 @@ use gaincert::analysis::certify::{CertifySettings, certify_path};
 use gaincert::analysis::metrics::{SensitivityProblem, evaluate};
 use gaincert::kinematics::{Jacobian, TaskSpace};
 use gaincert::model::{Chain, robot_json, urdf};
-use gaincert::trajectory::CommandedPath;
+use gaincert::trajectory::{BoundedPath, CommandedPath};
 use proptest::prelude::*;
 use std::path::Path;
 
@@ -46,19 +46,22 @@ impl CommandedPath for Quadratic {
     fn t_end_s(&self) -> f64 {
         1.0
     }
+    fn eval(&self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) {
+        self.position(t, q);
+        for k in 0..q.len() {
+            qd[k] = self.b[k] + 2.0 * self.c[k] * t;
+            qdd[k] = 2.0 * self.c[k];
+        }
+    }
+}
+
+impl BoundedPath for Quadratic {
     fn knots_s(&self) -> &[f64] {
         &self.knots
     }
     fn position(&self, t: f64, q: &mut [f64]) {
         for k in 0..q.len() {
             q[k] = self.a[k] + self.b[k] * t + self.c[k] * t * t;
-        }
-    }
-    fn eval(&self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) {
-        self.position(t, q);
-        for k in 0..q.len() {
-            qd[k] = self.b[k] + 2.0 * self.c[k] * t;
-            qdd[k] = 2.0 * self.c[k];
         }
     }
     fn velocity_bound(&self, ta: f64, tb: f64, out: &mut [f64]) {
@@ -81,7 +84,7 @@ fn problem(chain: &Chain, task: TaskSpace, kp: &[f64]) -> SensitivityProblem {
     }
 }
 
-fn dense_min(chain: &Chain, prob: &SensitivityProblem, path: &dyn CommandedPath, n: usize) -> (f64, f64) {
+fn dense_min(chain: &Chain, prob: &SensitivityProblem, path: &dyn BoundedPath, n: usize) -> (f64, f64) {
     let mut jac = Jacobian::default();
     let mut q = vec![0.0; path.dof()];
     let mut lo = f64::INFINITY;

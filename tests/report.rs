@@ -13,9 +13,8 @@ use gaincert::report::document::{
 };
 use gaincert::report::workspace::{MapKind, workspace_map};
 use gaincert::sim::monodromy::{BoundaryOptions, MonodromyOptions, monodromy, stability_boundary};
-use gaincert::sim::{Commanded, Compensator, Environment, SimOptions, SimSetup, Verdict, simulate};
+use gaincert::sim::{Environment, RunVerdict, SimOptions, SimSetup, simulate};
 use gaincert::study::{Scenario, Study};
-use gaincert::trajectory::JointTrajectory;
 use gaincert::validation::certificate::{Certificate, certify_scenario};
 use nalgebra::Vector3;
 use serde_json::Value;
@@ -24,24 +23,6 @@ use std::sync::OnceLock;
 
 fn repo(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
-}
-
-/// The study's joint spline as the simulator's commanded trajectory.
-struct Cmd<'a>(&'a JointTrajectory);
-
-impl Commanded for Cmd<'_> {
-    fn dof(&self) -> usize {
-        self.0.dof()
-    }
-    fn t_start_s(&self) -> f64 {
-        self.0.t_start_s()
-    }
-    fn t_end_s(&self) -> f64 {
-        self.0.t_end_s()
-    }
-    fn eval(&self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) {
-        self.0.eval(t, q, qd, qdd)
-    }
 }
 
 /// The paper's wall for the UMN study (x = 0.53 m, k_e = 80000 N/m, μ = 0.4).
@@ -72,15 +53,13 @@ fn umn() -> &'static Umn {
     U.get_or_init(|| {
         let study = Study::load(&repo("specs/umn/study.json")).expect("UMN study loads");
         let (pc, cert) = certify_scenario(&study.scenario());
-        let cmd = Cmd(&study.trajectory.trajectory);
-        let comp = Compensator::new(study.compensator.tau_h_s, study.compensator.directions_task.clone()).unwrap();
         let setup = SimSetup::new(
             &study.chain,
             &study.gains,
             study.task,
-            &cmd,
+            &study.trajectory.trajectory,
             umn_env(),
-            comp,
+            study.compensator.clone(),
             SimOptions::paper(0.0068, 0.0001, [0.0; 3]),
         )
         .expect("UMN simulation setup");
@@ -737,10 +716,15 @@ fn paper_outcomes_are_the_published_ones() {
     let p = PaperComparison::kazerouni_kim_umn();
     assert_eq!(p.sigma_band_m_per_n, [0.00032, 0.0021]);
     assert_eq!(p.force_reductions, vec![(0.0003, 0.20), (0.0005, 0.30)]);
-    let v: Vec<Verdict> = p.outcomes.iter().map(|o| o.1).collect();
+    let v: Vec<RunVerdict> = p.outcomes.iter().map(|o| o.1).collect();
     assert_eq!(
         v,
-        [Verdict::Stable, Verdict::Stable, Verdict::Stable, Verdict::Unstable]
+        [
+            RunVerdict::Stable,
+            RunVerdict::Stable,
+            RunVerdict::Stable,
+            RunVerdict::Unstable
+        ]
     );
 }
 
@@ -771,7 +755,7 @@ fn numbers_from_the_certificates_validation_section_are_quoted_from_it() {
         .collect();
     let counterexamples: Vec<f64> = summaries
         .iter()
-        .filter(|s| s.certified && s.verdict == Verdict::Unstable)
+        .filter(|s| s.certified && s.verdict == RunVerdict::Unstable)
         .map(|s| s.h0_m_per_n)
         .collect();
     let mut cert = u.cert.clone();

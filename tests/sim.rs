@@ -3,15 +3,16 @@
 //! the UMN reproduction runs (printed with `--nocapture`).
 
 use gaincert::kinematics::{Jacobian, TaskSpace, jacobian};
-use gaincert::model::{Chain, Gains, gains, robot_json, urdf};
-use gaincert::sim::dense::{SquareBuf, cholesky_in_place};
+use gaincert::linalg::{SquareBuf, cholesky_in_place};
+use gaincert::model::{Chain, Compensator, Gains, gains, robot_json, urdf};
 use gaincert::sim::dynamics::{Frames, RigidBodyModel};
 use gaincert::sim::monodromy::{BoundaryOptions, MonodromyOptions, monodromy, stability_boundary};
 use gaincert::sim::verdict::{ForceRecord, VerdictOptions, classify, contact_losses_from_samples};
 use gaincert::sim::{
-    Commanded, Compensator, Environment, SimOptions, SimSetup, Verdict, VerdictReason, force_reduction, free_motion,
-    simulate, step_estimate, sweep,
+    Environment, RunVerdict, SimOptions, SimSetup, VerdictReason, force_reduction, free_motion, simulate,
+    step_estimate, sweep,
 };
+use gaincert::trajectory::CommandedPath;
 use nalgebra::Vector3;
 use proptest::prelude::*;
 use std::f64::consts::PI;
@@ -69,7 +70,7 @@ impl UmnArc {
     }
 }
 
-impl Commanded for UmnArc {
+impl CommandedPath for UmnArc {
     fn dof(&self) -> usize {
         2
     }
@@ -108,7 +109,7 @@ fn umn_env() -> Environment {
 }
 
 fn umn_compensator() -> Compensator {
-    Compensator::new(0.05, vec![vec![1.0, 0.0]]).unwrap()
+    Compensator::new(0.05, &[vec![1.0, 0.0]], 2).unwrap()
 }
 
 fn umn_options() -> SimOptions {
@@ -323,7 +324,7 @@ fn verdict_classifies_constructed_records_of_each_kind() {
     let steady = judge(&rec);
     assert_eq!(
         (steady.verdict, steady.reason),
-        (Verdict::Stable, VerdictReason::SteadyContact),
+        (RunVerdict::Stable, VerdictReason::SteadyContact),
         "{steady:?}"
     );
     let m = steady.metrics;
@@ -345,7 +346,7 @@ fn verdict_classifies_constructed_records_of_each_kind() {
     let decaying = judge(&constructed(|t| 30.0 + 20.0 * (-3.0 * (t - 0.2)).exp() * (w * t).sin()));
     assert_eq!(
         (decaying.verdict, decaying.reason),
-        (Verdict::Stable, VerdictReason::DecayingOscillation),
+        (RunVerdict::Stable, VerdictReason::DecayingOscillation),
         "{decaying:?}"
     );
     assert!(decaying.metrics.envelope_growth_rate_per_s.unwrap() < -1.0);
@@ -353,7 +354,7 @@ fn verdict_classifies_constructed_records_of_each_kind() {
     let growing = judge(&constructed(|t| 30.0 + 0.5 * (3.0 * (t - 0.2)).exp() * (w * t).sin()));
     assert_eq!(
         (growing.verdict, growing.reason),
-        (Verdict::Unstable, VerdictReason::GrowingOscillation),
+        (RunVerdict::Unstable, VerdictReason::GrowingOscillation),
         "{growing:?}"
     );
     let rate = growing.metrics.envelope_growth_rate_per_s.unwrap();
@@ -362,7 +363,7 @@ fn verdict_classifies_constructed_records_of_each_kind() {
     let chatter = judge(&constructed(|t| (30.0 + 40.0 * (2.0 * PI * 15.0 * t).sin()).max(0.0)));
     assert_eq!(
         (chatter.verdict, chatter.reason),
-        (Verdict::Unstable, VerdictReason::ContactLoss),
+        (RunVerdict::Unstable, VerdictReason::ContactLoss),
         "{chatter:?}"
     );
     assert!(chatter.metrics.contact_losses_after_transient >= 5);
@@ -372,13 +373,13 @@ fn verdict_classifies_constructed_records_of_each_kind() {
     let divergent = judge(&nan);
     assert_eq!(
         (divergent.verdict, divergent.reason),
-        (Verdict::Unstable, VerdictReason::Divergent)
+        (RunVerdict::Unstable, VerdictReason::Divergent)
     );
 
     let none = judge(&constructed(|_| 0.0));
     assert_eq!(
         (none.verdict, none.reason),
-        (Verdict::Inconclusive, VerdictReason::NoContact)
+        (RunVerdict::Inconclusive, VerdictReason::NoContact)
     );
 }
 
@@ -390,7 +391,7 @@ fn setup_rejects_mismatched_parts() {
     let chain = umn_chain();
     let gains = umn_gains(&chain);
     let arc = UmnArc::paper();
-    let bad_dir = Compensator::new(0.05, vec![vec![1.0, 0.0, 0.0]]).unwrap();
+    let bad_dir = Compensator::new(0.05, &[vec![1.0, 0.0, 0.0]], 3).unwrap();
     assert!(
         SimSetup::new(
             &chain,
@@ -431,7 +432,7 @@ fn setup_rejects_mismatched_parts() {
     .err()
     .unwrap();
     assert!(e.to_string().contains("simulation.controller_period_s"), "{e}");
-    assert!(Compensator::new(0.0, vec![vec![1.0, 0.0]]).is_err());
+    assert!(Compensator::new(0.0, &[vec![1.0, 0.0]], 2).is_err());
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -594,7 +595,7 @@ fn umn_reproduction_runs() {
             "{name}: reductions {reductions:?}"
         );
         if name == "paper as written" {
-            assert_eq!(base.verdict(), Verdict::Stable, "{:?}", base.report);
+            assert_eq!(base.verdict(), RunVerdict::Stable, "{:?}", base.report);
         }
         checked += 1;
     }
@@ -662,8 +663,8 @@ fn umn_stability_boundary() {
     }
     // Both ends of the simulation bracket must have the verdicts the bracket claims.
     if let (Some(s), Some(u)) = (b.simulation.stable_h0_m_per_n, b.simulation.unstable_h0_m_per_n) {
-        assert_ne!(simulate(&setup, s).verdict(), Verdict::Unstable);
-        assert_eq!(simulate(&setup, u).verdict(), Verdict::Unstable);
+        assert_ne!(simulate(&setup, s).verdict(), RunVerdict::Unstable);
+        assert_eq!(simulate(&setup, u).verdict(), RunVerdict::Unstable);
     }
 }
 

@@ -5,7 +5,7 @@ use gaincert::kinematics::ik::{Elbow, Planar2R, solve_dls};
 use gaincert::kinematics::{Jacobian, TaskSpace, jacobian, tip_position};
 use gaincert::model::{Chain, robot_json, urdf};
 use gaincert::trajectory::{
-    JointTrajectory, TrajectorySpec, build, build_for_study, load_file, parse_csv, parse_ros_yaml,
+    JointTrajectory, TrajectoryDto, build, build_for_study, load_file, parse_csv, parse_ros_yaml,
 };
 use nalgebra::Vector3;
 use proptest::prelude::*;
@@ -315,7 +315,7 @@ fn umn_arc_json(extra: &str) -> String {
     )
 }
 
-fn spec(json: &str) -> TrajectorySpec {
+fn spec(json: &str) -> TrajectoryDto {
     serde_json::from_str(json).unwrap()
 }
 
@@ -536,9 +536,9 @@ fn study_file_errors_name_the_study() {
 
 #[test]
 fn spec_rejects_unknown_fields() {
-    let r: Result<TrajectorySpec, _> = serde_json::from_str(&umn_arc_json(r#", "elbow": "negative", "radius": 1"#));
+    let r: Result<TrajectoryDto, _> = serde_json::from_str(&umn_arc_json(r#", "elbow": "negative", "radius": 1"#));
     assert!(r.is_err());
-    let r: Result<TrajectorySpec, _> = serde_json::from_str(&umn_arc_json(r#", "elbow": "sideways""#));
+    let r: Result<TrajectoryDto, _> = serde_json::from_str(&umn_arc_json(r#", "elbow": "sideways""#));
     assert!(r.is_err());
 }
 
@@ -918,16 +918,16 @@ fn ros_errors_name_the_field() {
 fn build_loads_files_relative_to_the_base_dir() {
     let base = data("");
     let mut log = InputLog::default();
-    let s: TrajectorySpec = serde_json::from_str(r#"{"kind": "ros", "path": "ros_cubic.yaml"}"#).unwrap();
+    let s: TrajectoryDto = serde_json::from_str(r#"{"kind": "ros", "path": "ros_cubic.yaml"}"#).unwrap();
     let b = build(&s, &base, &umn(), &TaskSpace::PlanarXy, &mut log).unwrap();
     assert!(b.cartesian.is_none());
     assert_eq!(b.trajectory.knots_s(), &[0.0, 1.0, 2.25]);
     assert_eq!(log.files.len(), 1);
-    let s: TrajectorySpec =
+    let s: TrajectoryDto =
         serde_json::from_str(r#"{"kind": "joint_csv", "path": "umn_ok.csv", "comment": "x"}"#).unwrap();
     assert!(build(&s, &base, &umn(), &TaskSpace::PlanarXy, &mut log).is_ok());
     // Kind and extension must agree.
-    let s: TrajectorySpec = serde_json::from_str(r#"{"kind": "joint_csv", "path": "ros_cubic.yaml"}"#).unwrap();
+    let s: TrajectoryDto = serde_json::from_str(r#"{"kind": "joint_csv", "path": "ros_cubic.yaml"}"#).unwrap();
     let e = build(&s, &base, &umn(), &TaskSpace::PlanarXy, &mut log).unwrap_err();
     assert_eq!(e.field.as_deref(), Some("trajectory.path"));
 }

@@ -2,7 +2,7 @@
 //! not only a sample minimum, by Weyl's inequality and adaptive refinement.
 //!
 //! Between two samples t_a < t_b the joints move at most |Δθ_k| ≤ v_k (t − t_a), where v_k is
-//! a rigorous bound on |θ̇_k| over the segment ([`CommandedPath::velocity_bound`]). With the
+//! a rigorous bound on |θ̇_k| over the segment ([`BoundedPath::velocity_bound`]). With the
 //! Lipschitz constants c_k of [`super::bounds`], D = Σ_k c_k v_k (t_b − t_a) bounds the change
 //! of S from either end, so on the segment
 //!
@@ -18,7 +18,7 @@
 use super::bounds::{Lipschitz, lipschitz};
 use super::metrics::{PointMetrics, SensitivityProblem, metrics_at};
 use crate::model::{Chain, MAX_JOINTS};
-use crate::trajectory::CommandedPath;
+use crate::trajectory::BoundedPath;
 use rayon::prelude::*;
 
 /// Settings of the adaptive refinement; defaults in [`crate::settings`] (`CERTIFY_*`).
@@ -177,7 +177,7 @@ pub fn structured_upper(g_a: f64, g_b: f64, d: f64, lb: f64) -> f64 {
 }
 
 /// Certified bounds on one segment between samples `a` and `b`.
-pub fn segment_bounds(path: &dyn CommandedPath, lip: &Lipschitz, a: &Sample, b: &Sample) -> SegmentBounds {
+pub fn segment_bounds(path: &dyn BoundedPath, lip: &Lipschitz, a: &Sample, b: &Sample) -> SegmentBounds {
     let mut v = [0.0; MAX_JOINTS];
     let n = path.dof();
     path.velocity_bound(a.t_s, b.t_s, &mut v[..n]);
@@ -215,7 +215,7 @@ pub fn segment_bounds(path: &dyn CommandedPath, lip: &Lipschitz, a: &Sample, b: 
 }
 
 /// Evaluates the metrics at times `ts` in parallel (order preserved; deterministic).
-pub fn sample_path(chain: &Chain, prob: &SensitivityProblem, path: &dyn CommandedPath, ts: &[f64]) -> Vec<Sample> {
+pub fn sample_path(chain: &Chain, prob: &SensitivityProblem, path: &dyn BoundedPath, ts: &[f64]) -> Vec<Sample> {
     metrics_at(chain, prob, ts.len(), |k, q| path.position(ts[k], q))
         .into_iter()
         .zip(ts)
@@ -228,7 +228,7 @@ pub fn sample_path(chain: &Chain, prob: &SensitivityProblem, path: &dyn Commande
 pub fn certify_path(
     chain: &Chain,
     prob: &SensitivityProblem,
-    path: &dyn CommandedPath,
+    path: &dyn BoundedPath,
     settings: &CertifySettings,
 ) -> PathCertificate {
     let lip = lipschitz(chain, &prob.task, &prob.compliance);

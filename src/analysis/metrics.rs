@@ -7,8 +7,8 @@
 //! general) and is dimensionally inconsistent (it maps m to N·m/m² rather than N/m when J mixes
 //! units), so gaincert implements the true inverse.
 
-use super::eig::{sym_det, sym_extremes};
 use crate::kinematics::{Jacobian, TaskSpace, jacobian};
+use crate::linalg::{sym_det, sym_extremes};
 use crate::model::{Chain, MAX_JOINTS};
 use nalgebra::{SMatrix, SVector};
 use rayon::prelude::*;
@@ -150,7 +150,7 @@ pub fn metrics_at(
 /// ‖S⁻¹ N‖₂ = √λmax(P S⁻² P) with P = N Nᵀ (N orthonormal, so ‖S⁻¹N‖ = ‖S⁻¹P‖).
 #[inline]
 pub fn structured_gain<const M: usize>(s: &SMatrix<f64, M, M>, projector: &SMatrix<f64, M, M>) -> f64 {
-    match super::eig::spd_solve(s, projector) {
+    match crate::linalg::spd_solve(s, projector) {
         None => f64::INFINITY,
         Some(x) => {
             // x = S⁻¹ P
@@ -162,7 +162,7 @@ pub fn structured_gain<const M: usize>(s: &SMatrix<f64, M, M>, projector: &SMatr
 
 /// V = S⁻¹ (= J⁻ᵀ Kp J⁻¹ for a square task Jacobian), the Cartesian stiffness of eq. (18).
 pub fn stiffness_v<const M: usize>(s: &SMatrix<f64, M, M>) -> Option<SMatrix<f64, M, M>> {
-    super::eig::spd_solve(s, &SMatrix::identity())
+    crate::linalg::spd_solve(s, &SMatrix::identity())
 }
 
 /// Calls `$body` with a const `M` equal to the task dimension.

@@ -3,7 +3,6 @@
 
 pub mod bounds;
 pub mod certify;
-pub mod eig;
 pub mod metrics;
 
 pub mod samples;

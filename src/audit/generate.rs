@@ -22,7 +22,7 @@ use crate::kinematics::TaskSpace;
 use crate::kinematics::ik::{Elbow, Planar2R};
 use crate::kinematics::tip_position;
 use crate::model::{Chain, JointKind};
-use crate::trajectory::{self, BuiltTrajectory, JointTrajectory, TrajectorySpec};
+use crate::trajectory::{self, BuiltTrajectory, JointTrajectory, TrajectoryDto};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
@@ -164,7 +164,7 @@ impl<'a> Generator<'a> {
     }
 
     /// A Cartesian spec for this attempt, or `None` when the draw is degenerate.
-    fn primitive(&self, kind: GeneratedKind, s: &mut Stream) -> Option<TrajectorySpec> {
+    fn primitive(&self, kind: GeneratedKind, s: &mut Stream) -> Option<TrajectoryDto> {
         let q0 = self.random_q(s);
         let p0 = tip_position(self.chain, &q0);
         let speed = s.uniform(0.05, 0.25);
@@ -180,7 +180,7 @@ impl<'a> Generator<'a> {
                 if (p1 - p0).norm() < MIN_LINE_M {
                     return None;
                 }
-                Some(TrajectorySpec::Line {
+                Some(TrajectoryDto::Line {
                     start_m: self.point(&p0),
                     end_m: self.point(&p1),
                     speed_m_per_s: speed,
@@ -210,7 +210,7 @@ impl<'a> Generator<'a> {
                 };
                 let phi0 = phi0_deg.to_radians();
                 let c = p0 - (u * phi0.cos() + v * phi0.sin()) * r;
-                Some(TrajectorySpec::Arc {
+                Some(TrajectoryDto::Arc {
                     center_m: self.point(&c),
                     radius_m: r,
                     start_angle_deg: phi0_deg,

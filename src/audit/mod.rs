@@ -50,11 +50,6 @@ pub const SYNC_EVERY: usize = 256;
 /// Longest time between two `fsync`s while rows arrive.
 pub const SYNC_INTERVAL: Duration = Duration::from_secs(2);
 
-pub use crate::settings::{
-    AUDIT_INITIAL_SAMPLES as DEFAULT_INITIAL_SAMPLES, AUDIT_MAX_SAMPLES as DEFAULT_MAX_SAMPLES,
-    AUDIT_TOLERANCE as DEFAULT_TOLERANCE,
-};
-
 /// What to audit and where to write it.
 #[derive(Debug, Clone)]
 pub struct AuditConfig {

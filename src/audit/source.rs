@@ -5,7 +5,7 @@
 
 use crate::input::InputError;
 use crate::input::{parse_json, sha256_hex};
-use crate::trajectory::TrajectorySpec;
+use crate::trajectory::TrajectoryDto;
 use serde::Deserialize;
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -53,7 +53,7 @@ pub enum ItemKind {
     /// A trajectory spec of a manifest line; paths inside are relative to `base`.
     Spec {
         /// The spec.
-        spec: Box<TrajectorySpec>,
+        spec: Box<TrajectoryDto>,
         /// The manifest's folder.
         base: PathBuf,
         /// Name of the manifest and line, for error messages.
@@ -85,7 +85,7 @@ pub struct Inputs {
 struct ManifestLineDto {
     id: String,
     #[serde(default)]
-    trajectory: Option<TrajectorySpec>,
+    trajectory: Option<TrajectoryDto>,
     #[serde(default)]
     file: Option<String>,
     #[serde(default)]

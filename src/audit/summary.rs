@@ -156,7 +156,7 @@ pub fn histogram(rows: &[Row], h0_m_per_n: f64) -> (Vec<u32>, f64) {
 /// The histogram of certified H0 as an SVG document, with the requested H0 as a vertical line.
 pub fn histogram_svg(rows: &[Row], h0_m_per_n: f64, title: &str) -> Result<String, String> {
     // plotters lays text out with registered fonts only (no system fonts): the shipped one.
-    crate::report::fonts::register_fonts()?;
+    crate::output::fonts::register_fonts()?;
     let (bins, x_max) = histogram(rows, h0_m_per_n);
     let y_max = bins.iter().copied().max().unwrap_or(0).max(1);
     let y_top = y_max + y_max.div_ceil(10);
@@ -167,7 +167,7 @@ pub fn histogram_svg(rows: &[Row], h0_m_per_n: f64, title: &str) -> Result<Strin
         let e = |e: DrawingAreaErrorKind<_>| e.to_string();
         root.fill(&WHITE).map_err(e)?;
         let mut chart = ChartBuilder::on(&root)
-            .caption(title, (crate::report::fonts::FAMILY, 20))
+            .caption(title, (crate::output::fonts::FAMILY, 20))
             .margin(12)
             .x_label_area_size(48)
             .y_label_area_size(64)

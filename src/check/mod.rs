@@ -20,10 +20,10 @@ pub mod format;
 pub mod gainfile;
 pub mod ros2;
 
-use crate::analysis::eig::sym_extremes;
 use crate::analysis::metrics::sensitivity;
 use crate::input::InputError;
 use crate::kinematics::{Jacobian, TaskSpace, jacobian};
+use crate::linalg::sym_extremes;
 use crate::model::{Chain, JointKind};
 use crate::study::Study;
 use crate::validation::certificate::{Certificate, certify_trajectory};
@@ -474,7 +474,7 @@ fn h0_check(ctx: &Ctx, cert: &Certificate, h0: f64, opts: &CheckOptions, bound: 
 /// `--validate`: the simulated run at the requested H0 must be stable; value = contact losses
 /// after the impact transient (threshold 0 is the classifier's default).
 fn closed_loop_check(run: &crate::validation::closed_loop::RunSummary) -> CheckResult {
-    let passed = run.verdict == crate::sim::Verdict::Stable;
+    let passed = run.verdict == crate::sim::RunVerdict::Stable;
     CheckResult {
         id: CLOSED_LOOP,
         passed,

@@ -4,6 +4,7 @@ use super::Outcome;
 use crate::audit::{self, AuditConfig, Shard, Source, Summary, summary};
 use crate::input::InputError;
 use crate::output::atomic_write;
+use crate::settings;
 use crate::study::Study;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -45,14 +46,14 @@ pub struct AuditArgs {
     #[arg(long, value_name = "J")]
     pub jobs: Option<usize>,
     /// Relative tolerance of each certificate's refinement.
-    #[arg(long, default_value_t = audit::DEFAULT_TOLERANCE)]
+    #[arg(long, default_value_t = settings::AUDIT_TOLERANCE)]
     pub tolerance: f64,
     /// Uniform samples per trajectory before refinement.
-    #[arg(long, default_value_t = audit::DEFAULT_INITIAL_SAMPLES)]
+    #[arg(long, default_value_t = settings::AUDIT_INITIAL_SAMPLES)]
     pub initial_samples: usize,
     /// Sample budget per trajectory (the bound holds when it is reached; only its tightness is
     /// then short of the tolerance).
-    #[arg(long, default_value_t = audit::DEFAULT_MAX_SAMPLES)]
+    #[arg(long, default_value_t = settings::AUDIT_MAX_SAMPLES)]
     pub max_samples: usize,
     /// Histogram of the certified H0 (default: next to --out, `<name>.h0.svg`).
     #[arg(long, value_name = "FILE.svg")]

@@ -6,7 +6,7 @@ use super::{Outcome, SimulateArgs};
 use crate::input::InputError;
 use crate::output;
 use crate::report::summary::sweep_table;
-use crate::sim::Verdict;
+use crate::sim::RunVerdict;
 use crate::study::Study;
 use crate::validation::RunRole;
 use crate::validation::certificate::certify_scenario;
@@ -52,6 +52,6 @@ pub(super) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
     let unstable = sweep
         .runs
         .iter()
-        .any(|r| r.role != RunRole::Baseline && r.verdict == Verdict::Unstable);
+        .any(|r| r.role != RunRole::Baseline && r.verdict == RunVerdict::Unstable);
     Ok(if unstable { Outcome::Fail } else { Outcome::Pass })
 }

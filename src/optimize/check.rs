@@ -1,9 +1,9 @@
 //! Independent re-check of an optimum: eigenvalues of every S_k(W) by cyclic Jacobi rotations
-//! ([`crate::analysis::eig::jacobi_eigenvalues`]) — neither clarabel's closed forms nor the
+//! ([`crate::linalg::jacobi_eigenvalues`]) — neither clarabel's closed forms nor the
 //! faer/LAPACK routines it calls — and the Loewner bounds of a full W by nalgebra's symmetric QR.
 
 use super::formulation::SampleColumns;
-use crate::analysis::eig::jacobi_eigenvalues;
+use crate::linalg::jacobi_eigenvalues;
 use nalgebra::{DMatrix, SMatrix};
 
 /// Relative tolerance of the re-check: λmin(S_k) ≥ c·(1 − 1e-7), λmax(S_k) ≤ t·(1 + 1e-7), and

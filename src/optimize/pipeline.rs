@@ -34,7 +34,7 @@ use super::{
 use crate::analysis::certify::certify_path;
 use crate::input::InputError;
 use crate::model::{Chain, Gains};
-use crate::sim::{Verdict, force_reduction, simulate};
+use crate::sim::{RunVerdict, force_reduction, simulate};
 use crate::study::{H0Values, Scenario, Study};
 use crate::validation::certificate::{Certificate, certify_scenario};
 use crate::validation::closed_loop::sim_setup;
@@ -205,13 +205,13 @@ pub struct SimCheck {
     /// H0 simulated (H0_req, m/N).
     pub h0_m_per_n: f64,
     /// The simulation's verdict.
-    pub verdict: Verdict,
+    pub verdict: RunVerdict,
     /// The classifier's explanation.
     pub explanation: String,
     /// Mean normal force in the steady window (N).
     pub mean_steady_normal_force_n: Option<f64>,
     /// Verdict of the same gains with H0 = 0.
-    pub baseline_verdict: Verdict,
+    pub baseline_verdict: RunVerdict,
     /// 1 − mean steady force / the H0 = 0 run's.
     pub force_reduction: Option<f64>,
     /// Warnings of the run.
@@ -599,14 +599,14 @@ impl Pipeline<'_> {
     fn verdict(&self, certified: bool, validation: &ValidationOutcome, lb: f64) -> (bool, String) {
         let h0 = self.opts.h0_req_m_per_n;
         let stable = match validation {
-            ValidationOutcome::Run(s) => Some(s.verdict == Verdict::Stable),
+            ValidationOutcome::Run(s) => Some(s.verdict == RunVerdict::Stable),
             ValidationOutcome::Skipped { .. } => None,
         };
         let verdict = match (certified, validation) {
             (false, _) => format!(
                 "NOT RE-CERTIFIED: H0 = {h0} m/N ≥ {lb:.6e} m/N, the guaranteed inf σmin(S) of the synthesised gains"
             ),
-            (true, ValidationOutcome::Run(s)) if s.verdict != Verdict::Stable => format!(
+            (true, ValidationOutcome::Run(s)) if s.verdict != RunVerdict::Stable => format!(
                 "RE-CERTIFIED, VALIDATION FAILED: H0 = {h0} m/N < {lb:.6e} m/N, but the closed-loop simulation at H0 is {:?}",
                 s.verdict
             ),

@@ -1,8 +1,9 @@
 //! The output layer: every file the tool writes and every structured document it prints goes
 //! through here. Files are written atomically (a temporary sibling, `fsync`, rename), CSV through
-//! [`csv::Writer`], JSON and JSON Lines through serde. It depends on nothing else in the crate.
+//! [`csv::Writer`], JSON and JSON Lines through serde; figures use the shipped font of [`fonts`]. It depends on nothing else in the crate.
 
 mod atomic;
+pub mod fonts;
 mod table;
 
 pub use atomic::{AtomicFile, atomic_write};

@@ -3,7 +3,6 @@
 pub mod summary;
 
 pub mod document;
-pub mod fonts;
 pub mod generate;
 pub mod html;
 pub mod markdown;

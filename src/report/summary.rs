@@ -1,6 +1,6 @@
 //! The readable summary `certify` prints.
 
-use crate::sim::Verdict;
+use crate::sim::RunVerdict;
 use crate::sim::monodromy::{Bracket, StabilityBoundary};
 use crate::study::{Reference, ReferenceOutcome};
 use crate::validation::RunRole;
@@ -177,7 +177,7 @@ fn boundary_lines(s: &mut String, b: &StabilityBoundary) {
     );
 }
 
-fn verdict_word(v: Verdict) -> String {
+fn verdict_word(v: RunVerdict) -> String {
     format!("{v:?}").to_lowercase()
 }
 
@@ -189,11 +189,11 @@ fn reference_word(o: ReferenceOutcome) -> &'static str {
 }
 
 /// Whether a simulated verdict agrees with a reference outcome (`None`: inconclusive run).
-fn agrees(v: Verdict, o: ReferenceOutcome) -> Option<bool> {
+fn agrees(v: RunVerdict, o: ReferenceOutcome) -> Option<bool> {
     match v {
-        Verdict::Stable => Some(o == ReferenceOutcome::Stable),
-        Verdict::Unstable => Some(o == ReferenceOutcome::Unstable),
-        Verdict::Inconclusive => None,
+        RunVerdict::Stable => Some(o == ReferenceOutcome::Stable),
+        RunVerdict::Unstable => Some(o == ReferenceOutcome::Unstable),
+        RunVerdict::Inconclusive => None,
     }
 }
 

@@ -25,67 +25,17 @@
 //! (the J̇ part is dropped when `include_jdot_term` is false). J and J̇ are evaluated at the
 //! measured θ, θ̇ (or at θ_d, θ̇_d with `JacobianAt::Desired`).
 
-use super::dense::{SquareBuf, cholesky_in_place, cholesky_solve};
+use super::JacobianAt;
 use super::dynamics::{Frames, RigidBodyModel};
 use super::lanes::Lane;
-use super::options::{OptionError, check_pos, opt_err};
-use super::{Commanded, JacobianAt};
 use crate::kinematics::{Jacobian, TaskSpace, jacobian, jacobian_dot};
+use crate::linalg::{SquareBuf, cholesky_in_place, cholesky_solve};
 use crate::model::{Chain, MAX_JOINTS};
+use crate::trajectory::CommandedPath;
 use nalgebra::Vector3;
 
 /// Largest task dimension (the `full` task space).
 pub const MAX_TASK: usize = 6;
-
-/// The force compensator H(s) = H0/(τ_h s + 1) along unit task directions. H0 is per run.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct Compensator {
-    /// τ_h (s), > 0.
-    pub time_constant_s: f64,
-    /// Orthonormal task-frame directions (each of the task dimension).
-    pub directions_task: Vec<Vec<f64>>,
-}
-
-impl Compensator {
-    /// Validates τ_h > 0 and at least one finite non-zero direction; directions are normalised
-    /// and must be mutually orthogonal. Field names: `time_constant_s`, `directions[i]`.
-    pub fn new(time_constant_s: f64, directions_task: Vec<Vec<f64>>) -> Result<Self, OptionError> {
-        check_pos("time_constant_s", time_constant_s)?;
-        if directions_task.is_empty() {
-            return Err(opt_err("directions", "at least one compensator direction is needed"));
-        }
-        let mut dirs = Vec::with_capacity(directions_task.len());
-        for (i, d) in directions_task.into_iter().enumerate() {
-            let f = format!("directions[{i}]");
-            let norm = d.iter().map(|x| x * x).sum::<f64>().sqrt();
-            if d.is_empty() || !norm.is_finite() || norm < 1e-12 {
-                return Err(opt_err(&f, "expected a finite, non-zero vector"));
-            }
-            let d: Vec<f64> = d.iter().map(|x| x / norm).collect();
-            for (j, o) in dirs.iter().enumerate() {
-                let o: &Vec<f64> = o;
-                if o.len() != d.len() {
-                    return Err(opt_err(
-                        &f,
-                        format!("has {} components, directions[{j}] has {}", d.len(), o.len()),
-                    ));
-                }
-                let dot: f64 = o.iter().zip(&d).map(|(a, b)| a * b).sum();
-                if dot.abs() > 1e-9 {
-                    return Err(opt_err(
-                        &f,
-                        format!("is not orthogonal to directions[{j}] (cos = {dot:.3e})"),
-                    ));
-                }
-            }
-            dirs.push(d);
-        }
-        Ok(Self {
-            time_constant_s,
-            directions_task: dirs,
-        })
-    }
-}
 
 /// Task coordinates of a (linear, angular) pair of world vectors: the rows the task space keeps
 /// (angular rows scaled by the characteristic length). Returns the task dimension.
@@ -297,7 +247,7 @@ impl Controller<'_> {
     pub(crate) fn sample(
         &self,
         ws: &mut CtrlWs,
-        cmd: &dyn Commanded,
+        cmd: &dyn CommandedPath,
         t: f64,
         q: &[f64],
         qd: &[f64],

@@ -17,17 +17,17 @@
 //! caller-owned [`Frames`] workspace and fixed-size buffers: no allocation.
 //!
 //! **Speed.** The recursions run at every RK4 stage, so they are written for it: 3-vectors are
-//! padded to four lanes, generic over the lane type ([`Lane`]: the portable [`V4`], or one AVX
-//! register in the integrator's AVX2/FMA copy) so that each vector operation is one SIMD
-//! instruction, products are accumulated with fused multiply-adds, 3×3 matrices are three padded
+//! padded to four lanes ([`V4`], through the [`Lane`] operations) so that their arithmetic
+//! vectorises, products are accumulated with fused multiply-adds, 3×3 matrices are three padded
 //! columns, joint frames are axis-aligned (each joint turns about its local z, so a frame step is
 //! one 3×3 product and a two-column rotation), body inertias are kept as rank-one sums of
 //! principal second moments, and the per-size code paths are compiled for each dof
-//! (1..=MAX_JOINTS) so that loops unroll. Results are the same IEEE operations whichever lane
-//! type and instruction set run them (see [`super::lanes`]).
+//! (1..=MAX_JOINTS) so that loops unroll. The public entry points run a copy compiled for
+//! AVX2/FMA when the CPU has both, with the same bits as the baseline copy (see
+//! `super::dispatch`).
 
-use super::dense::{NotPositiveDefinite, SquareBuf, cholesky_in_place, cholesky_solve};
 use super::lanes::Lane;
+use crate::linalg::{NotPositiveDefinite, SquareBuf, cholesky_in_place, cholesky_solve};
 use crate::model::{Chain, JointKind, MAX_JOINTS};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
@@ -484,21 +484,6 @@ impl<const C: usize, L: Lane> Frames<C, L> {
     }
 }
 
-/// Whether the CPU has AVX2 and FMA (cached by the standard library after the first call).
-///
-/// The public dynamics entry points ([`RigidBodyModel::update_frames_trig`],
-/// [`RigidBodyModel::mass_matrix_frames`], [`RigidBodyModel::rnea_frames`]) and the integrator's
-/// step loop run a copy compiled with `target_feature(enable = "avx2,fma")` when this holds:
-/// the baseline x86-64 target has no FMA instruction, so there every `f64::mul_add` is a call
-/// to libm's `fma`. The result is the same either way (`mul_add` is correctly rounded), only
-/// the speed differs: on the baseline copy the controller's feedforward and the step-size
-/// estimate took 7 % of the instructions of a UMN run, on this one 3 %.
-#[cfg(target_arch = "x86_64")]
-#[inline]
-pub(crate) fn has_avx2_fma() -> bool {
-    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-}
-
 /// A rotation B with B e_z = a (a unit).
 fn align_z_to(a: &Vector3<f64>) -> Matrix3<f64> {
     match Rotation3::rotation_between(&Vector3::z(), a) {
@@ -511,8 +496,9 @@ fn align_z_to(a: &Vector3<f64>) -> Matrix3<f64> {
 /// sin and cos of θ_base + d from those of θ_base for N angles at once (bases sin `sb`, cos
 /// `cb`, offsets `d`), with Taylor series of sin d, cos d (|d| ≤ 0.05: truncation below 1e-20,
 /// i.e. exact to rounding), evaluated with the Taylor coefficients as constants:
-/// multiplications only (divisions here cost a seventh of a whole RK4 stage), four angles per
-/// vector of the lane type `L` (every lane the same operations as a scalar evaluation).
+/// multiplications only (a division has many times their latency, and this runs at every
+/// stage), four angles per vector of the lane type `L` (every lane the same operations as a
+/// scalar evaluation).
 #[inline(always)]
 pub(crate) fn sin_cos_shifted_n<const N: usize, L: Lane>(
     sb: &[f64; N],
@@ -645,24 +631,7 @@ impl RigidBodyModel {
     /// [`Self::update_frames`] with sin θ_i, cos θ_i supplied (`sc[i]`, ignored for prismatic
     /// joints): the integrator reuses them across RK4 stages.
     pub fn update_frames_trig(&self, q: &[f64], sc: &[(f64, f64)], fr: &mut Frames) {
-        #[cfg(target_arch = "x86_64")]
-        if has_avx2_fma() {
-            // SAFETY: the CPU has AVX2 and FMA (checked just above).
-            return unsafe { self.update_frames_trig_fma(q, sc, fr) };
-        }
-        self.update_frames_trig_in(q, sc, fr)
-    }
-
-    #[inline(always)]
-    fn update_frames_trig_in(&self, q: &[f64], sc: &[(f64, f64)], fr: &mut Frames) {
-        dispatch_n!(self.n, N => self.frames_n::<N, MAX_JOINTS, V4>(q, sc, fr))
-    }
-
-    /// [`Self::update_frames_trig`] compiled with FMA (see [`has_avx2_fma`]).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn update_frames_trig_fma(&self, q: &[f64], sc: &[(f64, f64)], fr: &mut Frames) {
-        self.update_frames_trig_in(q, sc, fr)
+        dispatch_n!(self.n, N => with_avx2_fma!(self.frames_n::<N, MAX_JOINTS, V4>(q, sc, fr)))
     }
 
     #[inline(always)]
@@ -720,24 +689,7 @@ impl RigidBodyModel {
     /// Joint-space inertia M(θ) by the CRBA from frames filled by [`Self::update_frames`].
     pub fn mass_matrix_frames(&self, fr: &Frames, m: &mut SquareBuf) {
         m.n = self.n;
-        #[cfg(target_arch = "x86_64")]
-        if has_avx2_fma() {
-            // SAFETY: the CPU has AVX2 and FMA (checked just above).
-            return unsafe { self.mass_matrix_frames_fma(fr, m) };
-        }
-        self.mass_matrix_frames_in(fr, m)
-    }
-
-    #[inline(always)]
-    fn mass_matrix_frames_in(&self, fr: &Frames, m: &mut SquareBuf) {
-        dispatch_n!(self.n, N => self.crba_n::<N, MAX_JOINTS, V4>(fr, &mut m.a))
-    }
-
-    /// [`Self::mass_matrix_frames`] compiled with FMA (see [`has_avx2_fma`]).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn mass_matrix_frames_fma(&self, fr: &Frames, m: &mut SquareBuf) {
-        self.mass_matrix_frames_in(fr, m)
+        dispatch_n!(self.n, N => with_avx2_fma!(self.crba_n::<N, MAX_JOINTS, V4>(fr, &mut m.a)))
     }
 
     /// The CRBA into the leading N×N block of `m` (both triangles).
@@ -763,34 +715,10 @@ impl RigidBodyModel {
     /// RNEA from frames: τ = M(θ) θ̈ + C(θ, θ̇) with θ̈ = `qdd` (zero when `None`, giving the bias
     /// C alone). Gravity is included when `with_gravity`. Stores the body velocities in `fr`.
     pub fn rnea_frames(&self, fr: &mut Frames, qd: &[f64], qdd: Option<&[f64]>, with_gravity: bool, tau: &mut [f64]) {
-        #[cfg(target_arch = "x86_64")]
-        if has_avx2_fma() {
-            // SAFETY: the CPU has AVX2 and FMA (checked just above).
-            return unsafe { self.rnea_frames_fma(fr, qd, qdd, with_gravity, tau) };
-        }
-        self.rnea_frames_in(fr, qd, qdd, with_gravity, tau)
-    }
-
-    #[inline(always)]
-    fn rnea_frames_in(&self, fr: &mut Frames, qd: &[f64], qdd: Option<&[f64]>, with_gravity: bool, tau: &mut [f64]) {
         dispatch_n!(self.n, N => match qdd {
-            Some(qdd) => self.rnea_impl::<N, true, MAX_JOINTS, V4>(fr, qd, qdd, with_gravity, tau),
-            None => self.rnea_impl::<N, false, MAX_JOINTS, V4>(fr, qd, &[], with_gravity, tau),
+            Some(qdd) => with_avx2_fma!(self.rnea_impl::<N, true, MAX_JOINTS, V4>(fr, qd, qdd, with_gravity, tau)),
+            None => with_avx2_fma!(self.rnea_impl::<N, false, MAX_JOINTS, V4>(fr, qd, &[], with_gravity, tau)),
         })
-    }
-
-    /// [`Self::rnea_frames`] compiled with FMA (see [`has_avx2_fma`]).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn rnea_frames_fma(
-        &self,
-        fr: &mut Frames,
-        qd: &[f64],
-        qdd: Option<&[f64]>,
-        with_gravity: bool,
-        tau: &mut [f64],
-    ) {
-        self.rnea_frames_in(fr, qd, qdd, with_gravity, tau)
     }
 
     /// The RNEA's forward then backward pass; `ACC` = whether θ̈ is given (monomorphised: the

@@ -19,7 +19,7 @@
 
 use super::dynamics::V4;
 use super::lanes::Lane;
-use super::options::{OptionError, check_nonneg, check_pos, opt_err};
+use crate::input::checks::{FieldError, non_negative, positive};
 use nalgebra::Vector3;
 
 /// A plane wall with a compressive spring-damper and regularised Coulomb friction.
@@ -71,25 +71,25 @@ pub struct ContactForce {
 
 impl Environment {
     /// Checks the wall parameters; the error names the field.
-    pub fn validate(&self) -> Result<(), OptionError> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         if !self.point_world_m.iter().all(|v| v.is_finite()) {
-            return Err(opt_err("wall.point_world_m", "expected finite numbers"));
+            return Err(FieldError::new("wall.point_world_m", "expected finite numbers"));
         }
         let nn = self.normal_world.norm();
         if !nn.is_finite() || (nn - 1.0).abs() > 1e-9 {
-            return Err(opt_err(
+            return Err(FieldError::new(
                 "wall.normal_world",
                 format!("expected a unit vector, norm is {nn}"),
             ));
         }
-        check_pos("stiffness_n_per_m", self.stiffness_n_per_m)?;
-        check_nonneg("damping_n_s_per_m", self.damping_n_s_per_m)?;
-        check_nonneg("friction_coefficient", self.friction_coefficient)?;
-        check_pos("friction_velocity_scale_m_per_s", self.friction_velocity_scale_m_per_s)?;
-        check_nonneg("contact_radius_m", self.contact_radius_m)?;
+        positive("stiffness_n_per_m", self.stiffness_n_per_m)?;
+        non_negative("damping_n_s_per_m", self.damping_n_s_per_m)?;
+        non_negative("friction_coefficient", self.friction_coefficient)?;
+        positive("friction_velocity_scale_m_per_s", self.friction_velocity_scale_m_per_s)?;
+        non_negative("contact_radius_m", self.contact_radius_m)?;
         let vs = self.surface_velocity_world_m_per_s;
         if !vs.iter().all(|v| v.is_finite()) || vs.dot(&self.normal_world).abs() > 1e-12 * (1.0 + vs.norm()) {
-            return Err(opt_err(
+            return Err(FieldError::new(
                 "surface_velocity_world_m_per_s",
                 "expected a finite velocity tangent to the wall",
             ));

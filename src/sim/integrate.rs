@@ -9,16 +9,14 @@
 //! RK4 steps h, so torque switches (at t_k, or at t_k + delay) fall on step boundaries and RK4
 //! keeps its order on every step.
 
-use super::Commanded;
 use super::controller::{ControlOut, Controller, CtrlWs, Held, MAX_TASK, task_force};
-use super::dense::{SmallSym, ldl_n, ldl_solve_n};
 use super::dynamics::{Frames, RigidBodyModel, SpatialVec, V4, sin_cos_shifted_n};
 use super::environment::{Environment, WallLanes};
-#[cfg(target_arch = "x86_64")]
-use super::lanes::Avx4;
 use super::lanes::Lane;
 use crate::kinematics::TaskSpace;
+use crate::linalg::{SmallSym, ldl_n, ldl_solve_n};
 use crate::model::MAX_JOINTS;
+use crate::trajectory::CommandedPath;
 use nalgebra::Vector3;
 
 /// Largest continuous state: θ, θ̇ and a 6-component sensor state.
@@ -281,9 +279,8 @@ impl Plant<'_> {
             }
             rhs[i] = r;
         }
-        // M(θ) after the chain from θ̇ in program order: that chain is the longer one, and
-        // work placed ahead of it (tried: M(θ) right after the frames, or the next stage's θ
-        // part) delays it and measured slower.
+        // M(θ) after the chain from θ̇ in program order: that chain is the longer one (the
+        // critical path of the stage), and independent work placed ahead of it delays it.
         let mut mm = SmallSym::<N>::zeros();
         self.model.crba_n::<N, N, L>(fr, &mut mm.a);
         if ldl_n::<N>(&mut mm).is_err() {
@@ -420,7 +417,7 @@ impl ClosedLoop<'_> {
     }
 
     /// The controller sample at `t_k` for state `st` (advances the compensator state).
-    pub(crate) fn control(&self, ws: &mut LoopWs, cmd: &dyn Commanded, t_k: f64, st: &mut LoopState) -> ControlOut {
+    pub(crate) fn control(&self, ws: &mut LoopWs, cmd: &dyn CommandedPath, t_k: f64, st: &mut LoopState) -> ControlOut {
         let n = self.plant.n;
         let f = self.measured_force(ws, &st.x);
         let x = st.x;
@@ -431,13 +428,8 @@ impl ClosedLoop<'_> {
     /// Integrates one controller period from t_k with the controller output `out` computed at
     /// t_k; afterwards `st` is the state at t_{k+1}. Returns the contact at t_k.
     ///
-    /// The step loop is compiled twice, for the baseline target and with AVX2 and FMA enabled,
-    /// and the AVX2/FMA copy runs when the CPU has both: three-operand vector instructions
-    /// remove most of the register copies of the 3-vector algebra, and the explicit fused
-    /// multiply-adds (`f64::mul_add`) of the dynamics become single instructions. `mul_add` is
-    /// correctly rounded by definition (the baseline copy calls libm's `fma`, slower but the same
-    /// bits), and LLVM neither contracts nor reassociates other floating point, so both copies
-    /// give bit-identical results.
+    /// The step loop runs in a copy compiled for AVX2/FMA when the CPU has both (see
+    /// `super::dispatch`: the same bits as the baseline copy).
     pub(crate) fn integrate_period(
         &self,
         ws: &mut LoopWs,
@@ -446,33 +438,12 @@ impl ClosedLoop<'_> {
         out: &ControlOut,
         log: &mut PeriodLog,
     ) -> StageInfo {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if super::dynamics::has_avx2_fma() {
-                // SAFETY: the CPU supports AVX2 and FMA (checked just above), the only
-                // requirement of calling a function compiled with
-                // `target_feature(enable = "avx2,fma")` and of the `Avx4` lanes it runs on.
-                return dispatch_n!(self.plant.n, N => unsafe { self.integrate_period_avx2::<N>(ws, t_k, st, out, log) });
-            }
-        }
-        self.integrate_period_portable(ws, t_k, st, out, log)
+        dispatch_n!(self.plant.n, N => with_avx2_fma!(self.integrate_period_n::<N, V4>(ws, t_k, st, out, log)))
     }
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn integrate_period_avx2<const N: usize>(
-        &self,
-        ws: &mut LoopWs,
-        t_k: f64,
-        st: &mut LoopState,
-        out: &ControlOut,
-        log: &mut PeriodLog,
-    ) -> StageInfo {
-        self.integrate_period_n::<N, Avx4>(ws, t_k, st, out, log)
-    }
-
-    /// [`Self::integrate_period`] on the portable lanes, whatever the CPU: the copy for CPUs
-    /// without AVX2/FMA, and the reference that the AVX2/FMA copy must match bit for bit.
+    /// [`Self::integrate_period`] compiled for the baseline target whatever the CPU: the
+    /// reference the AVX2/FMA copy must match bit for bit.
+    #[cfg(test)]
     pub(crate) fn integrate_period_portable(
         &self,
         ws: &mut LoopWs,
@@ -525,7 +496,7 @@ impl ClosedLoop<'_> {
     }
 
     /// The exact sampled map of one period (controller at t_k, then integration).
-    pub(crate) fn period(&self, ws: &mut LoopWs, cmd: &dyn Commanded, t_k: f64, st: &mut LoopState) {
+    pub(crate) fn period(&self, ws: &mut LoopWs, cmd: &dyn CommandedPath, t_k: f64, st: &mut LoopState) {
         let out = self.control(ws, cmd, t_k, st);
         let mut log = PeriodLog::default();
         self.integrate_period(ws, t_k, st, &out, &mut log);

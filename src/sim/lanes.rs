@@ -1,14 +1,11 @@
-//! Four-lane f64 vectors for the 3-vector algebra of the dynamics: the portable [`V4`] and,
-//! on x86-64, `Avx4`, the same operations as AVX2/FMA instructions.
+//! The four-lane f64 operations of the dynamics' 3-vector algebra, as the trait [`Lane`] over
+//! the padded 3-vector [`V4`].
 //!
-//! The recursions are generic over [`Lane`]. The portable type is plain lane-wise arithmetic,
-//! which LLVM re-vectorises as it sees fit: where a result feeds scalars (dot products, the
-//! joint torques, M(θ)) it splits the four-lane operations into a two-lane and a scalar half.
-//! `Avx4` (x86-64 only) pins every operation to one 256-bit instruction; in the AVX2/FMA copy of
-//! the UMN step loop it cut the instructions per RK4 stage from 825 to 698. Both types perform
-//! the same IEEE operation in every lane (lane-wise add, subtract, multiply, fused multiply-add,
-//! negation, lane moves, and the same order of the horizontal sum), so they give bit-identical
-//! results (tested over a whole UMN run in `monodromy::tests`).
+//! The recursions, the contact law and the task force are written against [`Lane`]; [`V4`]
+//! implements it as plain lane-wise arithmetic with explicit fused multiply-adds
+//! (`f64::mul_add`, correctly rounded), which LLVM vectorises for whichever instruction set the
+//! caller is compiled for. Every lane is one IEEE operation and the horizontal sum has a fixed
+//! order, so the results do not depend on the instruction set (see `super::dispatch`).
 
 use super::dynamics::V4;
 use std::ops::{Add, Mul, Neg, Sub};
@@ -122,108 +119,5 @@ impl Lane for V4 {
     fn sum(self) -> f64 {
         let t = self.0;
         (t[0] + t[2]) + (t[1] + t[3])
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-pub(crate) use avx::Avx4;
-
-#[cfg(target_arch = "x86_64")]
-mod avx {
-    use super::{Lane, V4};
-    use std::arch::x86_64::*;
-    use std::ops::{Add, Mul, Neg, Sub};
-
-    /// [`V4`] as one AVX register.
-    ///
-    /// **Only for code compiled with `target_feature(enable = "avx2,fma")` and entered after
-    /// checking the CPU** (the AVX2/FMA copy of the integrator): every operation is an AVX2 or
-    /// FMA intrinsic, inlined into that caller. The type is private to the simulator and no
-    /// other code path creates one.
-    #[derive(Clone, Copy, Debug)]
-    pub(crate) struct Avx4(__m256d);
-
-    // SAFETY (every `unsafe` block below): the intrinsics need AVX, AVX2 or FMA, which the only
-    // user of `Avx4` (`ClosedLoop::integrate_period_avx2`) has checked and is compiled with;
-    // the loads and stores go through `V4`, which is `repr(C, align(32))` over four f64 (the
-    // size and alignment of `__m256d`).
-
-    impl Add for Avx4 {
-        type Output = Avx4;
-        #[inline(always)]
-        fn add(self, o: Avx4) -> Avx4 {
-            Avx4(unsafe { _mm256_add_pd(self.0, o.0) })
-        }
-    }
-
-    impl Sub for Avx4 {
-        type Output = Avx4;
-        #[inline(always)]
-        fn sub(self, o: Avx4) -> Avx4 {
-            Avx4(unsafe { _mm256_sub_pd(self.0, o.0) })
-        }
-    }
-
-    impl Mul for Avx4 {
-        type Output = Avx4;
-        #[inline(always)]
-        fn mul(self, o: Avx4) -> Avx4 {
-            Avx4(unsafe { _mm256_mul_pd(self.0, o.0) })
-        }
-    }
-
-    impl Neg for Avx4 {
-        type Output = Avx4;
-        /// Sign bits flipped: the same as −x lane by lane.
-        #[inline(always)]
-        fn neg(self) -> Avx4 {
-            Avx4(unsafe { _mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)) })
-        }
-    }
-
-    impl Lane for Avx4 {
-        #[inline(always)]
-        fn from_v4(v: V4) -> Self {
-            Avx4(unsafe { _mm256_load_pd(v.0.as_ptr()) })
-        }
-        #[inline(always)]
-        fn to_v4(self) -> V4 {
-            let mut v = V4::ZERO;
-            unsafe { _mm256_store_pd(v.0.as_mut_ptr(), self.0) };
-            v
-        }
-        #[inline(always)]
-        fn splat(s: f64) -> Self {
-            Avx4(unsafe { _mm256_set1_pd(s) })
-        }
-        #[inline(always)]
-        fn mul_add(self, m: Avx4, a: Avx4) -> Avx4 {
-            Avx4(unsafe { _mm256_fmadd_pd(self.0, m.0, a.0) })
-        }
-        #[inline(always)]
-        fn yzx(self) -> Avx4 {
-            // Result lane i takes source lane (imm >> 2i) & 3: 1, 2, 0, 3.
-            Avx4(unsafe { _mm256_permute4x64_pd::<0b11_00_10_01>(self.0) })
-        }
-        #[inline(always)]
-        fn bcast0(self) -> Avx4 {
-            Avx4(unsafe { _mm256_permute4x64_pd::<0b00_00_00_00>(self.0) })
-        }
-        #[inline(always)]
-        fn bcast1(self) -> Avx4 {
-            Avx4(unsafe { _mm256_permute4x64_pd::<0b01_01_01_01>(self.0) })
-        }
-        #[inline(always)]
-        fn bcast2(self) -> Avx4 {
-            Avx4(unsafe { _mm256_permute4x64_pd::<0b10_10_10_10>(self.0) })
-        }
-        #[inline(always)]
-        fn sum(self) -> f64 {
-            unsafe {
-                // (x + z, y + w), then their sum.
-                let s = _mm_add_pd(_mm256_castpd256_pd128(self.0), _mm256_extractf128_pd::<1>(self.0));
-                _mm_cvtsd_f64(s) + _mm_cvtsd_f64(_mm_unpackhi_pd(s, s))
-            }
-        }
     }
 }

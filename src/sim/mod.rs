@@ -22,87 +22,10 @@
 //! force the robot applies to the environment (a wrist sensor's reading), so that Δx = H0 f with
 //! H0 > 0 moves the reference θ_d − Δθ away from the wall and reduces the contact force.
 
-/// Calls `$body` with `$N` bound to the chain's dof as a constant (1..=MAX_JOINTS), so that the
-/// hot recursions are compiled per size: loops unroll and bounds checks vanish. Sizes are
-/// 0..=MAX_JOINTS by construction (a [`Chain`] has 1..=MAX_JOINTS joints, a task ≤ 6 rows); the
-/// last arm serves MAX_JOINTS.
-macro_rules! dispatch_n {
-    ($n:expr, $N:ident => $body:expr) => {{
-        match $n {
-            0 => {
-                const $N: usize = 0;
-                $body
-            }
-            1 => {
-                const $N: usize = 1;
-                $body
-            }
-            2 => {
-                const $N: usize = 2;
-                $body
-            }
-            3 => {
-                const $N: usize = 3;
-                $body
-            }
-            4 => {
-                const $N: usize = 4;
-                $body
-            }
-            5 => {
-                const $N: usize = 5;
-                $body
-            }
-            6 => {
-                const $N: usize = 6;
-                $body
-            }
-            7 => {
-                const $N: usize = 7;
-                $body
-            }
-            8 => {
-                const $N: usize = 8;
-                $body
-            }
-            9 => {
-                const $N: usize = 9;
-                $body
-            }
-            10 => {
-                const $N: usize = 10;
-                $body
-            }
-            11 => {
-                const $N: usize = 11;
-                $body
-            }
-            12 => {
-                const $N: usize = 12;
-                $body
-            }
-            13 => {
-                const $N: usize = 13;
-                $body
-            }
-            14 => {
-                const $N: usize = 14;
-                $body
-            }
-            15 => {
-                const $N: usize = 15;
-                $body
-            }
-            _ => {
-                const $N: usize = crate::model::MAX_JOINTS;
-                $body
-            }
-        }
-    }};
-}
+#[macro_use]
+mod dispatch;
 
 pub mod controller;
-pub mod dense;
 pub mod dynamics;
 pub mod environment;
 pub mod integrate;
@@ -116,30 +39,14 @@ mod series_csv;
 mod setup;
 mod step_estimate;
 
-pub use controller::Compensator;
 pub use environment::Environment;
-pub use options::{JacobianAt, OptionError, SimOptions};
+pub use options::{JacobianAt, SimOptions};
 pub use run::{SimRun, SweepPoint, TimeSeries, force_reduction, free_motion, simulate, sweep};
 pub use setup::SimSetup;
 pub use step_estimate::{STEP_WARNING_THRESHOLD, StepEstimate, step_estimate};
-pub use verdict::{Metrics, Verdict, VerdictOptions, VerdictReason, VerdictReport};
+pub use verdict::{Metrics, RunVerdict, VerdictOptions, VerdictReason, VerdictReport};
 
 use thiserror::Error;
-
-/// A commanded joint trajectory θ_d(t) with its first two derivatives.
-///
-/// Implemented by the trajectory module's joint splines (and by closed-form test paths).
-pub trait Commanded: Sync {
-    /// Number of joints.
-    fn dof(&self) -> usize;
-    /// Start time (s).
-    fn t_start_s(&self) -> f64;
-    /// End time (s).
-    fn t_end_s(&self) -> f64;
-    /// θ_d, θ̇_d, θ̈_d at `t` (slices of length `dof()`); outside [start, end] the trajectory
-    /// holds its end values.
-    fn eval(&self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]);
-}
 
 /// Problems assembling a simulation.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -150,7 +57,7 @@ pub enum SimError {
         /// Which object.
         object: &'static str,
         /// The problem.
-        error: OptionError,
+        error: FieldError,
     },
     /// Sizes of the parts do not match.
     #[error("{what}: expected {expected}, got {got}")]
@@ -179,8 +86,8 @@ pub enum SimError {
 }
 
 impl SimError {
-    /// Wraps an [`OptionError`] of `object` (for `map_err`).
-    pub(crate) fn in_object(object: &'static str) -> impl FnOnce(OptionError) -> SimError {
+    /// Wraps an [`FieldError`] of `object` (for `map_err`).
+    pub(crate) fn in_object(object: &'static str) -> impl FnOnce(FieldError) -> SimError {
         move |error| SimError::Option { object, error }
     }
 

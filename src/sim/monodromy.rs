@@ -37,8 +37,9 @@
 
 use super::controller::{Held, MAX_TASK};
 use super::integrate::{ClosedLoop, LoopState, LoopWs, MAX_STATE};
-use super::{Commanded, Environment, SimError, SimSetup, Verdict};
+use super::{Environment, RunVerdict, SimError, SimSetup};
 use crate::model::MAX_JOINTS;
+use crate::trajectory::CommandedPath;
 use faer::Mat;
 use faer::prelude::Solve;
 use rayon::prelude::*;
@@ -111,7 +112,7 @@ struct Frozen {
     t: f64,
 }
 
-impl Commanded for Frozen {
+impl CommandedPath for Frozen {
     fn dof(&self) -> usize {
         self.n
     }
@@ -635,7 +636,7 @@ pub fn stability_boundary(
         return Err(SimError::InvalidH0(opts.initial_upper_m_per_n));
     }
     let simulation = bisect(opts.initial_upper_m_per_n, opts, |h0| {
-        Ok(super::simulate(setup, h0).verdict() == Verdict::Unstable)
+        Ok(super::simulate(setup, h0).verdict() == RunVerdict::Unstable)
     })?;
     let times: Vec<Option<f64>> = match opts.monodromy.freeze_time_s {
         Some(t) => vec![Some(t)],
@@ -697,16 +698,17 @@ pub fn stability_boundary(
 mod tests {
     use super::*;
     use crate::kinematics::TaskSpace;
+    use crate::model::Compensator;
     use crate::model::{gains, robot_json};
+    use crate::sim::SimOptions;
     use crate::sim::integrate::{PeriodLog, State};
-    use crate::sim::{Compensator, SimOptions};
     use nalgebra::Vector3;
     use std::f64::consts::PI;
     use std::path::Path;
 
     /// The UMN arc with closed-form inverse kinematics (see tests/sim.rs).
     struct Arc;
-    impl Commanded for Arc {
+    impl CommandedPath for Arc {
         fn dof(&self) -> usize {
             2
         }
@@ -750,7 +752,7 @@ mod tests {
             contact_radius_m: 0.0,
             surface_velocity_world_m_per_s: Vector3::zeros(),
         };
-        let comp = Compensator::new(0.05, vec![vec![1.0, 0.0]]).unwrap();
+        let comp = Compensator::new(0.05, &[vec![1.0, 0.0]], 2).unwrap();
         let setup = SimSetup::new(
             &chain,
             &gains,

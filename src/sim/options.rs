@@ -1,8 +1,8 @@
-//! The simulation options ([`SimOptions`], [`JacobianAt`]) and their validation, with the field
-//! checks ([`OptionError`]) that the environment, the compensator and the setup share.
+//! The simulation options ([`SimOptions`], [`JacobianAt`]) and their validation (the field
+//! checks of [`crate::input::checks`]).
 
 use super::verdict::VerdictOptions;
-use thiserror::Error;
+use crate::input::checks::{FieldError, non_negative, positive};
 
 /// Where the compensator's Jacobian J (and J̇) is evaluated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, Default)]
@@ -48,42 +48,6 @@ pub struct SimOptions {
     pub verdict: VerdictOptions,
 }
 
-/// An invalid option, naming the field (relative to its object) and what is expected.
-#[derive(Debug, Clone, PartialEq, Error)]
-#[error("{field}: {message}")]
-pub struct OptionError {
-    /// Field name, e.g. `controller_period_s`.
-    pub field: String,
-    /// What is wrong.
-    pub message: String,
-}
-
-/// An [`OptionError`] for `field`.
-pub(super) fn opt_err(field: &str, message: impl Into<String>) -> OptionError {
-    OptionError {
-        field: field.into(),
-        message: message.into(),
-    }
-}
-
-/// `v` is finite and > 0.
-pub(super) fn check_pos(field: &str, v: f64) -> Result<(), OptionError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(opt_err(field, format!("expected a finite number > 0, got {v}")))
-    }
-}
-
-/// `v` is finite and ≥ 0.
-pub(super) fn check_nonneg(field: &str, v: f64) -> Result<(), OptionError> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(())
-    } else {
-        Err(opt_err(field, format!("expected a finite number ≥ 0, got {v}")))
-    }
-}
-
 /// `a / b` as an integer if it is one to 1e-9 relative.
 fn integer_ratio(a: f64, b: f64) -> Option<usize> {
     let r = a / b;
@@ -111,11 +75,11 @@ impl SimOptions {
     }
 
     /// Checks every option; the error names the field.
-    pub fn validate(&self) -> Result<(), OptionError> {
-        check_pos("controller_period_s", self.controller_period_s)?;
-        check_pos("integration_step_s", self.integration_step_s)?;
+    pub fn validate(&self) -> Result<(), FieldError> {
+        positive("controller_period_s", self.controller_period_s)?;
+        positive("integration_step_s", self.integration_step_s)?;
         if self.integration_step_s > self.controller_period_s {
-            return Err(opt_err(
+            return Err(FieldError::new(
                 "integration_step_s",
                 format!(
                     "the integration step {} s exceeds the controller period {} s",
@@ -124,7 +88,7 @@ impl SimOptions {
             ));
         }
         if integer_ratio(self.controller_period_s, self.integration_step_s).is_none() {
-            return Err(opt_err(
+            return Err(FieldError::new(
                 "controller_period_s",
                 format!(
                     "the controller period {} s must be an integer multiple of the integration step {} s (ratio {})",
@@ -135,48 +99,48 @@ impl SimOptions {
             ));
         }
         if !self.gravity_world_m_per_s2.iter().all(|g| g.is_finite()) {
-            return Err(opt_err("gravity_world_m_per_s2", "expected finite numbers"));
+            return Err(FieldError::new("gravity_world_m_per_s2", "expected finite numbers"));
         }
         if let Some(fc) = self.sensor_lowpass_hz {
-            check_pos("sensor_lowpass_hz", fc)?;
+            positive("sensor_lowpass_hz", fc)?;
         }
-        check_nonneg("torque_delay_s", self.torque_delay_s)?;
+        non_negative("torque_delay_s", self.torque_delay_s)?;
         if self.torque_delay_s > self.controller_period_s * (1.0 + 1e-12) {
-            return Err(opt_err(
+            return Err(FieldError::new(
                 "torque_delay_s",
                 "the computation delay cannot exceed the controller period",
             ));
         }
         if integer_ratio(self.torque_delay_s, self.integration_step_s).is_none() {
-            return Err(opt_err(
+            return Err(FieldError::new(
                 "torque_delay_s",
                 "the computation delay must be an integer multiple of the integration step",
             ));
         }
         if !(self.kv_continuous_fraction.is_finite() && (0.0..=1.0).contains(&self.kv_continuous_fraction)) {
-            return Err(opt_err(
+            return Err(FieldError::new(
                 "kv_continuous_fraction",
                 format!("expected a number in [0, 1], got {}", self.kv_continuous_fraction),
             ));
         }
-        check_nonneg("model_mismatch_m", self.model_mismatch_m)?;
-        check_nonneg("model_mismatch_c", self.model_mismatch_c)?;
+        non_negative("model_mismatch_m", self.model_mismatch_m)?;
+        non_negative("model_mismatch_c", self.model_mismatch_c)?;
         let v = &self.verdict;
         if let Some(t) = v.impact_transient_s {
-            check_nonneg("verdict.impact_transient_s", t)?;
+            non_negative("verdict.impact_transient_s", t)?;
         }
-        check_nonneg("verdict.end_margin_s", v.end_margin_s)?;
+        non_negative("verdict.end_margin_s", v.end_margin_s)?;
         if !(v.steady_penetration_fraction.is_finite() && (0.0..=1.0).contains(&v.steady_penetration_fraction)) {
-            return Err(opt_err(
+            return Err(FieldError::new(
                 "verdict.steady_penetration_fraction",
                 "expected a number in [0, 1]",
             ));
         }
-        check_pos("verdict.detrend_window_s", v.detrend_window_s)?;
-        check_nonneg("verdict.oscillation_floor_fraction", v.oscillation_floor_fraction)?;
-        check_pos("verdict.growth_ratio_threshold", v.growth_ratio_threshold)?;
-        check_pos("verdict.divergence_joint_error_rad", v.divergence_joint_error_rad)?;
-        check_pos("verdict.divergence_penetration_m", v.divergence_penetration_m)?;
+        positive("verdict.detrend_window_s", v.detrend_window_s)?;
+        non_negative("verdict.oscillation_floor_fraction", v.oscillation_floor_fraction)?;
+        positive("verdict.growth_ratio_threshold", v.growth_ratio_threshold)?;
+        positive("verdict.divergence_joint_error_rad", v.divergence_joint_error_rad)?;
+        positive("verdict.divergence_penetration_m", v.divergence_penetration_m)?;
         Ok(())
     }
 

@@ -4,10 +4,10 @@
 use super::controller::{ControlOut, Held};
 use super::dynamics::RigidBodyModel;
 use super::integrate::{self, LoopWs, PeriodLog, Plant};
-use super::options::check_pos;
 use super::step_estimate::{friction_step_warning, step_estimate, step_warnings};
-use super::verdict::{self, Metrics, Verdict, VerdictReport};
+use super::verdict::{self, Metrics, RunVerdict, VerdictReport};
 use super::{Environment, SimError, SimOptions, SimSetup};
+use crate::input::checks::positive;
 use rayon::prelude::*;
 
 /// Time series of a run, sampled at every controller instant t_k (index k), stored as flat
@@ -143,7 +143,7 @@ pub struct SimRun {
 
 impl SimRun {
     /// The verdict.
-    pub fn verdict(&self) -> Verdict {
+    pub fn verdict(&self) -> RunVerdict {
         self.report.verdict
     }
     /// The metrics.
@@ -174,7 +174,7 @@ pub fn simulate(setup: &SimSetup, h0_m_per_n: f64) -> SimRun {
 /// [`simulate`] against the wall `env` (a sweep point's stiffness on the setup's wall).
 fn simulate_in(setup: &SimSetup, env: &Environment, h0: f64) -> SimRun {
     let o = setup.options();
-    let transient = o.verdict.transient_s(setup.compensator().time_constant_s);
+    let transient = o.verdict.transient_s(setup.compensator().tau_h_s);
     let run = |series, report, warnings| SimRun {
         h0_m_per_n: h0,
         environment: *env,
@@ -299,7 +299,7 @@ pub fn sweep(setup: &SimSetup, h0s_m_per_n: &[f64], stiffnesses_n_per_m: &[f64])
         SimError::check_h0(h0)?;
     }
     for &k in stiffnesses_n_per_m {
-        check_pos("stiffness_n_per_m", k).map_err(SimError::in_object("environment"))?;
+        positive("stiffness_n_per_m", k).map_err(SimError::in_object("environment"))?;
     }
     let grid: Vec<(f64, f64)> = stiffnesses_n_per_m
         .iter()

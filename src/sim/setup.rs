@@ -1,15 +1,17 @@
 //! [`SimSetup`]: the validated parts of a simulation (chain, gains, task space, commanded path,
 //! wall, compensator, options) and the closed loop they form for one H0.
 
-use super::controller::{Compensator, Controller, Held, MAX_TASK};
-use super::dense::{SquareBuf, cholesky_in_place};
+use super::controller::{Controller, Held, MAX_TASK};
 use super::dynamics::{Frames, RigidBodyModel};
 use super::integrate::{ClosedLoop, LoopState, MAX_STATE, Plant};
-use super::options::{SimOptions, check_pos, opt_err};
+use super::options::SimOptions;
 use super::step_estimate::PathInertia;
-use super::{Commanded, Environment, SimError};
+use super::{Environment, SimError};
+use crate::input::checks::{FieldError, positive};
 use crate::kinematics::TaskSpace;
-use crate::model::{Chain, Gains, MAX_JOINTS};
+use crate::linalg::{SquareBuf, cholesky_in_place};
+use crate::model::{Chain, Compensator, Gains, MAX_JOINTS};
+use crate::trajectory::CommandedPath;
 use nalgebra::Vector3;
 
 /// Everything one simulation needs. Build with [`SimSetup::new`]; `Sync`, shared by sweeps.
@@ -17,7 +19,7 @@ pub struct SimSetup<'a> {
     chain: &'a Chain,
     gains: &'a Gains,
     task: TaskSpace,
-    commanded: &'a dyn Commanded,
+    commanded: &'a dyn CommandedPath,
     environment: Environment,
     compensator: Compensator,
     options: SimOptions,
@@ -32,7 +34,7 @@ impl<'a> SimSetup<'a> {
         chain: &'a Chain,
         gains: &'a Gains,
         task: TaskSpace,
-        commanded: &'a dyn Commanded,
+        commanded: &'a dyn CommandedPath,
         environment: Environment,
         compensator: Compensator,
         options: SimOptions,
@@ -40,7 +42,7 @@ impl<'a> SimSetup<'a> {
         check_parts(chain, gains, task, commanded, &compensator)?;
         options.validate().map_err(SimError::in_object("simulation"))?;
         environment.validate().map_err(SimError::in_object("environment"))?;
-        check_pos("time_constant_s", compensator.time_constant_s).map_err(SimError::in_object("compensator"))?;
+        positive("tau_h_s", compensator.tau_h_s).map_err(SimError::in_object("compensator"))?;
         let (t0, t1) = (commanded.t_start_s(), commanded.t_end_s());
         if !(t0.is_finite() && t1.is_finite() && t1 > t0) {
             return Err(SimError::TimeSpan(t0, t1));
@@ -81,7 +83,7 @@ impl<'a> SimSetup<'a> {
         self.task
     }
     /// The commanded trajectory.
-    pub fn commanded(&self) -> &dyn Commanded {
+    pub fn commanded(&self) -> &dyn CommandedPath {
         self.commanded
     }
     /// The environment.
@@ -149,7 +151,7 @@ impl<'a> SimSetup<'a> {
         for (j, d) in self.compensator.directions_task.iter().take(MAX_TASK).enumerate() {
             dirs[j][..m].copy_from_slice(&d[..m]);
         }
-        let tau_h = self.compensator.time_constant_s;
+        let tau_h = self.compensator.tau_h_s;
         ClosedLoop {
             plant: Plant {
                 model: &self.model,
@@ -199,7 +201,7 @@ fn check_parts(
     chain: &Chain,
     gains: &Gains,
     task: TaskSpace,
-    commanded: &dyn Commanded,
+    commanded: &dyn CommandedPath,
     compensator: &Compensator,
 ) -> Result<(), SimError> {
     let n = chain.dof();
@@ -214,7 +216,7 @@ fn check_parts(
     {
         return Err(SimError::Option {
             object: "gains",
-            error: opt_err("kp/kv", "gains must be finite and > 0"),
+            error: FieldError::new("kp/kv", "gains must be finite and > 0"),
         });
     }
     let m = task.dim();
@@ -232,7 +234,7 @@ fn check_parts(
     {
         return Err(SimError::Option {
             object: "task",
-            error: opt_err("characteristic_length_m", "expected > 0"),
+            error: FieldError::new("characteristic_length_m", "expected > 0"),
         });
     }
     Ok(())

@@ -1,10 +1,11 @@
 //! The integration-step check of a run: the stiffest contact mode along the commanded path
 //! ([`StepEstimate`]) against the RK4 step.
 
-use super::dense::{SquareBuf, cholesky_forward, cholesky_in_place};
 use super::dynamics::{Frames, RigidBodyModel};
-use super::{Commanded, Environment, SimOptions, SimSetup};
+use super::{Environment, SimOptions, SimSetup};
+use crate::linalg::{SquareBuf, cholesky_forward, cholesky_in_place};
 use crate::model::MAX_JOINTS;
+use crate::trajectory::CommandedPath;
 use nalgebra::Matrix3;
 
 /// Step-size estimates from the commanded path (evaluated at every controller sample):
@@ -38,7 +39,7 @@ impl PathInertia {
     /// samples.
     pub(super) fn along(
         model: &RigidBodyModel,
-        cmd: &dyn Commanded,
+        cmd: &dyn CommandedPath,
         periods: usize,
         period_s: f64,
         env: &Environment,

@@ -32,6 +32,7 @@
 //! oscillation above the floor but shrinking → stable (decaying oscillation); (7) otherwise
 //! stable (steady contact).
 
+use crate::settings;
 use serde::Serialize;
 
 /// Thresholds of the classifier (see the module documentation for how each is used).
@@ -62,14 +63,14 @@ impl Default for VerdictOptions {
     fn default() -> Self {
         Self {
             impact_transient_s: None,
-            end_margin_s: 0.1,
-            steady_penetration_fraction: 0.5,
-            detrend_window_s: 0.1,
-            oscillation_floor_fraction: 0.02,
-            growth_ratio_threshold: 1.0,
-            max_contact_losses: 0,
-            divergence_joint_error_rad: 1.0,
-            divergence_penetration_m: 0.1,
+            end_margin_s: settings::VERDICT_END_MARGIN_S,
+            steady_penetration_fraction: settings::VERDICT_STEADY_PENETRATION_FRACTION,
+            detrend_window_s: settings::VERDICT_DETREND_WINDOW_S,
+            oscillation_floor_fraction: settings::VERDICT_OSCILLATION_FLOOR_FRACTION,
+            growth_ratio_threshold: settings::VERDICT_GROWTH_RATIO_THRESHOLD,
+            max_contact_losses: settings::VERDICT_MAX_CONTACT_LOSSES,
+            divergence_joint_error_rad: settings::VERDICT_DIVERGENCE_JOINT_ERROR_RAD,
+            divergence_penetration_m: settings::VERDICT_DIVERGENCE_PENETRATION_M,
         }
     }
 }
@@ -77,14 +78,16 @@ impl Default for VerdictOptions {
 impl VerdictOptions {
     /// The impact transient length for a compensator time constant τ_h (s).
     pub fn transient_s(&self, tau_h_s: f64) -> f64 {
-        self.impact_transient_s.unwrap_or((4.0 * tau_h_s).max(0.1))
+        self.impact_transient_s.unwrap_or(
+            (settings::VERDICT_IMPACT_TRANSIENT_TAU_H * tau_h_s).max(settings::VERDICT_MIN_IMPACT_TRANSIENT_S),
+        )
     }
 }
 
 /// Outcome of the classifier.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
-pub enum Verdict {
+pub enum RunVerdict {
     /// The contact settled (or its oscillation decays).
     Stable,
     /// Divergence, contact loss after the transient, or a non-decaying oscillation.
@@ -146,7 +149,7 @@ pub struct Metrics {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct VerdictReport {
     /// Stable, unstable or inconclusive.
-    pub verdict: Verdict,
+    pub verdict: RunVerdict,
     /// The deciding rule.
     pub reason: VerdictReason,
     /// One sentence for reports.
@@ -250,11 +253,11 @@ pub fn classify(rec: &ForceRecord, opts: &VerdictOptions, transient_s: f64) -> V
     let mut m = Metrics::of_record(rec);
     if let Some(why) = divergence(rec, opts) {
         m.diverged = true;
-        return VerdictReport::new(Verdict::Unstable, VerdictReason::Divergent, why, m);
+        return VerdictReport::new(RunVerdict::Unstable, VerdictReason::Divergent, why, m);
     }
     let Some(t_contact) = rec.first_contact_s else {
         return VerdictReport::new(
-            Verdict::Inconclusive,
+            RunVerdict::Inconclusive,
             VerdictReason::NoContact,
             "the robot never touched the wall".into(),
             m,
@@ -264,7 +267,7 @@ pub fn classify(rec: &ForceRecord, opts: &VerdictOptions, transient_s: f64) -> V
     m.impact_peak_force_n = impact_peak_n(rec, t_contact, t_transient_end);
     let Some(t_cmd_end) = commanded_contact_end_s(rec, t_contact) else {
         return VerdictReport::new(
-            Verdict::Inconclusive,
+            RunVerdict::Inconclusive,
             VerdictReason::NoSteadyWindow,
             "the commanded path is not in contact after the first contact".into(),
             m,
@@ -275,7 +278,7 @@ pub fn classify(rec: &ForceRecord, opts: &VerdictOptions, transient_s: f64) -> V
     let idx: Vec<usize> = (0..t.len()).filter(|&k| t[k] >= w0 && t[k] <= w1).collect();
     if idx.len() < 9 {
         return VerdictReport::new(
-            Verdict::Inconclusive,
+            RunVerdict::Inconclusive,
             VerdictReason::NoSteadyWindow,
             format!(
                 "the steady window [{w0:.3}, {w1:.3}] s holds {} samples (9 needed)",
@@ -296,7 +299,7 @@ pub fn classify(rec: &ForceRecord, opts: &VerdictOptions, transient_s: f64) -> V
 }
 
 impl VerdictReport {
-    fn new(verdict: Verdict, reason: VerdictReason, explanation: String, metrics: Metrics) -> Self {
+    fn new(verdict: RunVerdict, reason: VerdictReason, explanation: String, metrics: Metrics) -> Self {
         Self {
             verdict,
             reason,
@@ -434,7 +437,7 @@ fn judge_steady(m: Metrics, opts: &VerdictOptions, [w0, w1]: [f64; 2], env: &Env
     let mean = m.mean_steady_normal_force_n.unwrap_or(0.0);
     if m.contact_losses_after_transient > opts.max_contact_losses {
         return VerdictReport::new(
-            Verdict::Unstable,
+            RunVerdict::Unstable,
             VerdictReason::ContactLoss,
             format!(
                 "{} contact loss(es) during steady sliding [{w0:.3}, {w1:.3}] s",
@@ -446,7 +449,7 @@ fn judge_steady(m: Metrics, opts: &VerdictOptions, [w0, w1]: [f64; 2], env: &Env
     let floor = opts.oscillation_floor_fraction * mean.abs();
     if pp3 > floor && ratio >= opts.growth_ratio_threshold {
         return VerdictReport::new(
-            Verdict::Unstable,
+            RunVerdict::Unstable,
             VerdictReason::GrowingOscillation,
             format!("force oscillation of {pp3:.3} N peak-to-peak does not decay (growth ratio {ratio:.3})"),
             m,
@@ -454,14 +457,14 @@ fn judge_steady(m: Metrics, opts: &VerdictOptions, [w0, w1]: [f64; 2], env: &Env
     }
     if pp3 > floor {
         return VerdictReport::new(
-            Verdict::Stable,
+            RunVerdict::Stable,
             VerdictReason::DecayingOscillation,
             format!("force oscillation decays (growth ratio {ratio:.3}, {pp3:.3} N peak-to-peak at the end)"),
             m,
         );
     }
     VerdictReport::new(
-        Verdict::Stable,
+        RunVerdict::Stable,
         VerdictReason::SteadyContact,
         format!("steady contact: mean normal force {mean:.2} N, oscillation {pp3:.3} N peak-to-peak"),
         m,

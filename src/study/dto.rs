@@ -3,7 +3,7 @@
 
 use super::reference::ReferenceOutcome;
 use super::simulation::{EnvironmentDto, SimulationDto};
-use crate::trajectory::TrajectorySpec;
+use crate::trajectory::TrajectoryDto;
 use serde::Deserialize;
 
 /// The study file as written.
@@ -24,7 +24,7 @@ pub struct StudyDto {
     /// Task space.
     pub task_space: TaskSpaceDto,
     /// The commanded trajectory.
-    pub trajectory: TrajectorySpec,
+    pub trajectory: TrajectoryDto,
     /// Further trajectories to certify with the same robot and gains (checked in parallel by
     /// `check`; `certify` reports the main `trajectory`).
     #[serde(default)]
@@ -81,7 +81,7 @@ pub struct NamedTrajectoryDto {
     /// Name (unique within the study; `trajectory` is the main one's).
     pub name: String,
     /// The trajectory.
-    pub trajectory: TrajectorySpec,
+    pub trajectory: TrajectoryDto,
 }
 
 /// Where the robot model comes from.

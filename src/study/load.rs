@@ -7,7 +7,7 @@ use crate::analysis::CertifySettings;
 use crate::input::{InputError, InputLog, positive};
 use crate::kinematics::TaskSpace;
 use crate::model::{Chain, Gains, gains, robot_json, urdf};
-use crate::trajectory::{self, BuiltTrajectory, TrajectorySpec};
+use crate::trajectory::{self, BuiltTrajectory, TrajectoryDto};
 use std::path::Path;
 
 /// Loads the robot a study (or the `scan` command) names.
@@ -121,7 +121,7 @@ pub(super) fn certificate_settings(
 pub(super) fn build_trajectory(
     path: &Path,
     dir: &Path,
-    spec: &TrajectorySpec,
+    spec: &TrajectoryDto,
     chain: &Chain,
     task: &TaskSpace,
     log: &mut InputLog,

@@ -17,9 +17,10 @@
 //! [`crate::sim::SimRun::environment`]), so none is silent.
 
 use crate::input::InputError;
+use crate::input::checks::FieldError;
 use crate::settings::{PAPER_FRICTION_VELOCITY_SCALE_M_PER_S, PAPER_SENSOR_LOWPASS_HZ};
 use crate::sim::verdict::VerdictOptions;
-use crate::sim::{Environment, JacobianAt, OptionError, SimOptions};
+use crate::sim::{Environment, JacobianAt, SimOptions};
 use nalgebra::Vector3;
 use serde::Deserialize;
 use std::path::Path;
@@ -157,23 +158,16 @@ pub struct SimulationDto {
     pub verdict: VerdictDto,
 }
 
-fn input_err(file: &Path, prefix: &str, e: OptionError) -> InputError {
-    InputError::new(file, Some(&format!("{prefix}.{}", e.field)), e.message)
-}
-
 /// Validates an `environment` object; fields are reported as `{prefix}.field`.
 pub fn environment_from_dto(file: &Path, prefix: &str, dto: &EnvironmentDto) -> Result<Environment, InputError> {
     let normal = Vector3::from(dto.wall.normal_world);
     let nn = normal.norm();
     if !nn.is_finite() || nn < 1e-12 {
-        return Err(input_err(
-            file,
-            prefix,
-            OptionError {
-                field: "wall.normal_world".into(),
-                message: format!("expected a finite non-zero vector, got {:?}", dto.wall.normal_world),
-            },
-        ));
+        return Err(FieldError::new(
+            "wall.normal_world",
+            format!("expected a finite non-zero vector, got {:?}", dto.wall.normal_world),
+        )
+        .in_object(file, prefix));
     }
     let env = Environment {
         point_world_m: Vector3::from(dto.wall.point_world_m),

@@ -3,7 +3,7 @@
 //!
 //! A primitive is traversed at constant tip speed from t = 0 — the arm starts on the path at
 //! full speed, there is no ramp. It becomes a joint trajectory by IK at knots equally spaced in
-//! path length (at most `knot_spacing_m` apart, default [`DEFAULT_KNOT_SPACING_M`]) and a
+//! path length (at most `knot_spacing_m` apart, default [`settings::KNOT_SPACING_M`](crate::settings::KNOT_SPACING_M)) and a
 //! clamped cubic spline through the knot solutions whose end velocities are q̇ = J⁺ẋ (ẋ the
 //! exact path velocity at the ends, J⁺ the pseudo-inverse of the task's position rows). The
 //! spline's tip is compared with the ideal primitive at every segment midpoint; a deviation
@@ -19,8 +19,6 @@ use std::collections::BTreeMap;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
-/// Default knot spacing along the tip path (m): 1 mm.
-pub const DEFAULT_KNOT_SPACING_M: f64 = 1e-3;
 /// Largest accepted deviation of the spline's tip from the primitive at segment midpoints (m).
 pub const MAX_TIP_DEVIATION_M: f64 = 1e-6;
 /// Largest number of IK knots (bounds memory and time for absurd spacings).
@@ -31,7 +29,7 @@ const PLANE_TOL: f64 = 1e-9;
 /// The commanded trajectory of a study (the study file's `trajectory` object).
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum TrajectorySpec {
+pub enum TrajectoryDto {
     /// Circular arc of the tip: point(φ) = c + r (cos φ u + sin φ v), φ from the start to the
     /// end angle (either direction), at constant speed.
     Arc {
@@ -177,7 +175,7 @@ impl Primitive {
 /// and an **empty** `file`: the caller names the study file (or use [`build_for_study`]).
 /// Errors inside a referenced trajectory file name that file.
 pub fn build(
-    spec: &TrajectorySpec,
+    spec: &TrajectoryDto,
     base_dir: &Path,
     chain: &Chain,
     task: &TaskSpace,
@@ -189,7 +187,7 @@ pub fn build(
 /// [`build`] for a spec read from `study_file`: relative paths are resolved against the study
 /// file's directory, and errors about the spec's fields name `study_file`.
 pub fn build_for_study(
-    spec: &TrajectorySpec,
+    spec: &TrajectoryDto,
     study_file: &Path,
     chain: &Chain,
     task: &TaskSpace,
@@ -200,7 +198,7 @@ pub fn build_for_study(
 }
 
 fn build_inner(
-    spec: &TrajectorySpec,
+    spec: &TrajectoryDto,
     file: &Path,
     base_dir: &Path,
     chain: &Chain,
@@ -209,11 +207,11 @@ fn build_inner(
 ) -> Result<BuiltTrajectory, InputError> {
     let fields = Fields::new(file, task);
     let (path, common) = match spec {
-        TrajectorySpec::JointCsv { path, .. } | TrajectorySpec::Ros { path, .. } => {
-            let csv = matches!(spec, TrajectorySpec::JointCsv { .. });
+        TrajectoryDto::JointCsv { path, .. } | TrajectoryDto::Ros { path, .. } => {
+            let csv = matches!(spec, TrajectoryDto::JointCsv { .. });
             return load_referenced(&fields, path, csv, base_dir, chain, log);
         }
-        TrajectorySpec::Arc {
+        TrajectoryDto::Arc {
             center_m,
             radius_m,
             start_angle_deg,
@@ -237,7 +235,7 @@ fn build_inner(
             let common = CommonFields::new(speed_m_per_s, elbow, ik_seed_rad, knot_spacing_m);
             (fields.arc(&arc)?, common)
         }
-        TrajectorySpec::Line {
+        TrajectoryDto::Line {
             start_m,
             end_m,
             speed_m_per_s,
@@ -430,7 +428,7 @@ impl<'a> Fields<'a> {
     }
 }
 
-/// The arc's own fields of a [`TrajectorySpec::Arc`].
+/// The arc's own fields of a [`TrajectoryDto::Arc`].
 struct ArcFields<'s> {
     center_m: &'s [f64],
     radius_m: f64,
@@ -581,7 +579,7 @@ fn build_cartesian(
 fn knot_segments(fields: &Fields, length_m: f64, spacing: &Option<f64>) -> Result<(f64, usize), InputError> {
     let spacing = match spacing {
         Some(s) => fields.positive("knot_spacing_m", *s, "m")?,
-        None => DEFAULT_KNOT_SPACING_M,
+        None => crate::settings::KNOT_SPACING_M,
     };
     let segments_f = (length_m / spacing).ceil().max(1.0);
     if segments_f.is_nan() || segments_f >= MAX_KNOTS as f64 {

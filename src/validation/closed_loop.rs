@@ -12,26 +12,11 @@ use super::certificate::Certificate;
 use crate::analysis::metrics::metrics_at;
 use crate::input::InputError;
 use crate::sim::monodromy::{BoundaryOptions, StabilityBoundary, stability_boundary};
-use crate::sim::{Commanded, Compensator, Metrics, SimRun, SimSetup, Verdict, force_reduction, simulate};
+use crate::sim::{Metrics, RunVerdict, SimRun, SimSetup, force_reduction, simulate};
 use crate::study::Scenario;
 use crate::trajectory::JointTrajectory;
 use rayon::prelude::*;
 use serde::Serialize;
-
-impl Commanded for JointTrajectory {
-    fn dof(&self) -> usize {
-        JointTrajectory::dof(self)
-    }
-    fn t_start_s(&self) -> f64 {
-        JointTrajectory::t_start_s(self)
-    }
-    fn t_end_s(&self) -> f64 {
-        JointTrajectory::t_end_s(self)
-    }
-    fn eval(&self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) {
-        JointTrajectory::eval(self, t, q, qd, qdd)
-    }
-}
 
 /// The simulation set-up of a scenario's main trajectory; bad input if the study lacks the
 /// `environment` or `simulation` section.
@@ -51,15 +36,13 @@ pub fn sim_setup<'a>(scenario: &'a Scenario) -> Result<SimSetup<'a>, InputError>
             "missing: simulation and --validate need the controller/integrator settings",
         )
     })?;
-    let comp = Compensator::new(study.compensator.tau_h_s, study.compensator.directions_task.clone())
-        .map_err(|e| InputError::new(&study.path, Some(&format!("compensator.{}", e.field)), e.message))?;
     SimSetup::new(
         &study.chain,
         scenario.gains(),
         study.task,
         &study.trajectory.trajectory,
         env,
-        comp,
+        study.compensator.clone(),
         opts,
     )
     .map_err(|e| InputError::new(&study.path, None, format!("cannot set up the simulation: {e}")))
@@ -87,7 +70,7 @@ pub struct RunSummary {
     /// Whether eq. (19) certifies this H0.
     pub certified: bool,
     /// `stable`, `unstable` or `inconclusive`.
-    pub verdict: Verdict,
+    pub verdict: RunVerdict,
     /// The classifier's explanation.
     pub explanation: String,
     /// The classifier's metrics.
@@ -229,7 +212,7 @@ pub fn validate(scenario: &Scenario, cert: &Certificate) -> Result<(Validation, 
     let (summaries, runs) = run_jobs(scenario, &setup, &jobs, lb);
     let counterexamples: Vec<f64> = summaries
         .iter()
-        .filter(|s| s.certified && s.verdict == Verdict::Unstable)
+        .filter(|s| s.certified && s.verdict == RunVerdict::Unstable)
         .map(|s| s.h0_m_per_n)
         .collect();
     let upper = jobs.iter().map(|(h, _)| *h).fold(lb, f64::max).max(1e-6);

@@ -20,7 +20,7 @@ pub use evidence::{MAP_CELLS, actual_path_samples};
 use crate::analysis::certify::PathCertificate;
 use crate::output::atomic_write;
 use crate::sim::monodromy::StabilityBoundary;
-use crate::sim::{Environment, SimRun, Verdict};
+use crate::sim::{Environment, RunVerdict, SimRun};
 use crate::study::Scenario;
 use crate::validation::certificate::Certificate;
 use quote::At;
@@ -83,7 +83,7 @@ pub struct PaperComparison {
     /// Published relative reductions of the contact force against H0 = 0: (H0 m/N, fraction).
     pub force_reductions: Vec<(f64, f64)>,
     /// Published outcomes: (H0 m/N, verdict).
-    pub outcomes: Vec<(f64, Verdict)>,
+    pub outcomes: Vec<(f64, RunVerdict)>,
     /// Why the σ band may differ.
     pub sigma_note: String,
     /// Why the force reductions may differ.
@@ -103,10 +103,10 @@ impl PaperComparison {
             sigma_band_m_per_n: [0.00032, 0.0021],
             force_reductions: vec![(0.0003, 0.20), (0.0005, 0.30)],
             outcomes: vec![
-                (0.0, Verdict::Stable),
-                (0.0003, Verdict::Stable),
-                (0.0005, Verdict::Stable),
-                (0.0015, Verdict::Unstable),
+                (0.0, RunVerdict::Stable),
+                (0.0003, RunVerdict::Stable),
+                (0.0005, RunVerdict::Stable),
+                (0.0015, RunVerdict::Unstable),
             ],
             sigma_note: "The paper gives gains, path and wall but no link lengths or masses: specs/umn/robot.json \
                          chooses them, calibrated to this band, so agreement here is by construction, not a prediction."

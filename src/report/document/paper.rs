@@ -5,7 +5,7 @@ use super::runs::{
     boundary, cert_run, h0_text, run_at, same_h0, sim_cell, sim_verdict_at, sim_verdicts, verdict_badge, verdict_word,
 };
 use super::{Block, Ctx, Inline, PaperComparison, b, t};
-use crate::sim::{Verdict, force_reduction};
+use crate::sim::{RunVerdict, force_reduction};
 
 /// A table row: quantity, paper, gaincert, difference.
 type Row = Vec<Vec<Inline>>;
@@ -77,7 +77,7 @@ fn our_force_reduction(cx: &Ctx, h0: f64) -> Option<(f64, Inline)> {
 
 /// A published force reduction `red` at `h0`.
 fn force_row(cx: &Ctx, h0: f64, red: f64) -> Row {
-    let unstable = (sim_verdicts(cx.cert, cx.val).iter()).any(|r| same_h0(r.0, h0) && r.1 == Verdict::Unstable);
+    let unstable = (sim_verdicts(cx.cert, cx.val).iter()).any(|r| same_h0(r.0, h0) && r.1 == RunVerdict::Unstable);
     let (cell, diff) = match our_force_reduction(cx, h0) {
         Some((x, shown)) => (
             vec![shown, t(" (simulated)")],
@@ -105,7 +105,7 @@ fn force_row(cx: &Ctx, h0: f64, red: f64) -> Row {
 }
 
 /// A published outcome `paper_v` at `h0`.
-fn outcome_row(cx: &Ctx, h0: f64, paper_v: Verdict) -> Row {
+fn outcome_row(cx: &Ctx, h0: f64, paper_v: RunVerdict) -> Row {
     let cert = cx.cert;
     let idx = cert.h0.requested.iter().position(|r| same_h0(r.h0_m_per_n, h0));
     let certified = idx
@@ -125,15 +125,15 @@ fn outcome_row(cx: &Ctx, h0: f64, paper_v: Verdict) -> Row {
     ours.extend(sim_cell(cx, h0).unwrap_or_else(|| vec![t("not run")]));
     let mut diff = vec![
         match (certified, paper_v) {
-            (true, Verdict::Stable) => "Certificate vs experiment: consistent (certified, stable).",
-            (true, Verdict::Unstable) => {
+            (true, RunVerdict::Stable) => "Certificate vs experiment: consistent (certified, stable).",
+            (true, RunVerdict::Unstable) => {
                 "Certificate vs experiment: CONTRADICTED (certified, yet unstable on the arm)."
             }
-            (false, Verdict::Stable) => {
+            (false, RunVerdict::Stable) => {
                 "Certificate vs experiment: conservative (not certified, yet stable: eq. 19 is sufficient only)."
             }
-            (false, Verdict::Unstable) => "Certificate vs experiment: consistent (not certified, unstable).",
-            (_, Verdict::Inconclusive) => "Certificate vs experiment: no published conclusion.",
+            (false, RunVerdict::Unstable) => "Certificate vs experiment: consistent (not certified, unstable).",
+            (_, RunVerdict::Inconclusive) => "Certificate vs experiment: no published conclusion.",
         }
         .to_string(),
     ];

@@ -6,7 +6,7 @@
 //! [`Certificate`]: crate::validation::certificate::Certificate
 
 use super::{CertRef, Inline, Tone};
-use crate::sim::Verdict;
+use crate::sim::RunVerdict;
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -152,7 +152,7 @@ pub(super) fn string<T: AsRef<str> + Serialize>(at: At<T>) -> Inline {
 }
 
 /// A simulation verdict, toned.
-pub(super) fn verdict(at: At<Verdict>) -> Inline {
+pub(super) fn verdict(at: At<RunVerdict>) -> Inline {
     let v = *at.value;
     quote(
         &at,

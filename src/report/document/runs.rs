@@ -5,7 +5,7 @@ use super::quote::{At, at, sci, verdict};
 use super::{Ctx, Inline, Tone, ValidationData, t};
 use crate::report::plots::colour;
 use crate::sim::monodromy::{Bracket, StabilityBoundary};
-use crate::sim::{SimRun, Verdict, VerdictReason};
+use crate::sim::{RunVerdict, SimRun, VerdictReason};
 use crate::validation::certificate::Certificate;
 
 /// Compact H0 text: the value as written in the study (shortest round-trip form), or 4
@@ -30,34 +30,34 @@ pub(super) fn cert_run(cert: &Certificate, h0: f64) -> Option<usize> {
 }
 
 /// The verdict as a word (the certificate's serialised form).
-pub(super) fn verdict_word(v: Verdict) -> &'static str {
+pub(super) fn verdict_word(v: RunVerdict) -> &'static str {
     match v {
-        Verdict::Stable => "stable",
-        Verdict::Unstable => "unstable",
-        Verdict::Inconclusive => "inconclusive",
+        RunVerdict::Stable => "stable",
+        RunVerdict::Unstable => "unstable",
+        RunVerdict::Inconclusive => "inconclusive",
     }
 }
 
 /// The tone of a verdict.
-pub(super) fn verdict_tone(v: Verdict) -> Tone {
+pub(super) fn verdict_tone(v: RunVerdict) -> Tone {
     match v {
-        Verdict::Stable => Tone::Good,
-        Verdict::Unstable => Tone::Bad,
-        Verdict::Inconclusive => Tone::Warn,
+        RunVerdict::Stable => Tone::Good,
+        RunVerdict::Unstable => Tone::Bad,
+        RunVerdict::Inconclusive => Tone::Warn,
     }
 }
 
 /// The colour of a verdict in the figures.
-pub(super) fn verdict_rgb(v: Verdict) -> plotters::style::RGBColor {
+pub(super) fn verdict_rgb(v: RunVerdict) -> plotters::style::RGBColor {
     match v {
-        Verdict::Stable => colour::GOOD,
-        Verdict::Unstable => colour::BAD,
-        Verdict::Inconclusive => colour::AMBER,
+        RunVerdict::Stable => colour::GOOD,
+        RunVerdict::Unstable => colour::BAD,
+        RunVerdict::Inconclusive => colour::AMBER,
     }
 }
 
 /// A verdict not quoted from the certificate, as a badge.
-pub(super) fn verdict_badge(v: Verdict) -> Inline {
+pub(super) fn verdict_badge(v: RunVerdict) -> Inline {
     Inline::Badge(verdict_tone(v), verdict_word(v).into())
 }
 
@@ -102,7 +102,7 @@ pub(super) fn h0_index(cert: &Certificate, val: Option<&ValidationData>, h0: f64
 }
 
 /// A simulated verdict: H0, verdict, and its index in the certificate's validation runs.
-pub(super) type SimVerdict = (f64, Verdict, Option<usize>);
+pub(super) type SimVerdict = (f64, RunVerdict, Option<usize>);
 
 /// Simulated verdicts from the certificate's section and the supplied runs, in increasing H0.
 pub(super) fn sim_verdicts(cert: &Certificate, val: Option<&ValidationData>) -> Vec<SimVerdict> {
@@ -126,7 +126,7 @@ pub(super) fn sim_verdicts(cert: &Certificate, val: Option<&ValidationData>) -> 
 }
 
 /// The simulated verdict at `h0`, if it was simulated.
-pub(super) fn sim_verdict_at(cert: &Certificate, val: Option<&ValidationData>, h0: f64) -> Option<Verdict> {
+pub(super) fn sim_verdict_at(cert: &Certificate, val: Option<&ValidationData>, h0: f64) -> Option<RunVerdict> {
     sim_verdicts(cert, val)
         .into_iter()
         .find(|r| same_h0(r.0, h0))
@@ -137,7 +137,7 @@ pub(super) fn sim_verdict_at(cert: &Certificate, val: Option<&ValidationData>, h
 pub(super) fn counterexample_h0(cert: &Certificate, val: Option<&ValidationData>) -> Vec<f64> {
     sim_verdicts(cert, val)
         .into_iter()
-        .filter(|r| r.0 < cert.h0.max_certified && r.1 == Verdict::Unstable)
+        .filter(|r| r.0 < cert.h0.max_certified && r.1 == RunVerdict::Unstable)
         .map(|r| r.0)
         .collect()
 }

@@ -7,7 +7,7 @@ use super::runs::{Boundary, boundary, h0_text, sim_verdicts};
 use super::verdict::has_sim;
 use super::{Ctx, FigureDoc, Inline, ReportError, t};
 use crate::report::plots::{Band, BandRow, StabilityPlot, colour};
-use crate::sim::Verdict;
+use crate::sim::RunVerdict;
 use crate::sim::monodromy::Bracket;
 
 /// Figure 4 with its caption.
@@ -100,9 +100,9 @@ fn stability_plot(cx: &Ctx) -> StabilityPlot {
     if !verdicts.is_empty() || bd.is_some() {
         let points = verdicts.iter().map(|&(h, v, _)| {
             let stable = match v {
-                Verdict::Stable => Some(true),
-                Verdict::Unstable => Some(false),
-                Verdict::Inconclusive => None,
+                RunVerdict::Stable => Some(true),
+                RunVerdict::Unstable => Some(false),
+                RunVerdict::Inconclusive => None,
             };
             (h, stable)
         });

@@ -5,7 +5,7 @@ use super::runs::{
     boundary, counterexample_h0, h0_text, same_h0, sim_cell, sim_verdicts, verdict_badge, verdict_inline,
 };
 use super::{Block, Ctx, Inline, Tone, t};
-use crate::sim::Verdict;
+use crate::sim::RunVerdict;
 
 /// The verdict section.
 pub(super) fn verdict_section(cx: &Ctx) -> Vec<Block> {
@@ -329,16 +329,16 @@ fn validation_not_run(cx: &Ctx) -> Vec<Inline> {
 }
 
 /// What the simulated verdict at the proposed H0 says about its certificate.
-fn agreement(certified: bool, v: Verdict) -> &'static str {
+fn agreement(certified: bool, v: RunVerdict) -> &'static str {
     match (certified, v) {
-        (true, Verdict::Stable) => "the simulation agrees with the certificate",
-        (true, Verdict::Unstable) => {
+        (true, RunVerdict::Stable) => "the simulation agrees with the certificate",
+        (true, RunVerdict::Unstable) => {
             "the simulation CONTRADICTS the certificate (a counterexample: check the model options and the integration step)"
         }
-        (false, Verdict::Stable) => {
+        (false, RunVerdict::Stable) => {
             "stable in simulation although not certified: eq. (19) is sufficient, not necessary"
         }
-        (false, Verdict::Unstable) => "unstable in simulation, as the missing certificate allows",
-        (_, Verdict::Inconclusive) => "the simulation is inconclusive",
+        (false, RunVerdict::Unstable) => "unstable in simulation, as the missing certificate allows",
+        (_, RunVerdict::Inconclusive) => "the simulation is inconclusive",
     }
 }

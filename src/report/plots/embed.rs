@@ -2,7 +2,7 @@
 //! raster embedded in the SVG as a base64 PNG `<image>` at a placeholder rectangle.
 
 use super::{PNG_SCALE, Plot, Rendered, Res, Sc, err};
-use crate::report::fonts::register_fonts;
+use crate::output::fonts::register_fonts;
 use plotters::prelude::*;
 use std::path::Path;
 

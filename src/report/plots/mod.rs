@@ -1,6 +1,6 @@
 //! The report's figures, drawn with plotters: once as SVG (inlined in `index.html` and written
 //! beside `report.md`) and once as PNG at twice the resolution (bitmap backend, glyphs by
-//! `ab_glyph` from the shipped font, see [`super::fonts`]).
+//! `ab_glyph` from the shipped font, see [`crate::output::fonts`]).
 //!
 //! Every figure is a [`Plot`]: its data, and a `draw` generic over the backend with sizes in
 //! logical pixels multiplied by [`Sc::k`] (1 for SVG, 2 for PNG). Legends are drawn in a strip
@@ -28,7 +28,7 @@ pub use sigma::{Level, SigmaPlot, SigmaSamples};
 pub use stability::{Band, BandRow, StabilityPlot};
 pub use workspace::{MapPlot, chain_segments, viridis};
 
-use super::fonts::FAMILY;
+use crate::output::fonts::FAMILY;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontDesc;

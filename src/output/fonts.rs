@@ -1,4 +1,4 @@
-//! The font of the figures: DejaVu Sans, shipped in `assets/fonts/` with its licence
+//! The font of every figure (the report's and the audit's histogram): DejaVu Sans, shipped in `assets/fonts/` with its licence
 //! (`LICENSE.DejaVu`, Bitstream Vera licence; DejaVu changes are public domain).
 //!
 //! plotters is built with its `ab_glyph` feature and without `ttf` (which links fontconfig and

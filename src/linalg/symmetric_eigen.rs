@@ -1,8 +1,10 @@
 //! Eigenvalues of small symmetric matrices: closed forms for 2×2 and 3×3 (the hot path of
-//! planar and translational tasks), nalgebra's symmetric QR for larger fixed sizes.
+//! planar and translational tasks), the cyclic Jacobi method for larger fixed sizes.
 //!
 //! S = J Kp⁻¹ Jᵀ is symmetric positive semidefinite, so its singular values are its
-//! eigenvalues; every function returns (λmin, λmax).
+//! eigenvalues; the extremes are returned as (λmin, λmax). nalgebra's symmetric eigensolver
+//! (tridiagonalisation and implicit QR) serves only as the independent reference of the tests:
+//! the certificate's numbers are fixed to the rounding of these forms.
 
 use nalgebra::{SMatrix, SVector};
 
@@ -53,13 +55,12 @@ pub fn sym_extremes<const M: usize>(s: &SMatrix<f64, M, M>) -> (f64, f64) {
             let s3 = s.fixed_view::<3, 3>(0, 0).into_owned();
             sym3(&s3)
         }
-        _ => general::<M>(s),
+        _ => jacobi_extremes::<M>(s),
     }
 }
 
-/// (λmin, λmax) by cyclic Jacobi rotations (any size; the closed forms are checked against it
-/// and against nalgebra's symmetric QR in the tests).
-pub fn general<const M: usize>(s: &SMatrix<f64, M, M>) -> (f64, f64) {
+/// (λmin, λmax) by cyclic Jacobi rotations (any size).
+fn jacobi_extremes<const M: usize>(s: &SMatrix<f64, M, M>) -> (f64, f64) {
     let e = jacobi_eigenvalues(s);
     (e.min(), e.max())
 }
@@ -107,49 +108,6 @@ pub fn jacobi_eigenvalues<const M: usize>(s: &SMatrix<f64, M, M>) -> SVector<f64
     SVector::<f64, M>::from_fn(|i, _| a[(i, i)])
 }
 
-/// Solves S X = B for symmetric positive definite S by Cholesky; `None` when S is not
-/// numerically positive definite (a singular sensitivity).
-pub fn spd_solve<const M: usize>(s: &SMatrix<f64, M, M>, b: &SMatrix<f64, M, M>) -> Option<SMatrix<f64, M, M>> {
-    let mut l = SMatrix::<f64, M, M>::zeros();
-    let scale = (0..M).map(|i| s[(i, i)].abs()).fold(0.0, f64::max);
-    for j in 0..M {
-        let mut d = s[(j, j)];
-        for k in 0..j {
-            d -= l[(j, k)] * l[(j, k)];
-        }
-        if d <= 1e-14 * scale || d <= 0.0 {
-            return None;
-        }
-        let d = d.sqrt();
-        l[(j, j)] = d;
-        for i in j + 1..M {
-            let mut v = s[(i, j)];
-            for k in 0..j {
-                v -= l[(i, k)] * l[(j, k)];
-            }
-            l[(i, j)] = v / d;
-        }
-    }
-    let mut x = *b;
-    for c in 0..M {
-        for i in 0..M {
-            let mut v = x[(i, c)];
-            for k in 0..i {
-                v -= l[(i, k)] * x[(k, c)];
-            }
-            x[(i, c)] = v / l[(i, i)];
-        }
-        for i in (0..M).rev() {
-            let mut v = x[(i, c)];
-            for k in i + 1..M {
-                v -= l[(k, i)] * x[(k, c)];
-            }
-            x[(i, c)] = v / l[(i, i)];
-        }
-    }
-    Some(x)
-}
-
 /// Determinant of a symmetric positive semidefinite M×M matrix, clamped at 0.
 #[inline]
 pub fn sym_det<const M: usize>(s: &SMatrix<f64, M, M>) -> f64 {
@@ -181,7 +139,7 @@ mod tests {
 
     proptest! {
         #[test]
-        fn sym2_matches_general(v in proptest::collection::vec(-3.0f64..3.0, 4)) {
+        fn sym2_matches_nalgebra(v in proptest::collection::vec(-3.0f64..3.0, 4)) {
             let s = random_spd::<2>(&v);
             let (lo, hi) = sym_extremes(&s);
             let (glo, ghi) = nalgebra_extremes(&s);
@@ -191,7 +149,7 @@ mod tests {
         }
 
         #[test]
-        fn sym3_matches_general(v in proptest::collection::vec(-3.0f64..3.0, 9)) {
+        fn sym3_matches_nalgebra(v in proptest::collection::vec(-3.0f64..3.0, 9)) {
             let s = random_spd::<3>(&v);
             let (lo, hi) = sym_extremes(&s);
             let (glo, ghi) = nalgebra_extremes(&s);
@@ -204,18 +162,10 @@ mod tests {
         #[test]
         fn jacobi_matches_nalgebra_6x6(v in proptest::collection::vec(-3.0f64..3.0, 36)) {
             let s = random_spd::<6>(&v);
-            let (lo, hi) = general(&s);
+            let (lo, hi) = jacobi_extremes(&s);
             let (glo, ghi) = nalgebra_extremes(&s);
             prop_assert!((lo - glo).abs() <= 1e-12 * ghi, "{lo} vs {glo}");
             prop_assert!((hi - ghi).abs() <= 1e-12 * ghi);
-        }
-
-        #[test]
-        fn spd_solve_inverts(v in proptest::collection::vec(-3.0f64..3.0, 9)) {
-            let s = random_spd::<3>(&v) + SMatrix::<f64, 3, 3>::identity() * 0.1;
-            let b = SMatrix::<f64, 3, 3>::from_iterator(v.iter().copied());
-            let x = spd_solve(&s, &b).unwrap();
-            prop_assert!((s * x - b).norm() <= 1e-10 * b.norm().max(1.0) * s.norm());
         }
 
         #[test]
