@@ -15,16 +15,22 @@ fn spd<const M: usize>() -> SMatrix<f64, M, M> {
     b * b.transpose() + SMatrix::<f64, M, M>::identity() * M as f64
 }
 
-fn extremes<const M: usize>(c: &mut Criterion, name: &str) {
+/// Hands every entry of `a` to `set(i, j, a_ij)`: the kernels' own storage is filled inside the
+/// timed loop, as the simulator fills it from M(θ).
+fn copy_into<const M: usize>(a: &SMatrix<f64, M, M>, mut set: impl FnMut(usize, usize, f64)) {
+    for i in 0..M {
+        for j in 0..M {
+            set(i, j, a[(i, j)]);
+        }
+    }
+}
+
+/// `nalgebra`: the library's (λmin, λmax), given at the call site where the size is concrete.
+fn extremes<const M: usize>(c: &mut Criterion, name: &str, nalgebra: impl Fn(&SMatrix<f64, M, M>) -> (f64, f64)) {
     let s = spd::<M>();
     let mut g = c.benchmark_group(format!("sym_extremes_{name}"));
     g.bench_function("gaincert", |b| b.iter(|| sym_extremes(black_box(&s))));
-    g.bench_function("nalgebra_symmetric_eigenvalues", |b| {
-        b.iter(|| {
-            let e = black_box(&s).symmetric_eigenvalues();
-            (e.min(), e.max())
-        })
-    });
+    g.bench_function("nalgebra_symmetric_eigenvalues", |b| b.iter(|| nalgebra(black_box(&s))));
     g.finish();
 }
 
@@ -35,11 +41,7 @@ fn ldl<const N: usize>(c: &mut Criterion, name: &str) {
     g.bench_function("gaincert_ldl", |b| {
         b.iter(|| {
             let mut m = SmallSym::<N>::zeros();
-            for i in 0..N {
-                for j in 0..N {
-                    m.a[i][j] = a[(i, j)];
-                }
-            }
+            copy_into(&a, |i, j, v| m.a[i][j] = v);
             let mut x: [f64; N] = std::array::from_fn(|i| rhs[i]);
             ldl_n(black_box(&mut m)).expect("SPD");
             ldl_solve_n(&m, &mut x);
@@ -49,11 +51,7 @@ fn ldl<const N: usize>(c: &mut Criterion, name: &str) {
     g.bench_function("gaincert_cholesky", |b| {
         b.iter(|| {
             let mut m = SquareBuf::zeros(N);
-            for i in 0..N {
-                for j in 0..N {
-                    m.a[i][j] = a[(i, j)];
-                }
-            }
+            copy_into(&a, |i, j, v| m.a[i][j] = v);
             let mut x: [f64; N] = std::array::from_fn(|i| rhs[i]);
             cholesky_in_place(black_box(&mut m)).expect("SPD");
             cholesky_solve(&m, &mut x);
@@ -67,9 +65,18 @@ fn ldl<const N: usize>(c: &mut Criterion, name: &str) {
 }
 
 fn bench(c: &mut Criterion) {
-    extremes::<2>(c, "2x2");
-    extremes::<3>(c, "3x3");
-    extremes::<6>(c, "6x6");
+    extremes::<2>(c, "2x2", |s| {
+        let e = s.symmetric_eigenvalues();
+        (e.min(), e.max())
+    });
+    extremes::<3>(c, "3x3", |s| {
+        let e = s.symmetric_eigenvalues();
+        (e.min(), e.max())
+    });
+    extremes::<6>(c, "6x6", |s| {
+        let e = s.symmetric_eigenvalues();
+        (e.min(), e.max())
+    });
     ldl::<2>(c, "2x2");
     ldl::<7>(c, "7x7");
 }

@@ -26,7 +26,7 @@
 //! AVX2/FMA when the CPU has both, with the same bits as the baseline copy (see
 //! `super::dispatch`).
 
-use super::lanes::Lane;
+use super::lanes::{Kernel, Lane, with_avx2_fma};
 use crate::linalg::{NotPositiveDefinite, SquareBuf, cholesky_in_place, cholesky_solve};
 use crate::model::{Chain, JointKind, MAX_JOINTS};
 use nalgebra::{Matrix3, Rotation3, Vector3};
@@ -631,7 +631,23 @@ impl RigidBodyModel {
     /// [`Self::update_frames`] with sin θ_i, cos θ_i supplied (`sc[i]`, ignored for prismatic
     /// joints): the integrator reuses them across RK4 stages.
     pub fn update_frames_trig(&self, q: &[f64], sc: &[(f64, f64)], fr: &mut Frames) {
-        dispatch_n!(self.n, N => with_avx2_fma!(self.frames_n::<N, MAX_JOINTS, V4>(q, sc, fr)))
+        struct Op<'a> {
+            model: &'a RigidBodyModel,
+            q: &'a [f64],
+            sc: &'a [(f64, f64)],
+            fr: &'a mut Frames,
+        }
+        impl Kernel for Op<'_> {
+            type Output = ();
+            #[inline(always)]
+            fn run<L: Lane>(self) {
+                // The public frames hold portable lanes: V4 in both copies (the AVX2/FMA copy
+                // still makes every fused multiply-add one instruction).
+                let Self { model, q, sc, fr } = self;
+                dispatch_n!(model.n, N => model.frames_n::<N, MAX_JOINTS, V4>(q, sc, fr))
+            }
+        }
+        with_avx2_fma(Op { model: self, q, sc, fr })
     }
 
     #[inline(always)]
@@ -688,8 +704,23 @@ impl RigidBodyModel {
 
     /// Joint-space inertia M(θ) by the CRBA from frames filled by [`Self::update_frames`].
     pub fn mass_matrix_frames(&self, fr: &Frames, m: &mut SquareBuf) {
-        m.n = self.n;
-        dispatch_n!(self.n, N => with_avx2_fma!(self.crba_n::<N, MAX_JOINTS, V4>(fr, &mut m.a)))
+        struct Op<'a> {
+            model: &'a RigidBodyModel,
+            fr: &'a Frames,
+            m: &'a mut SquareBuf,
+        }
+        impl Kernel for Op<'_> {
+            type Output = ();
+            #[inline(always)]
+            fn run<L: Lane>(self) {
+                // The public frames hold portable lanes: V4 in both copies (the AVX2/FMA copy
+                // still makes every fused multiply-add one instruction).
+                let Self { model, fr, m } = self;
+                m.n = model.n;
+                dispatch_n!(model.n, N => model.crba_n::<N, MAX_JOINTS, V4>(fr, &mut m.a))
+            }
+        }
+        with_avx2_fma(Op { model: self, fr, m })
     }
 
     /// The CRBA into the leading N×N block of `m` (both triangles).
@@ -715,9 +746,41 @@ impl RigidBodyModel {
     /// RNEA from frames: τ = M(θ) θ̈ + C(θ, θ̇) with θ̈ = `qdd` (zero when `None`, giving the bias
     /// C alone). Gravity is included when `with_gravity`. Stores the body velocities in `fr`.
     pub fn rnea_frames(&self, fr: &mut Frames, qd: &[f64], qdd: Option<&[f64]>, with_gravity: bool, tau: &mut [f64]) {
-        dispatch_n!(self.n, N => match qdd {
-            Some(qdd) => with_avx2_fma!(self.rnea_impl::<N, true, MAX_JOINTS, V4>(fr, qd, qdd, with_gravity, tau)),
-            None => with_avx2_fma!(self.rnea_impl::<N, false, MAX_JOINTS, V4>(fr, qd, &[], with_gravity, tau)),
+        struct Op<'a> {
+            model: &'a RigidBodyModel,
+            fr: &'a mut Frames,
+            qd: &'a [f64],
+            qdd: Option<&'a [f64]>,
+            with_gravity: bool,
+            tau: &'a mut [f64],
+        }
+        impl Kernel for Op<'_> {
+            type Output = ();
+            #[inline(always)]
+            fn run<L: Lane>(self) {
+                // The public frames hold portable lanes: V4 in both copies (the AVX2/FMA copy
+                // still makes every fused multiply-add one instruction).
+                let Self {
+                    model,
+                    fr,
+                    qd,
+                    qdd,
+                    with_gravity,
+                    tau,
+                } = self;
+                dispatch_n!(model.n, N => match qdd {
+                    Some(qdd) => model.rnea_impl::<N, true, MAX_JOINTS, V4>(fr, qd, qdd, with_gravity, tau),
+                    None => model.rnea_impl::<N, false, MAX_JOINTS, V4>(fr, qd, &[], with_gravity, tau),
+                })
+            }
+        }
+        with_avx2_fma(Op {
+            model: self,
+            fr,
+            qd,
+            qdd,
+            with_gravity,
+            tau,
         })
     }
 

@@ -12,7 +12,9 @@
 use super::controller::{ControlOut, Controller, CtrlWs, Held, MAX_TASK, task_force};
 use super::dynamics::{Frames, RigidBodyModel, SpatialVec, V4, sin_cos_shifted_n};
 use super::environment::{Environment, WallLanes};
-use super::lanes::Lane;
+#[cfg(test)]
+use super::lanes::baseline;
+use super::lanes::{Kernel, Lane, with_avx2_fma};
 use crate::kinematics::TaskSpace;
 use crate::linalg::{SmallSym, ldl_n, ldl_solve_n};
 use crate::model::MAX_JOINTS;
@@ -402,6 +404,34 @@ pub(crate) struct PeriodLog {
     pub singular_inertia: bool,
 }
 
+/// The arguments of [`ClosedLoop::integrate_period`] for an N-joint chain, as a kernel for
+/// [`with_avx2_fma`].
+struct PeriodOp<'a, 'p, const N: usize> {
+    lp: &'a ClosedLoop<'p>,
+    ws: &'a mut LoopWs,
+    t_k: f64,
+    st: &'a mut LoopState,
+    out: &'a ControlOut,
+    log: &'a mut PeriodLog,
+}
+
+impl<const N: usize> Kernel for PeriodOp<'_, '_, N> {
+    type Output = StageInfo;
+
+    #[inline(always)]
+    fn run<L: Lane>(self) -> StageInfo {
+        let Self {
+            lp,
+            ws,
+            t_k,
+            st,
+            out,
+            log,
+        } = self;
+        lp.integrate_period_n::<N, L>(ws, t_k, st, out, log)
+    }
+}
+
 impl ClosedLoop<'_> {
     /// The sensed task force at a sample: the sensor filter state, or the instantaneous contact
     /// force when the sensor has no filter.
@@ -438,7 +468,14 @@ impl ClosedLoop<'_> {
         out: &ControlOut,
         log: &mut PeriodLog,
     ) -> StageInfo {
-        dispatch_n!(self.plant.n, N => with_avx2_fma!(self.integrate_period_n::<N, V4>(ws, t_k, st, out, log)))
+        dispatch_n!(self.plant.n, N => with_avx2_fma(PeriodOp::<N> {
+            lp: self,
+            ws,
+            t_k,
+            st,
+            out,
+            log,
+        }))
     }
 
     /// [`Self::integrate_period`] compiled for the baseline target whatever the CPU: the
@@ -452,7 +489,14 @@ impl ClosedLoop<'_> {
         out: &ControlOut,
         log: &mut PeriodLog,
     ) -> StageInfo {
-        dispatch_n!(self.plant.n, N => self.integrate_period_n::<N, V4>(ws, t_k, st, out, log))
+        dispatch_n!(self.plant.n, N => baseline(PeriodOp::<N> {
+            lp: self,
+            ws,
+            t_k,
+            st,
+            out,
+            log,
+        }))
     }
 
     #[inline(always)]

@@ -46,6 +46,7 @@ pub use setup::SimSetup;
 pub use step_estimate::{STEP_WARNING_THRESHOLD, StepEstimate, step_estimate};
 pub use verdict::{Metrics, RunVerdict, VerdictOptions, VerdictReason, VerdictReport};
 
+use crate::input::checks::FieldError;
 use thiserror::Error;
 
 /// Problems assembling a simulation.

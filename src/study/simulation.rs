@@ -179,7 +179,7 @@ pub fn environment_from_dto(file: &Path, prefix: &str, dto: &EnvironmentDto) -> 
         contact_radius_m: dto.contact_radius_m,
         surface_velocity_world_m_per_s: Vector3::zeros(),
     };
-    env.validate().map_err(|e| input_err(file, prefix, e))?;
+    env.validate().map_err(|e| e.in_object(file, prefix))?;
     Ok(env)
 }
 
@@ -211,7 +211,7 @@ pub fn options_from_dto(file: &Path, prefix: &str, dto: &SimulationDto) -> Resul
             divergence_penetration_m: v.divergence_penetration_m.unwrap_or(d.divergence_penetration_m),
         },
     };
-    o.validate().map_err(|e| input_err(file, prefix, e))?;
+    o.validate().map_err(|e| e.in_object(file, prefix))?;
     Ok(o)
 }
 

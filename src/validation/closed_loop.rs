@@ -14,7 +14,6 @@ use crate::input::InputError;
 use crate::sim::monodromy::{BoundaryOptions, StabilityBoundary, stability_boundary};
 use crate::sim::{Metrics, RunVerdict, SimRun, SimSetup, force_reduction, simulate};
 use crate::study::Scenario;
-use crate::trajectory::JointTrajectory;
 use rayon::prelude::*;
 use serde::Serialize;
 
