@@ -24,7 +24,7 @@
 //! principal second moments, and the per-size code paths are compiled for each dof
 //! (1..=MAX_JOINTS) so that loops unroll. The public entry points run a copy compiled for
 //! AVX2/FMA when the CPU has both, with the same bits as the baseline copy (see
-//! `super::dispatch`).
+//! `super::lanes`).
 
 use super::lanes::{Kernel, Lane, with_avx2_fma};
 use crate::linalg::{NotPositiveDefinite, SquareBuf, cholesky_in_place, cholesky_solve};

@@ -459,7 +459,7 @@ impl ClosedLoop<'_> {
     /// t_k; afterwards `st` is the state at t_{k+1}. Returns the contact at t_k.
     ///
     /// The step loop runs in a copy compiled for AVX2/FMA when the CPU has both (see
-    /// `super::dispatch`: the same bits as the baseline copy).
+    /// `super::lanes`: the same bits as the baseline copy).
     pub(crate) fn integrate_period(
         &self,
         ws: &mut LoopWs,

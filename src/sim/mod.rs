@@ -11,6 +11,8 @@
 //! - [`verdict`]: the automatic stable/unstable classifier and its metrics;
 //! - [`monodromy`]: the Jacobian of the one-period sampled map at a frozen steady-sliding state,
 //!   its spectral radius, and the stability boundary in H0;
+//! - [`path_map`]: that analysis over every commanded-contact instant × wall stiffness values,
+//!   and the frozen-time predicted boundary in H0 (a prediction, not a certificate);
 //!
 //! Around them: the options and their checks (`options`), the validated parts of a run
 //! ([`SimSetup`], `setup`), the integration-step check ([`step_estimate`]) and the runs
@@ -31,6 +33,7 @@ pub mod environment;
 pub mod integrate;
 pub mod lanes;
 pub mod monodromy;
+pub mod path_map;
 pub mod verdict;
 
 mod options;

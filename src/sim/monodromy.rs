@@ -312,6 +312,12 @@ impl FrozenMap<'_> {
 /// The first commanded-contact interval [first, last] (s, controller samples where the commanded
 /// tip penetrates the wall).
 pub fn commanded_contact_interval_s(setup: &SimSetup) -> Option<[f64; 2]> {
+    commanded_contact_intervals_s(setup).first().copied()
+}
+
+/// Every commanded-contact interval [first, last] (s): the maximal runs of controller samples
+/// at which the commanded tip penetrates the wall, in time order.
+pub fn commanded_contact_intervals_s(setup: &SimSetup) -> Vec<[f64; 2]> {
     let n = setup.chain().dof();
     let cmd = setup.commanded();
     let t0 = cmd.t_start_s();
@@ -319,22 +325,20 @@ pub fn commanded_contact_interval_s(setup: &SimSetup) -> Option<[f64; 2]> {
     let model = setup.model();
     let mut fr = super::dynamics::Frames::new();
     let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
-    let (mut first, mut last) = (None, None);
+    let mut intervals = Vec::new();
+    let mut open: Option<[f64; 2]> = None;
     for k in 0..=setup.periods() {
         let t = t0 + k as f64 * period;
         cmd.eval(t, &mut q[..n], &mut qd[..n], &mut qdd[..n]);
         model.update_frames(&q[..n], &mut fr);
-        let inside = setup.environment().penetration_m(&fr.tip_m()) > 0.0;
-        if inside && first.is_none() {
-            first = Some(t);
-        }
-        if inside {
-            last = Some(t);
-        } else if first.is_some() {
-            break;
+        if setup.environment().penetration_m(&fr.tip_m()) > 0.0 {
+            open = Some([open.map_or(t, |[a, _]| a), t]);
+        } else if let Some(iv) = open.take() {
+            intervals.push(iv);
         }
     }
-    Some([first?, last?])
+    intervals.extend(open);
+    intervals
 }
 
 /// Middle of the first commanded-contact interval, rounded to a controller sample (s).
@@ -347,14 +351,20 @@ pub fn default_freeze_time_s(setup: &SimSetup) -> Option<f64> {
 }
 
 /// The frozen loop's ingredients shared by every H0.
-struct FrozenBase {
+pub(super) struct FrozenBase {
     env: Environment,
     q_frozen: [f64; MAX_JOINTS],
     t_freeze: f64,
     z0: Vec<f64>,
 }
 
-fn frozen_base(setup: &SimSetup, opts: &MonodromyOptions) -> Result<FrozenBase, SimError> {
+/// The frozen fixed point at H0 = 0 on the wall `env` (the setup's wall, or one of another
+/// stiffness).
+pub(super) fn frozen_base(
+    setup: &SimSetup,
+    env: &Environment,
+    opts: &MonodromyOptions,
+) -> Result<FrozenBase, SimError> {
     let n = setup.chain().dof();
     let cmd = setup.commanded();
     let t0 = cmd.t_start_s();
@@ -373,7 +383,7 @@ fn frozen_base(setup: &SimSetup, opts: &MonodromyOptions) -> Result<FrozenBase, 
     let t_star = t0 + k_star as f64 * period;
 
     // Run the H0 = 0 loop to t*.
-    let lp0 = setup.closed_loop(setup.environment(), 0.0);
+    let lp0 = setup.closed_loop(env, 0.0);
     let mut ws = LoopWs::new();
     let mut st = setup.initial_state();
     let out0 = lp0.control(&mut ws, cmd, t0, &mut st.clone());
@@ -385,7 +395,7 @@ fn frozen_base(setup: &SimSetup, opts: &MonodromyOptions) -> Result<FrozenBase, 
     // Freeze the command; the wall surface carries the commanded sliding velocity.
     let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
     cmd.eval(t_star, &mut q[..n], &mut qd[..n], &mut qdd[..n]);
-    let mut env = *setup.environment();
+    let mut env = *env;
     if opts.sliding {
         let model = setup.model();
         let mut fr = super::dynamics::Frames::new();
@@ -442,7 +452,7 @@ fn spectral_radius_of(a: &[f64], d: usize) -> Result<(f64, Vec<[f64; 2]>), SimEr
     Ok((rho, ev))
 }
 
-fn monodromy_from_base(
+pub(super) fn monodromy_from_base(
     setup: &SimSetup,
     base: &FrozenBase,
     h0: f64,
@@ -497,7 +507,7 @@ fn monodromy_from_base(
 /// The monodromy matrix and spectral radius at the frozen sliding state for one H0.
 pub fn monodromy(setup: &SimSetup, h0_m_per_n: f64, opts: &MonodromyOptions) -> Result<Monodromy, SimError> {
     SimError::check_h0(h0_m_per_n)?;
-    let base = frozen_base(setup, opts)?;
+    let base = frozen_base(setup, setup.environment(), opts)?;
     monodromy_from_base(setup, &base, h0_m_per_n, opts)
 }
 
@@ -576,7 +586,7 @@ pub struct StabilityBoundary {
     pub conservatism_spectral: Option<f64>,
 }
 
-fn bisect(
+pub(super) fn bisect(
     upper: f64,
     opts: &BoundaryOptions,
     mut unstable: impl FnMut(f64) -> Result<bool, SimError>,
@@ -656,7 +666,7 @@ pub fn stability_boundary(
             freeze_time_s: t,
             ..opts.monodromy
         };
-        let base = frozen_base(setup, &mo)?;
+        let base = frozen_base(setup, setup.environment(), &mo)?;
         let br = bisect(opts.initial_upper_m_per_n, opts, |h0| {
             Ok(monodromy_from_base(setup, &base, h0, &mo)?.spectral_radius > 1.0)
         })?;
@@ -695,7 +705,7 @@ pub fn stability_boundary(
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::kinematics::TaskSpace;
     use crate::model::Compensator;
@@ -736,7 +746,7 @@ mod tests {
     }
 
     /// Runs `f` on the UMN study's simulation setup (committed spec files, the paper's options).
-    fn with_umn_setup(f: impl FnOnce(&SimSetup)) {
+    pub(in crate::sim) fn with_umn_setup(f: impl FnOnce(&SimSetup)) {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
         let rp = root.join("specs/umn/robot.json");
         let chain = robot_json::load(&rp, &std::fs::read_to_string(&rp).unwrap()).unwrap();
@@ -802,7 +812,7 @@ mod tests {
     fn monodromy_predicts_the_nonlinear_perturbation_over_many_periods() {
         with_umn_setup(|setup| {
             let opts = MonodromyOptions::default();
-            let base = frozen_base(setup, &opts).unwrap();
+            let base = frozen_base(setup, setup.environment(), &opts).unwrap();
             // (H0, initial relative size, first and last period of the growth measurement): long
             // enough for the sub-dominant modes to fade; the perturbation stays far above the map's
             // rounding noise (≈ 1e-12 relative) and small enough to stay linear while it grows.

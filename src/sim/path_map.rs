@@ -1,0 +1,378 @@
+//! The linearised one-period map along the whole commanded contact: the spectral radius of the
+//! sampled loop at a grid of freeze instants covering every commanded-contact interval and at a
+//! grid of wall stiffness values, and the **predicted** boundary in H0 where its maximum reaches 1.
+//!
+//! Each grid cell is the frozen sliding analysis of [`super::monodromy`] (command frozen at the
+//! cell's instant, wall surface sliding at the commanded contact velocity, fixed point by Newton,
+//! A = ∂Φ/∂z by central differences) on a wall of the cell's stiffness. The fixed points at
+//! H0 = 0 are found once per cell and shared by every H0.
+//!
+//! ρ_max(H0) = max over the cells of ρ(A). The predicted boundary is the largest H0 with
+//! ρ_max < 1, bracketed by doubling and bisection. It is a prediction, not a certificate:
+//! frozen-time eigenvalues alone prove nothing for a time-varying loop. A cell whose analysis
+//! fails (no fixed point in contact, Newton not converging) is reported with its reason and
+//! counts as ρ = ∞, so that a failure can only lower the prediction.
+
+use super::monodromy::{
+    BoundaryOptions, Bracket, FrozenBase, MonodromyOptions, bisect, commanded_contact_intervals_s, frozen_base,
+    monodromy_from_base,
+};
+use super::{SimError, SimSetup};
+use crate::input::checks::positive;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Where the one-period map is linearised: freeze instants (s, controller samples) × wall
+/// stiffness values (N/m).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PathGrid {
+    /// Freeze instants t* (s), each a controller sample inside a commanded-contact interval.
+    pub freeze_times_s: Vec<f64>,
+    /// Wall stiffness values k_e (N/m), each > 0.
+    pub stiffnesses_n_per_m: Vec<f64>,
+}
+
+impl PathGrid {
+    /// `points` freeze instants spread over every commanded-contact interval of `setup` (in
+    /// proportion to the intervals' lengths, at least one per interval, both ends of each
+    /// interval included when it gets two or more), on controller samples, with the wall
+    /// stiffness values `stiffnesses_n_per_m`.
+    pub fn along_contact(setup: &SimSetup, points: usize, stiffnesses_n_per_m: &[f64]) -> Result<Self, SimError> {
+        for &k in stiffnesses_n_per_m {
+            positive("stiffness_n_per_m", k).map_err(SimError::in_object("environment"))?;
+        }
+        if stiffnesses_n_per_m.is_empty() {
+            return Err(SimError::Monodromy("no wall stiffness to analyse".into()));
+        }
+        let intervals = commanded_contact_intervals_s(setup);
+        if intervals.is_empty() {
+            return Err(SimError::Monodromy(
+                "the commanded path never penetrates the wall".into(),
+            ));
+        }
+        let period = setup.options().controller_period_s;
+        let t0 = setup.commanded().t_start_s();
+        // Samples per interval: a commanded-contact interval [a, b] holds (b − a)/T + 1 samples.
+        let samples: Vec<usize> = intervals
+            .iter()
+            .map(|[a, b]| ((b - a) / period).round() as usize + 1)
+            .collect();
+        let total: usize = samples.iter().sum();
+        let points = points.max(intervals.len());
+        let mut times = Vec::new();
+        for (&[a, _], &m) in intervals.iter().zip(&samples) {
+            let share = ((points * m) as f64 / total as f64).round() as usize;
+            let k = share.clamp(1, m);
+            let first = ((a - t0) / period).round() as usize;
+            for i in 0..k {
+                let offset = if k == 1 { (m - 1) / 2 } else { (i * (m - 1)) / (k - 1) };
+                times.push(t0 + (first + offset) as f64 * period);
+            }
+        }
+        times.dedup();
+        Ok(Self {
+            freeze_times_s: times,
+            stiffnesses_n_per_m: stiffnesses_n_per_m.to_vec(),
+        })
+    }
+
+    /// Number of cells (freeze instants × stiffness values).
+    pub fn len(&self) -> usize {
+        self.freeze_times_s.len() * self.stiffnesses_n_per_m.len()
+    }
+
+    /// True when the grid has no cell.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// ρ(A) at one grid cell for one H0.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PathCell {
+    /// The freeze instant t* (s).
+    pub freeze_time_s: f64,
+    /// The wall stiffness k_e (N/m).
+    pub stiffness_n_per_m: f64,
+    /// ρ(A); `None` when the cell's analysis failed (see `failure`).
+    pub spectral_radius: Option<f64>,
+    /// Normal contact force at the cell's fixed point (N).
+    pub normal_force_n: Option<f64>,
+    /// Why the cell's analysis failed.
+    pub failure: Option<String>,
+}
+
+/// ρ along the path for one H0.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PathRadii {
+    /// H0 (m/N).
+    pub h0_m_per_n: f64,
+    /// Every cell, freeze instants outermost, in the grid's order.
+    pub cells: Vec<PathCell>,
+    /// max over the cells of ρ; ∞ when a cell failed.
+    pub max_spectral_radius: f64,
+    /// Index in `cells` of the cell that sets the maximum (the first failed cell, if any).
+    pub worst_cell: usize,
+}
+
+/// The frozen-time predicted boundary in H0.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PredictedBoundary {
+    /// The grid it was computed on.
+    pub grid: PathGrid,
+    /// Bracket [ρ_max < 1, ρ_max ≥ 1] of the boundary.
+    pub bracket: Bracket,
+    /// ρ along the path at the bracket's stable end.
+    pub at_stable: Option<PathRadii>,
+    /// ρ along the path at the bracket's unstable end.
+    pub at_unstable: Option<PathRadii>,
+}
+
+/// The H0 = 0 fixed points of every grid cell, ready for any H0.
+pub struct PathAnalysis<'s, 'a> {
+    setup: &'s SimSetup<'a>,
+    grid: PathGrid,
+    opts: MonodromyOptions,
+    /// Per cell, in the grid's order: (t*, k_e, fixed point or why it was not found).
+    bases: Vec<(f64, f64, Result<FrozenBase, String>)>,
+}
+
+impl<'s, 'a> PathAnalysis<'s, 'a> {
+    /// Finds the frozen fixed point at H0 = 0 of every cell of `grid` (in parallel; the result
+    /// does not depend on the thread count). `opts.freeze_time_s` is ignored: the grid gives
+    /// the instants.
+    pub fn new(setup: &'s SimSetup<'a>, grid: PathGrid, opts: &MonodromyOptions) -> Self {
+        let cells: Vec<(f64, f64)> = grid
+            .freeze_times_s
+            .iter()
+            .flat_map(|&t| grid.stiffnesses_n_per_m.iter().map(move |&k| (t, k)))
+            .collect();
+        let bases = cells
+            .par_iter()
+            .map(|&(t, k)| {
+                let mut env = *setup.environment();
+                env.stiffness_n_per_m = k;
+                let mo = MonodromyOptions {
+                    freeze_time_s: Some(t),
+                    ..*opts
+                };
+                (t, k, frozen_base(setup, &env, &mo).map_err(|e| e.to_string()))
+            })
+            .collect();
+        Self {
+            setup,
+            grid,
+            opts: *opts,
+            bases,
+        }
+    }
+
+    /// The grid.
+    pub fn grid(&self) -> &PathGrid {
+        &self.grid
+    }
+
+    /// ρ(A) at every cell for `h0_m_per_n` (cells in parallel).
+    pub fn radii(&self, h0_m_per_n: f64) -> Result<PathRadii, SimError> {
+        SimError::check_h0(h0_m_per_n)?;
+        let cells: Vec<PathCell> = self
+            .bases
+            .par_iter()
+            .map(|(t, k, base)| {
+                let r = base.as_ref().map_err(String::clone).and_then(|b| {
+                    monodromy_from_base(self.setup, b, h0_m_per_n, &self.opts).map_err(|e| e.to_string())
+                });
+                PathCell {
+                    freeze_time_s: *t,
+                    stiffness_n_per_m: *k,
+                    spectral_radius: r.as_ref().ok().map(|m| m.spectral_radius),
+                    normal_force_n: r.as_ref().ok().map(|m| m.normal_force_n),
+                    failure: r.err(),
+                }
+            })
+            .collect();
+        let (mut worst, mut max) = (0, f64::NEG_INFINITY);
+        for (i, c) in cells.iter().enumerate() {
+            let rho = c.spectral_radius.unwrap_or(f64::INFINITY);
+            if rho > max {
+                (worst, max) = (i, rho);
+            }
+        }
+        Ok(PathRadii {
+            h0_m_per_n,
+            cells,
+            max_spectral_radius: max,
+            worst_cell: worst,
+        })
+    }
+
+    /// The predicted boundary: the bracket of the largest H0 with ρ_max < 1, by doubling from
+    /// `opts.initial_upper_m_per_n` and bisecting to `opts.relative_tolerance`
+    /// (`opts.freeze_points` and `opts.monodromy` are not used: the grid and this analysis's
+    /// options are).
+    pub fn predicted_boundary(&self, opts: &BoundaryOptions) -> Result<PredictedBoundary, SimError> {
+        if !(opts.initial_upper_m_per_n.is_finite() && opts.initial_upper_m_per_n > 0.0) {
+            return Err(SimError::InvalidH0(opts.initial_upper_m_per_n));
+        }
+        let bracket = bisect(opts.initial_upper_m_per_n, opts, |h0| {
+            Ok(self.radii(h0)?.max_spectral_radius >= 1.0)
+        })?;
+        let at = |h: Option<f64>| h.map(|h| self.radii(h)).transpose();
+        Ok(PredictedBoundary {
+            grid: self.grid.clone(),
+            at_stable: at(bracket.stable_h0_m_per_n)?,
+            at_unstable: at(bracket.unstable_h0_m_per_n)?,
+            bracket,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::monodromy::{monodromy, tests::with_umn_setup};
+
+    /// The grid's instants are controller samples at which the commanded tip is inside the
+    /// wall, and every commanded-contact interval gets at least one.
+    #[test]
+    fn grid_instants_lie_in_commanded_contact() {
+        with_umn_setup(|setup| {
+            let grid = PathGrid::along_contact(setup, 12, &[80_000.0]).unwrap();
+            let intervals = commanded_contact_intervals_s(setup);
+            assert!(!intervals.is_empty());
+            assert!(grid.freeze_times_s.len() >= 12.min(intervals.len()).max(2), "{grid:?}");
+            let period = setup.options().controller_period_s;
+            for &t in &grid.freeze_times_s {
+                let k = t / period;
+                assert!((k - k.round()).abs() < 1e-9, "{t} is not a sample");
+                assert!(
+                    intervals.iter().any(|[a, b]| t >= a - 1e-12 && t <= b + 1e-12),
+                    "{t} outside contact"
+                );
+            }
+            for [a, b] in &intervals {
+                assert!(grid.freeze_times_s.iter().any(|t| t >= a && t <= b));
+            }
+            // Both ends of the (single) interval are in the grid.
+            let [a, b] = intervals[0];
+            assert!((grid.freeze_times_s[0] - a).abs() < 1e-12);
+            assert!((grid.freeze_times_s.last().unwrap() - b).abs() < 1e-12);
+        });
+    }
+
+    /// One cell at the study's stiffness gives exactly the single-point analysis, and the
+    /// maximum is attained by the cell it names.
+    #[test]
+    fn one_cell_is_the_single_point_analysis_and_the_maximum_is_a_cell() {
+        with_umn_setup(|setup| {
+            let opts = MonodromyOptions::default();
+            let t = crate::sim::monodromy::default_freeze_time_s(setup).unwrap();
+            let k = setup.environment().stiffness_n_per_m;
+            let one = PathAnalysis::new(
+                setup,
+                PathGrid {
+                    freeze_times_s: vec![t],
+                    stiffnesses_n_per_m: vec![k],
+                },
+                &opts,
+            );
+            let single = monodromy(
+                setup,
+                0.0003,
+                &MonodromyOptions {
+                    freeze_time_s: Some(t),
+                    ..opts
+                },
+            )
+            .unwrap();
+            let r = one.radii(0.0003).unwrap();
+            assert_eq!(r.max_spectral_radius.to_bits(), single.spectral_radius.to_bits());
+
+            let grid = PathGrid::along_contact(setup, 6, &[40_000.0, 80_000.0, 160_000.0]).unwrap();
+            let many = PathAnalysis::new(setup, grid, &opts).radii(0.0003).unwrap();
+            let rhos: Vec<f64> = many.cells.iter().map(|c| c.spectral_radius.unwrap()).collect();
+            assert!(rhos.iter().all(|r| *r <= many.max_spectral_radius));
+            assert_eq!(rhos[many.worst_cell], many.max_spectral_radius);
+            assert!(many.max_spectral_radius >= single.spectral_radius);
+        });
+    }
+
+    /// The result does not depend on the number of threads.
+    #[test]
+    fn radii_are_bit_identical_for_any_thread_count() {
+        with_umn_setup(|setup| {
+            let grid = PathGrid::along_contact(setup, 4, &[50_000.0, 120_000.0]).unwrap();
+            let run = |threads| {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                pool.install(|| {
+                    let r = PathAnalysis::new(setup, grid.clone(), &MonodromyOptions::default())
+                        .radii(0.0002)
+                        .unwrap();
+                    r.cells
+                        .iter()
+                        .map(|c| c.spectral_radius.map(f64::to_bits))
+                        .collect::<Vec<_>>()
+                })
+            };
+            assert_eq!(run(1), run(3));
+        });
+    }
+
+    /// The predicted boundary is what it says: ρ_max < 1 at its stable end, ≥ 1 at its unstable
+    /// end, and on a one-point grid it is the spectral bracket `stability_boundary` finds at that
+    /// instant (the same bisection over the same ρ).
+    #[test]
+    fn predicted_boundary_brackets_rho_max_one() {
+        with_umn_setup(|setup| {
+            let mut bopts = BoundaryOptions::with_upper(2e-4);
+            bopts.relative_tolerance = 1e-2;
+            let grid = PathGrid::along_contact(setup, 5, &[60_000.0, 100_000.0]).unwrap();
+            let p = PathAnalysis::new(setup, grid, &bopts.monodromy)
+                .predicted_boundary(&bopts)
+                .unwrap();
+            assert!(p.at_stable.as_ref().unwrap().max_spectral_radius < 1.0);
+            assert!(p.at_unstable.as_ref().unwrap().max_spectral_radius >= 1.0);
+            let (lo, hi) = (
+                p.bracket.stable_h0_m_per_n.unwrap(),
+                p.bracket.unstable_h0_m_per_n.unwrap(),
+            );
+            assert!(hi - lo <= 1e-2 * hi);
+            println!(
+                "UMN predicted boundary over {} cells: H0 in [{lo:.4e}, {hi:.4e}] m/N",
+                p.grid.len()
+            );
+
+            let t = crate::sim::monodromy::default_freeze_time_s(setup).unwrap();
+            let one = PathGrid {
+                freeze_times_s: vec![t],
+                stiffnesses_n_per_m: vec![setup.environment().stiffness_n_per_m],
+            };
+            bopts.monodromy.freeze_time_s = Some(t);
+            let p1 = PathAnalysis::new(setup, one, &bopts.monodromy)
+                .predicted_boundary(&bopts)
+                .unwrap();
+            let sb = crate::sim::monodromy::stability_boundary(setup, 1e-4, &bopts).unwrap();
+            // stability_boundary counts ρ > 1 as unstable, the prediction ρ ≥ 1: equal unless a
+            // probe lands on ρ = 1 exactly.
+            assert_eq!(p1.bracket.stable_h0_m_per_n, sb.spectral.stable_h0_m_per_n);
+            assert_eq!(p1.bracket.unstable_h0_m_per_n, sb.spectral.unstable_h0_m_per_n);
+        });
+    }
+
+    #[test]
+    fn bad_grids_are_refused() {
+        with_umn_setup(|setup| {
+            for k in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+                assert!(PathGrid::along_contact(setup, 4, &[k]).is_err(), "{k}");
+            }
+            assert!(PathGrid::along_contact(setup, 4, &[]).is_err());
+            let a = PathAnalysis::new(
+                setup,
+                PathGrid::along_contact(setup, 2, &[8e4]).unwrap(),
+                &Default::default(),
+            );
+            assert!(a.radii(f64::NAN).is_err());
+            assert!(a.radii(-1e-4).is_err());
+        });
+    }
+}
