@@ -24,7 +24,8 @@
 //! principal second moments, and the per-size code paths are compiled for each dof
 //! (1..=MAX_JOINTS) so that loops unroll. The public entry points run a copy compiled for
 //! AVX2/FMA when the CPU has both, with the same bits as the baseline copy (see
-//! `super::lanes`).
+//! `super::lanes`). They compute on [`V4`] in both copies, because the public [`Frames`] hold
+//! portable lanes; the AVX2/FMA copy still makes every fused multiply-add one instruction.
 
 use super::lanes::{Kernel, Lane, with_avx2_fma};
 use crate::linalg::{NotPositiveDefinite, SquareBuf, cholesky_in_place, cholesky_solve};
@@ -641,8 +642,6 @@ impl RigidBodyModel {
             type Output = ();
             #[inline(always)]
             fn run<L: Lane>(self) {
-                // The public frames hold portable lanes: V4 in both copies (the AVX2/FMA copy
-                // still makes every fused multiply-add one instruction).
                 let Self { model, q, sc, fr } = self;
                 dispatch_n!(model.n, N => model.frames_n::<N, MAX_JOINTS, V4>(q, sc, fr))
             }
@@ -713,8 +712,6 @@ impl RigidBodyModel {
             type Output = ();
             #[inline(always)]
             fn run<L: Lane>(self) {
-                // The public frames hold portable lanes: V4 in both copies (the AVX2/FMA copy
-                // still makes every fused multiply-add one instruction).
                 let Self { model, fr, m } = self;
                 m.n = model.n;
                 dispatch_n!(model.n, N => model.crba_n::<N, MAX_JOINTS, V4>(fr, &mut m.a))
@@ -758,8 +755,6 @@ impl RigidBodyModel {
             type Output = ();
             #[inline(always)]
             fn run<L: Lane>(self) {
-                // The public frames hold portable lanes: V4 in both copies (the AVX2/FMA copy
-                // still makes every fused multiply-add one instruction).
                 let Self {
                     model,
                     fr,

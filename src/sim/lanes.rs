@@ -7,8 +7,8 @@
 //! arithmetic with explicit fused multiply-adds (`f64::mul_add`, correctly rounded): the copy
 //! compiled for the baseline target. On x86-64 CPUs with AVX2 and FMA, [`with_avx2_fma`] runs the
 //! kernel instead on a lane type private to this module whose every operation is one AVX2/FMA
-//! instruction, in a function compiled with those features: LLVM vectorises the portable lanes much less
-//! well, even compiled for the same instructions.
+//! instruction, in a function compiled with those features: LLVM vectorises the portable lanes
+//! much less well, even compiled for the same instructions.
 //! Both types perform the same IEEE operation in every lane (lane-wise add, subtract, multiply,
 //! fused multiply-add, negation, lane moves, and the same order of the horizontal sum), so they
 //! give bit-identical results (tested over a whole UMN run in `monodromy::tests`).

@@ -214,14 +214,23 @@ impl<'s, 'a> PathAnalysis<'s, 'a> {
         if !(opts.initial_upper_m_per_n.is_finite() && opts.initial_upper_m_per_n > 0.0) {
             return Err(SimError::InvalidH0(opts.initial_upper_m_per_n));
         }
+        // The bracket's ends are the bisection's latest stable and unstable probes: keep their
+        // radii rather than evaluate the whole grid again.
+        let (mut last_stable, mut last_unstable) = (None::<PathRadii>, None::<PathRadii>);
         let bracket = bisect(opts.initial_upper_m_per_n, opts, |h0| {
-            Ok(self.radii(h0)?.max_spectral_radius >= 1.0)
+            let r = self.radii(h0)?;
+            let unstable = r.max_spectral_radius >= 1.0;
+            *if unstable { &mut last_unstable } else { &mut last_stable } = Some(r);
+            Ok(unstable)
         })?;
-        let at = |h: Option<f64>| h.map(|h| self.radii(h)).transpose();
+        let at = |h: Option<f64>, last: Option<PathRadii>| match (h, last) {
+            (Some(h), Some(r)) if r.h0_m_per_n == h => Ok(Some(r)),
+            (h, _) => h.map(|h| self.radii(h)).transpose(),
+        };
         Ok(PredictedBoundary {
             grid: self.grid.clone(),
-            at_stable: at(bracket.stable_h0_m_per_n)?,
-            at_unstable: at(bracket.unstable_h0_m_per_n)?,
+            at_stable: at(bracket.stable_h0_m_per_n, last_stable)?,
+            at_unstable: at(bracket.unstable_h0_m_per_n, last_unstable)?,
             bracket,
         })
     }
