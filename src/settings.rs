@@ -58,3 +58,23 @@ pub const VERDICT_DIVERGENCE_PENETRATION_M: f64 = 0.1;
 pub const VERDICT_MIN_IMPACT_TRANSIENT_S: f64 = 0.1;
 /// The default impact transient in compensator time constants τ_h.
 pub const VERDICT_IMPACT_TRANSIENT_TAU_H: f64 = 4.0;
+
+/// Path points of the sampled-data certificate's coarsest grid (over every commanded-contact
+/// interval; the midpoint check uses twice as many).
+pub const SAMPLED_PATH_POINTS: usize = 9;
+/// First upper guess (m/N) of the frozen-time predicted boundary (doubled until ρ_max ≥ 1).
+pub const SAMPLED_INITIAL_UPPER_M_PER_N: f64 = 1e-4;
+/// Stiffness nodes (geometric, both ends) of the sampled-data certificate over a stiffness range.
+pub const SAMPLED_STIFFNESS_NODES: usize = 3;
+/// Bound κ on the condition number of each Lyapunov matrix (I ⪯ P_j ⪯ κ I).
+pub const SAMPLED_MAX_CONDITION: f64 = 1e6;
+/// The dwell product γ^{2 N_min} μ of the sampled-data certificate (< 1: V shrinks over a cell).
+pub const SAMPLED_DWELL_PRODUCT: f64 = 0.99;
+/// Grid refinements after a failed midpoint check.
+pub const SAMPLED_MAX_REFINEMENTS: usize = 1;
+/// Relative tolerance of the bisection for the largest sampled-certified H0.
+pub const SAMPLED_RELATIVE_TOLERANCE: f64 = 0.01;
+/// clarabel's tolerance for the Lyapunov program (its default; the solution is re-verified).
+pub const SAMPLED_SOLVER_TOLERANCE: f64 = 1e-8;
+/// clarabel's iteration limit for the Lyapunov program.
+pub const SAMPLED_SOLVER_MAX_ITER: u32 = 200;

@@ -535,7 +535,7 @@ fn manifest_lines_good_and_bad() {
     assert_eq!(by_id("sweep-file")[1..], by_id("sweep-spec")[1..]);
     // The study's arc, audited from the manifest, gives certify's bound exactly.
     let cert_dir = dir.path().join("cert");
-    let o = run(&["certify", UMN, "--out", s(&cert_dir)]);
+    let o = run(&["certify", UMN, "--criterion", "eq19", "--out", s(&cert_dir)]);
     assert!(o.status.success(), "{}", show(&o));
     let cert: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(cert_dir.join("certificate.json")).unwrap()).unwrap();

@@ -388,7 +388,15 @@ fn a_regression_against_the_baseline_fails_and_prints_the_change_in_every_format
     let cert_path = dir.path().join("certificate.json");
     let out = dir.path().join("out");
     let c = Command::new(env!("CARGO_BIN_EXE_gaincert"))
-        .args(["certify", STUDY, "--json", "--out", out.to_str().unwrap()])
+        .args([
+            "certify",
+            STUDY,
+            "--criterion",
+            "eq19",
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     assert_eq!(code(&c), Some(0), "{}", stderr(&c));
@@ -645,6 +653,8 @@ fn many_trajectories_are_checked_in_parallel_and_reported_in_study_order() {
         let c = Command::new(env!("CARGO_BIN_EXE_gaincert"))
             .args([
                 "certify",
+                "--criterion",
+                "eq19",
                 one.to_str().unwrap(),
                 "--json",
                 "--out",

@@ -71,7 +71,7 @@ fn bad(o: &Output, needles: &[&str]) {
 #[test]
 fn umn_default_certifies_the_papers_stable_gains_only() {
     let c = Case::new();
-    let o = c.certify(&["--json"]);
+    let o = c.certify(&["--json", "--criterion", "eq19"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let cert: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(cert["schema"], "gaincert.certificate.v1");
@@ -107,9 +107,92 @@ fn umn_default_certifies_the_papers_stable_gains_only() {
 #[test]
 fn proposed_h0_not_certified_exits_1() {
     let c = Case::new();
-    let o = c.certify(&["--h0", "0.0005", "0.0"]);
+    let o = c.certify(&["--h0", "0.0005", "0.0", "--criterion", "eq19"]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(String::from_utf8_lossy(&o.stdout).contains("NOT CERTIFIED"));
+}
+
+/// Without `--criterion` the UMN study (which has `environment` and `simulation`) is judged by
+/// the sampled-data certificate: 0.0003 is not certified (exit 1) though eq. (19) certifies it;
+/// the section is consistent with itself (H0 = 0 certified, the largest certified H0 below the
+/// frozen-time prediction, every certified H0 with ρ < 1 along the path), and its numbers do not
+/// depend on the thread count.
+#[test]
+fn umn_default_is_judged_by_the_sampled_certificate() {
+    let c = Case::new();
+    let json = |threads: &str| {
+        let o = bin()
+            .env("RAYON_NUM_THREADS", threads)
+            .args(["certify", c.path("study.json").to_str().unwrap(), "--json", "--out"])
+            .arg(c.path(&format!("out{threads}")))
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+        serde_json::from_slice::<Value>(&o.stdout).unwrap()
+    };
+    let cert = json("2");
+    let v = &cert["verdict"];
+    assert_eq!(v["criterion"], "sampled");
+    assert_eq!(v["eq19_certified"], true);
+    assert_eq!(v["sampled_certified"], false);
+    assert!(
+        v["message"]
+            .as_str()
+            .unwrap()
+            .contains("NOT CERTIFIED for the sampled controller")
+    );
+    let s = &cert["sampled"];
+    let req = s["requested"].as_array().unwrap();
+    let at = |h: f64| req.iter().find(|r| r["h0_m_per_n"].as_f64() == Some(h)).unwrap();
+    assert_eq!(at(0.0)["certified"], true);
+    assert_eq!(at(0.0003)["certified"], false);
+    for r in req {
+        if r["certified"] == true {
+            assert!(r["max_spectral_radius"].as_f64().unwrap() < 1.0);
+        }
+    }
+    let max = s["max_certified"]["certified_h0_m_per_n"].as_f64().unwrap();
+    let predicted = s["predicted_boundary"]["stable_h0_m_per_n"].as_f64().unwrap();
+    assert!(0.0 < max && max <= predicted && predicted < 0.0003, "{max} {predicted}");
+    let a = &s["max_certified"]["at_certified"];
+    assert!(a["achieved_contraction"].as_f64().unwrap() < a["gamma"].as_f64().unwrap());
+    assert!(a["gamma"].as_f64().unwrap() < 1.0);
+    // Thread count: identical apart from wall-clock times.
+    fn strip(v: &mut Value) {
+        match v {
+            Value::Object(m) => {
+                m.retain(|k, _| !k.ends_with("time_s"));
+                m.values_mut().for_each(strip);
+            }
+            Value::Array(a) => a.iter_mut().for_each(strip),
+            _ => {}
+        }
+    }
+    let (mut one, mut two) = (json("1")["sampled"].clone(), s.clone());
+    strip(&mut one);
+    strip(&mut two);
+    assert_eq!(one, two);
+
+    let o = c.certify(&["--criterion", "eq19"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("criterion: eq19"));
+}
+
+#[test]
+fn bad_stiffness_ranges_are_refused() {
+    for range in [
+        json!([0.0, 1e5]),
+        json!([-1.0, 1e5]),
+        json!([9e4, 7e4]),
+        json!([1e5, 2e5]),
+        json!([1e4, "x"]),
+    ] {
+        let c = Case::new();
+        c.edit("study.json", |v| {
+            v["environment"]["stiffness_range_n_per_m"] = range.clone()
+        });
+        bad(&c.certify(&[]), &["study.json", "stiffness_range_n_per_m"]);
+    }
 }
 
 #[test]
@@ -120,6 +203,8 @@ fn output_is_identical_for_one_and_two_threads() {
         .args([
             "certify",
             c.path("study.json").to_str().unwrap(),
+            "--criterion",
+            "eq19",
             "--json",
             "--out",
             c.path("o1").to_str().unwrap(),
@@ -131,6 +216,8 @@ fn output_is_identical_for_one_and_two_threads() {
         .args([
             "certify",
             c.path("study.json").to_str().unwrap(),
+            "--criterion",
+            "eq19",
             "--json",
             "--out",
             c.path("o2").to_str().unwrap(),
@@ -560,6 +647,8 @@ fn closed_stdout_pipe_is_not_a_panic() {
         .args([
             "certify",
             study.to_str().unwrap(),
+            "--criterion",
+            "eq19",
             "--json",
             "--out",
             out.to_str().unwrap(),

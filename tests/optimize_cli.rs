@@ -256,7 +256,17 @@ fn umn_stiffest_gains_for_the_paper_h0_are_recertified_and_round_trip() {
     assert_eq!(loaded.kv_nm_s_per_rad, kv.to_vec());
     let study = study_with_gains(dir.path(), "gains.json");
     let cert_dir = path(dir.path(), "cert");
-    let c = gaincert(&["certify", &study, "--h0", "0.0005", "--out", &cert_dir, "--json"]);
+    let c = gaincert(&[
+        "certify",
+        &study,
+        "--criterion",
+        "eq19",
+        "--h0",
+        "0.0005",
+        "--out",
+        &cert_dir,
+        "--json",
+    ]);
     assert_eq!(c.status.code(), Some(0), "{}{}", stdout(&c), stderr(&c));
     let cert = json(&c);
     assert!(rel(f(&cert["h0"]["max_certified"]), lb) < 1e-12, "the same certificate");

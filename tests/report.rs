@@ -920,6 +920,8 @@ fn cli_report_regenerates_the_umn_reproduction_with_validation() {
     let c = gaincert(&[
         "certify",
         "specs/umn/study.json",
+        "--criterion",
+        "eq19",
         "--validate",
         "--json",
         "--out",
@@ -1114,6 +1116,8 @@ fn certify_report_writes_the_report_of_the_certificate_it_computed() {
         "certify",
         "specs/umn/study.json",
         "--validate",
+        "--criterion",
+        "eq19",
         "--out",
         out.to_str().unwrap(),
         "--report",
@@ -1134,6 +1138,8 @@ fn certify_report_writes_the_report_of_the_certificate_it_computed() {
     let o = gaincert(&[
         "certify",
         "specs/umn/study.json",
+        "--criterion",
+        "eq19",
         "--out",
         out2.to_str().unwrap(),
         "--report",

@@ -7,12 +7,15 @@ use crate::report::summary;
 use crate::study::Study;
 use crate::validation::certificate::certify_scenario;
 use crate::validation::closed_loop::validate;
+use crate::validation::sampled::{Criterion, apply_criterion};
 use std::path::PathBuf;
 
 pub(super) fn run(a: CertifyArgs) -> anyhow::Result<Outcome> {
     let study = Study::load(&a.study)?;
     let scenario = study.scenario().with_h0_list(&a.h0)?;
     let (pc, mut cert) = certify_scenario(&scenario);
+    let criterion = a.criterion.unwrap_or_else(|| Criterion::default_for(&scenario));
+    apply_criterion(&mut cert, &scenario, criterion)?;
     // The runs are kept for --report, whose figures need their time series.
     let mut runs = None;
     if a.validate {

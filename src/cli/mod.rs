@@ -80,6 +80,11 @@ pub struct CertifyArgs {
     /// `simulation` sections.
     #[arg(long, value_name = "DIR")]
     pub report: Option<PathBuf>,
+    /// The condition that decides the verdict: `sampled` (the sampled-data certificate of the
+    /// loop as implemented; default for studies with `environment` and `simulation`), `eq19`
+    /// (the paper's continuous-time condition; default otherwise) or `both`.
+    #[arg(long, value_enum)]
+    pub criterion: Option<crate::validation::sampled::Criterion>,
 }
 
 /// `gaincert simulate STUDY.json --h0 H… [--out DIR] [--json] [--boundary] [--markdown]`.

@@ -1,7 +1,7 @@
 //! Small dense linear algebra on fixed-size matrices, without allocation: the kernels the
 //! simulator and the sensitivity analysis run per sample or per RK4 stage.
 //!
-//! One decomposition per file:
+//! One decomposition per file (and [`conic`], the conic programs handed to clarabel):
 //! - [`cholesky`]: L Lᵀ of the joint-space inertia and the task-space sensitivity
 //!   ([`SquareBuf`], reciprocal pivots for the solves) and of an `SMatrix` ([`spd_solve`]);
 //! - [`ldl`]: the square-root-free L D Lᵀ of M(θ) at every RK4 stage;
@@ -22,6 +22,7 @@
 //! re-check, apart from clarabel and the LAPACK routines it calls.
 
 pub mod cholesky;
+pub mod conic;
 pub mod ldl;
 pub mod square;
 pub mod symmetric_eigen;

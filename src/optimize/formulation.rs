@@ -1,12 +1,7 @@
 //! The conic program, built as a pure function of the sample Jacobian columns and the request
 //! (no solving here: everything is testable by evaluating b − A·x).
 //!
-//! clarabel's form: minimise ½xᵀPx + qᵀx s.t. A·x + s = b, s ∈ K. Every constraint below is
-//! written as an affine map s(x) = Σ coef·x + constant that must lie in a cone, i.e. A = −coef,
-//! b = constant. A symmetric m × m matrix M enters a `PSDTriangleConeT(m)` as its svec: the
-//! upper triangle column by column, (0,0), (0,1), (1,1), (0,2), …, entry (i, j), i ≤ j, at
-//! j(j+1)/2 + i, off-diagonals multiplied by √2 (so that svec(X)·svec(Y) = ⟨X, Y⟩). A 2 × 2
-//! LMI [[a, b], [b, c]] ⪰ 0 may instead be the second-order cone ‖(2b, a − c)‖ ≤ a + c.
+//! The rows and cones are those of [`crate::linalg::conic`] (clarabel's form, svec layout).
 //!
 //! Scaling: variables are compliances in units of w_ref (the geometric mean of the bound
 //! midpoints √(w_lo·w_hi) over the free joints), matrix rows are in units of σ_ref = w_ref ×
@@ -15,11 +10,11 @@
 
 use super::{OptimizeError, Structure};
 use crate::kinematics::{Jacobian, TaskSpace, jacobian};
+use crate::linalg::conic::{ConicBuilder, Row, svec_positions, svec_weight};
 use crate::model::{Chain, MAX_JOINTS};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::SupportedConeT;
 use nalgebra::DMatrix;
-use std::f64::consts::SQRT_2;
 
 /// Task Jacobian columns j_{k,i} (m/rad, task coordinates) at every trajectory sample k.
 #[derive(Debug, Clone, PartialEq)]
@@ -295,89 +290,6 @@ pub struct ConicProblem {
     pub layout: Layout,
 }
 
-/// The (row, column) of each svec position, in order.
-pub fn svec_positions(m: usize) -> Vec<(usize, usize)> {
-    let mut p = Vec::with_capacity(m * (m + 1) / 2);
-    for j in 0..m {
-        for i in 0..=j {
-            p.push((i, j));
-        }
-    }
-    p
-}
-
-/// An affine scalar s(x) = Σ coef·x_v + constant.
-#[derive(Debug, Clone, Default, PartialEq)]
-struct Row {
-    terms: Vec<(usize, f64)>,
-    constant: f64,
-}
-
-impl Row {
-    fn scaled(&self, a: f64) -> Row {
-        Row {
-            terms: self.terms.iter().map(|&(v, c)| (v, a * c)).collect(),
-            constant: a * self.constant,
-        }
-    }
-
-    fn plus(&self, other: &Row) -> Row {
-        let mut terms = self.terms.clone();
-        terms.extend_from_slice(&other.terms); // repeated variables are summed by the triplet build
-        Row {
-            terms,
-            constant: self.constant + other.constant,
-        }
-    }
-}
-
-/// Accumulates cone blocks as triplets.
-#[derive(Default)]
-struct Builder {
-    ii: Vec<usize>,
-    jj: Vec<usize>,
-    vv: Vec<f64>,
-    b: Vec<f64>,
-    cones: Vec<SupportedConeT<f64>>,
-}
-
-impl Builder {
-    fn push(&mut self, r: &Row) {
-        let row = self.b.len();
-        for &(v, c) in &r.terms {
-            if c != 0.0 {
-                self.ii.push(row);
-                self.jj.push(v);
-                self.vv.push(-c); // s = b − A x = constant + Σ coef x
-            }
-        }
-        self.b.push(r.constant);
-    }
-
-    /// M(x) ⪰ 0 for a symmetric `dim` × `dim` M given by its svec rows (√2 included).
-    fn lmi(&mut self, dim: usize, rows: &[Row], soc2: bool) {
-        debug_assert_eq!(rows.len(), dim * (dim + 1) / 2);
-        match dim {
-            1 => {
-                self.push(&rows[0]);
-                self.cones.push(SupportedConeT::NonnegativeConeT(1));
-            }
-            2 if soc2 => {
-                // svec = (a, √2 b, c): (a + c, 2b, a − c) ∈ SOC ⇔ b² ≤ a c, a + c ≥ 0.
-                let (a, rb, c) = (&rows[0], &rows[1], &rows[2]);
-                self.push(&a.plus(c));
-                self.push(&rb.scaled(SQRT_2));
-                self.push(&a.plus(&c.scaled(-1.0)));
-                self.cones.push(SupportedConeT::SecondOrderConeT(3));
-            }
-            _ => {
-                rows.iter().for_each(|r| self.push(r));
-                self.cones.push(SupportedConeT::PSDTriangleConeT(dim));
-            }
-        }
-    }
-}
-
 /// Joints that cannot or need not be variables: a zero task column at every sample (the gain
 /// does not influence S) keeps w⁰ clamped into the bounds; coinciding bounds fix w.
 pub fn fixed_compliances(cols: &SampleColumns, problem: &GainProblem) -> Vec<Option<f64>> {
@@ -437,7 +349,7 @@ pub fn build_with_fixed(cols: &SampleColumns, problem: &GainProblem, fixed: Vec<
         objective_offset: 0.0,
     };
 
-    let mut bld = Builder::default();
+    let mut bld = ConicBuilder::default();
     let (m, soc) = (cols.m, problem.lmi2_as_soc);
     let positions = svec_positions(m);
     let c_hat = problem.sigma_req_m_per_n / sigma_ref;
@@ -457,14 +369,13 @@ pub fn build_with_fixed(cols: &SampleColumns, problem: &GainProblem, fixed: Vec<
     layout.objective_offset = objective_offset;
 
     let n_vars = layout.n_vars();
-    let n_rows = bld.b.len();
-    let a = CscMatrix::new_from_triplets(n_rows, n_vars, bld.ii, bld.jj, bld.vv);
+    let (a, b, cones) = bld.finish(n_vars);
     ConicProblem {
         p: CscMatrix::zeros((n_vars, n_vars)),
         q,
         a,
-        b: bld.b,
-        cones: bld.cones,
+        b,
+        cones,
         layout,
     }
 }
@@ -517,11 +428,6 @@ fn scales(cols: &SampleColumns, problem: &GainProblem, free: &[usize]) -> (f64, 
     (w_ref, sigma_ref)
 }
 
-/// The svec weight of position (r, s): 1 on the diagonal, √2 off it.
-fn beta(r: usize, s: usize) -> f64 {
-    if r == s { 1.0 } else { SQRT_2 }
-}
-
 /// svec(S_k)/σ_ref (eq. 14) as affine rows in x: the variables' entries give the terms, the
 /// fixed joints the constant part.
 fn sensitivity_rows(cols: &SampleColumns, k: usize, layout: &Layout, positions: &[(usize, usize)]) -> Vec<Row> {
@@ -529,7 +435,7 @@ fn sensitivity_rows(cols: &SampleColumns, k: usize, layout: &Layout, positions: 
     positions
         .iter()
         .map(|&(r, s)| {
-            let bt = beta(r, s);
+            let bt = svec_weight(r, s);
             let mut row = Row::default();
             for (v, &(i, j)) in layout.entries.iter().enumerate() {
                 let (a, b) = (cols.column(k, i), cols.column(k, j));
@@ -582,7 +488,7 @@ fn upper_bound_rows(s: &[Row], positions: &[(usize, usize)], t_var: usize) -> Ve
 /// Target-objective cone of one sample: (τ_k, svec(S_k − C*)/σ_ref) ∈ SOC, i.e.
 /// ‖S_k − C*‖_F ≤ σ_ref·τ_k, with τ_k the variable `tau_var`.
 fn push_target_cone(
-    bld: &mut Builder,
+    bld: &mut ConicBuilder,
     s: &[Row],
     positions: &[(usize, usize)],
     cstar: &DMatrix<f64>,
@@ -595,15 +501,15 @@ fn push_target_cone(
     });
     for (row, &(r, q)) in s.iter().zip(positions) {
         let mut row = row.clone();
-        row.constant -= beta(r, q) * cstar[(r, q)] / sigma_ref;
+        row.constant -= svec_weight(r, q) * cstar[(r, q)] / sigma_ref;
         bld.push(&row);
     }
-    bld.cones.push(SupportedConeT::SecondOrderConeT(1 + positions.len()));
+    bld.cone(SupportedConeT::SecondOrderConeT(1 + positions.len()));
 }
 
 /// Gain bounds w_lo ≤ W ≤ w_hi on the variables: per entry for a diagonal W, as two LMIs on
 /// the free block for a full one.
-fn push_gain_bounds(bld: &mut Builder, problem: &GainProblem, layout: &Layout, free: &[usize]) {
+fn push_gain_bounds(bld: &mut ConicBuilder, problem: &GainProblem, layout: &Layout, free: &[usize]) {
     let w_ref = layout.w_ref;
     match problem.structure {
         Structure::Diagonal => {
@@ -620,7 +526,7 @@ fn push_gain_bounds(bld: &mut Builder, problem: &GainProblem, layout: &Layout, f
                 count += 2;
             }
             if count > 0 {
-                bld.cones.push(SupportedConeT::NonnegativeConeT(count));
+                bld.cone(SupportedConeT::NonnegativeConeT(count));
             }
         }
         Structure::Full if !free.is_empty() => {
@@ -636,7 +542,7 @@ fn push_gain_bounds(bld: &mut Builder, problem: &GainProblem, layout: &Layout, f
                         let v = var_of(i, j).expect("free pair is a variable");
                         let bound = if sign > 0.0 { -problem.w_lo[i] } else { problem.w_hi[i] };
                         Row {
-                            terms: vec![(v, sign * beta(p, q))],
+                            terms: vec![(v, sign * svec_weight(p, q))],
                             constant: if p == q { bound / w_ref } else { 0.0 },
                         }
                     })

@@ -515,7 +515,7 @@ fn optimize_impl(cols: &SampleColumns, request: &Request, names: Option<&[String
         s => {
             return Err(OptimizeError::Solver {
                 status: s,
-                message: format!("after {} iterations ({})", prog.iterations, s.describe()),
+                message: format!("after {} iterations ({})", prog.iterations, solve::describe(s)),
             });
         }
     }
@@ -786,7 +786,7 @@ fn max_certifiable_impl(
     if !matches!(raw.status, SolveStatus::Solved | SolveStatus::AlmostSolved) {
         return Err(OptimizeError::Solver {
             status: raw.status,
-            message: format!("largest certifiable H0 ({})", raw.status.describe()),
+            message: format!("largest certifiable H0 ({})", solve::describe(raw.status)),
         });
     }
     let sigma = prog.layout.objective(raw.obj_primal);

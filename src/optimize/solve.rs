@@ -1,8 +1,9 @@
-//! Runs clarabel on a [`ConicProblem`] and maps its status to a typed outcome.
+//! Runs clarabel on a [`ConicProblem`] (through [`crate::linalg::conic`]) with the optimiser's
+//! settings and retry.
 
 use super::OptimizeError;
 use super::formulation::ConicProblem;
-use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus};
+use crate::linalg::conic::{self, ClarabelSettings, ConicProgram};
 
 /// Solver settings.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -40,105 +41,25 @@ impl Default for SolverOptions {
     }
 }
 
-/// Every status clarabel reports, as a typed outcome.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum SolveStatus {
-    /// Not run.
-    Unsolved,
-    /// Optimal to the requested accuracy.
-    Solved,
-    /// Optimal to reduced accuracy.
-    AlmostSolved,
-    /// Certificate of primal infeasibility: no admissible gains certify the request.
-    PrimalInfeasible,
-    /// Primal infeasibility to reduced accuracy.
-    AlmostPrimalInfeasible,
-    /// Certificate of dual infeasibility: the objective is unbounded below.
-    DualInfeasible,
-    /// Dual infeasibility to reduced accuracy.
-    AlmostDualInfeasible,
-    /// Iteration limit reached.
-    MaxIterations,
-    /// Time limit reached.
-    MaxTime,
-    /// Numerical error.
-    NumericalError,
-    /// No progress.
-    InsufficientProgress,
-    /// Stopped by a callback.
-    CallbackTerminated,
-}
+pub use crate::linalg::conic::{RawSolve, SolveStatus};
 
-impl SolveStatus {
-    /// Maps clarabel's status (exhaustively: a new clarabel status fails to compile here).
-    pub fn from_clarabel(s: SolverStatus) -> Self {
-        match s {
-            SolverStatus::Unsolved => Self::Unsolved,
-            SolverStatus::Solved => Self::Solved,
-            SolverStatus::PrimalInfeasible => Self::PrimalInfeasible,
-            SolverStatus::DualInfeasible => Self::DualInfeasible,
-            SolverStatus::AlmostSolved => Self::AlmostSolved,
-            SolverStatus::AlmostPrimalInfeasible => Self::AlmostPrimalInfeasible,
-            SolverStatus::AlmostDualInfeasible => Self::AlmostDualInfeasible,
-            SolverStatus::MaxIterations => Self::MaxIterations,
-            SolverStatus::MaxTime => Self::MaxTime,
-            SolverStatus::NumericalError => Self::NumericalError,
-            SolverStatus::InsufficientProgress => Self::InsufficientProgress,
-            SolverStatus::CallbackTerminated => Self::CallbackTerminated,
+/// One line for messages, in the optimiser's terms.
+pub fn describe(status: SolveStatus) -> &'static str {
+    use SolveStatus as S;
+    match status {
+        S::Unsolved => "the solver did not run",
+        S::Solved => "solved",
+        S::AlmostSolved => "solved to reduced accuracy",
+        S::PrimalInfeasible => "no admissible gains satisfy the constraints",
+        S::AlmostPrimalInfeasible => "no admissible gains satisfy the constraints (reduced accuracy)",
+        S::DualInfeasible | S::AlmostDualInfeasible => {
+            "the objective is unbounded (cannot happen with finite gain bounds: a formulation bug)"
         }
-    }
-
-    /// One line for messages.
-    pub fn describe(&self) -> &'static str {
-        match self {
-            Self::Unsolved => "the solver did not run",
-            Self::Solved => "solved",
-            Self::AlmostSolved => "solved to reduced accuracy",
-            Self::PrimalInfeasible => "no admissible gains satisfy the constraints",
-            Self::AlmostPrimalInfeasible => "no admissible gains satisfy the constraints (reduced accuracy)",
-            Self::DualInfeasible | Self::AlmostDualInfeasible => {
-                "the objective is unbounded (cannot happen with finite gain bounds: a formulation bug)"
-            }
-            Self::MaxIterations => "iteration limit reached; raise max_iter",
-            Self::MaxTime => "time limit reached",
-            Self::NumericalError => "numerical error in the interior-point solver",
-            Self::InsufficientProgress => "the interior-point solver stopped making progress",
-            Self::CallbackTerminated => "stopped by a callback",
-        }
-    }
-}
-
-/// What the solver returned.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RawSolve {
-    /// Primal variables.
-    pub x: Vec<f64>,
-    /// Status.
-    pub status: SolveStatus,
-    /// Primal objective (solver units).
-    pub obj_primal: f64,
-    /// Dual objective (solver units).
-    pub obj_dual: f64,
-    /// Iterations.
-    pub iterations: u32,
-    /// Solve time (s).
-    pub solve_time_s: f64,
-    /// Primal residual.
-    pub r_prim: f64,
-    /// Dual residual.
-    pub r_dual: f64,
-}
-
-impl RawSolve {
-    /// |primal − dual| / max(|primal|, |dual|).
-    pub fn relative_gap(&self) -> f64 {
-        let d = self.obj_primal.abs().max(self.obj_dual.abs());
-        if d > 0.0 {
-            (self.obj_primal - self.obj_dual).abs() / d
-        } else {
-            0.0
-        }
+        S::MaxIterations => "iteration limit reached; raise max_iter",
+        S::MaxTime => "time limit reached",
+        S::NumericalError => "numerical error in the interior-point solver",
+        S::InsufficientProgress => "the interior-point solver stopped making progress",
+        S::CallbackTerminated => "stopped by a callback",
     }
 }
 
@@ -176,32 +97,22 @@ fn run_once(prob: &ConicProblem, opts: &SolverOptions, max_step_fraction: f64) -
             message: "nothing to optimise: every joint is fixed (zero task column or Kp_min = Kp_max)".into(),
         });
     }
-    let settings = DefaultSettings::<f64> {
-        verbose: opts.verbose,
+    let settings = ClarabelSettings {
         max_iter: opts.max_iter,
-        time_limit: opts.time_limit_s,
-        tol_gap_abs: opts.tolerance,
-        tol_gap_rel: opts.tolerance,
-        tol_feas: opts.tolerance,
+        time_limit_s: opts.time_limit_s,
+        tolerance: opts.tolerance,
         max_step_fraction,
-        ..DefaultSettings::default()
+        verbose: opts.verbose,
     };
-    let mut solver = DefaultSolver::new(&prob.p, &prob.q, &prob.a, &prob.b, &prob.cones, settings).map_err(|e| {
-        OptimizeError::Solver {
-            status: SolveStatus::Unsolved,
-            message: format!("clarabel rejected the problem: {e}"),
-        }
-    })?;
-    solver.solve();
-    let s = &solver.solution;
-    Ok(RawSolve {
-        x: s.x.clone(),
-        status: SolveStatus::from_clarabel(s.status),
-        obj_primal: s.obj_val,
-        obj_dual: s.obj_val_dual,
-        iterations: s.iterations,
-        solve_time_s: s.solve_time,
-        r_prim: s.r_prim,
-        r_dual: s.r_dual,
+    let prog = ConicProgram {
+        p: &prob.p,
+        q: &prob.q,
+        a: &prob.a,
+        b: &prob.b,
+        cones: &prob.cones,
+    };
+    conic::solve(&prog, &settings).map_err(|message| OptimizeError::Solver {
+        status: SolveStatus::Unsolved,
+        message,
     })
 }

@@ -3,8 +3,9 @@
 //! which pins the svec convention (order and √2), the SOC form of 2 × 2 LMIs, the scaling and
 //! the objective maps.
 
-use super::formulation::{ConicProblem, GainProblem, Goal, SampleColumns, build, svec_positions};
+use super::formulation::{ConicProblem, GainProblem, Goal, SampleColumns, build};
 use super::{Structure, rescale_kv};
+use crate::linalg::conic::svec_positions;
 use clarabel::solver::SupportedConeT;
 use nalgebra::DMatrix;
 use proptest::prelude::*;

@@ -25,6 +25,10 @@ pub fn certificate_text(c: &Certificate) -> String {
     );
     let _ = writeln!(s);
     let _ = writeln!(s, "{}", c.verdict.message);
+    let _ = writeln!(s, "criterion: {}", c.verdict.criterion.name());
+    if let Some(sd) = &c.sampled {
+        sampled_text(&mut s, sd);
+    }
     let _ = writeln!(s);
     let _ = writeln!(s, "S = J Kp⁻¹ Jᵀ along the trajectory (eq. 14), m/N:");
     let _ = writeln!(
@@ -289,4 +293,57 @@ pub fn sweep_table(sweep: &H0Sweep, reference: Option<&Reference>, markdown: boo
         let _ = writeln!(s, "Reference: {}", x.source);
     }
     s
+}
+
+/// The sampled-data certificate's lines.
+fn sampled_text(s: &mut String, sd: &crate::validation::sampled::SampledSection) {
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "sampled loop (one-period maps along the commanded contact, {} path points × {} stiffness nodes):",
+        sd.grid.as_ref().map_or(0, |g| g.freeze_times_s.len()),
+        sd.grid.as_ref().map_or(0, |g| g.stiffnesses_n_per_m.len())
+    );
+    for v in &sd.requested {
+        let _ = writeln!(
+            s,
+            "  H0 = {:<10} max ρ {:.4}   {}",
+            v.h0_m_per_n,
+            v.max_spectral_radius,
+            if v.certified {
+                format!("certified (γ = {:.4})", v.gamma.unwrap_or(f64::NAN))
+            } else {
+                format!(
+                    "not certified: {}",
+                    v.reason.as_ref().map_or(String::new(), |r| r.describe())
+                )
+            }
+        );
+    }
+    if let Some(m) = &sd.max_certified {
+        match (m.certified_h0_m_per_n, &m.at_certified) {
+            (Some(h), Some(a)) => {
+                let _ = writeln!(
+                    s,
+                    "  largest sampled-certified H0 {h:.4e} m/N (γ = {:.4}, {} refinements, {} midpoint checks, region V ≤ {:.3e})",
+                    a.gamma, a.refinements, a.midpoint_checks, a.region_level
+                );
+            }
+            _ => {
+                let _ = writeln!(s, "  no H0 is certified for the sampled loop");
+            }
+        }
+    }
+    if let Some(b) = sd.predicted_boundary {
+        let _ = writeln!(
+            s,
+            "  frozen-time predicted boundary (prediction, not a certificate): H0 in [{}, {}] m/N",
+            b.stable_h0_m_per_n.map_or("-".into(), |h| format!("{h:.4e}")),
+            b.unstable_h0_m_per_n.map_or("-".into(), |h| format!("{h:.4e}"))
+        );
+    }
+    if let Some(n) = &sd.note {
+        let _ = writeln!(s, "  {n}");
+    }
+    let _ = writeln!(s, "  ({:.2} s)", sd.time_s);
 }

@@ -32,6 +32,7 @@ pub mod dynamics;
 pub mod environment;
 pub mod integrate;
 pub mod lanes;
+pub mod lyapunov;
 pub mod monodromy;
 pub mod path_map;
 pub mod verdict;

@@ -353,8 +353,10 @@ pub fn default_freeze_time_s(setup: &SimSetup) -> Option<f64> {
 /// The frozen loop's ingredients shared by every H0.
 pub(super) struct FrozenBase {
     env: Environment,
-    q_frozen: [f64; MAX_JOINTS],
-    t_freeze: f64,
+    /// The frozen command θ_d(t*).
+    pub q_frozen: [f64; MAX_JOINTS],
+    /// The freeze instant t* (s, a controller sample).
+    pub t_freeze: f64,
     z0: Vec<f64>,
 }
 
@@ -442,7 +444,7 @@ fn frozen_map<'s>(setup: &'s SimSetup, base: &FrozenBase, h0: f64) -> FrozenMap<
     }
 }
 
-fn spectral_radius_of(a: &[f64], d: usize) -> Result<(f64, Vec<[f64; 2]>), SimError> {
+pub(super) fn spectral_radius_of(a: &[f64], d: usize) -> Result<(f64, Vec<[f64; 2]>), SimError> {
     let m = Mat::<f64>::from_fn(d, d, |i, j| a[i * d + j]);
     let ev = m
         .eigenvalues()
@@ -452,14 +454,29 @@ fn spectral_radius_of(a: &[f64], d: usize) -> Result<(f64, Vec<[f64; 2]>), SimEr
     Ok((rho, ev))
 }
 
-pub(super) fn monodromy_from_base(
+/// The frozen loop linearised at its fixed point for one H0 (no finite-difference check).
+pub(super) struct Linearised {
+    /// The fixed point z*.
+    pub z: Vec<f64>,
+    /// max_i |Φ(z*)_i − z*_i| / (1 + |z*_i|).
+    pub residual: f64,
+    /// A = ∂Φ/∂z at z* (row-major, dim × dim).
+    pub a: Vec<f64>,
+    /// Normal contact force at z* (N).
+    pub normal_force_n: f64,
+    /// ∂f_n/∂z at z* (N per state unit), central differences.
+    pub normal_force_gradient: Vec<f64>,
+}
+
+/// The fixed point for `h0` (Newton from the H0 = 0 one, the compensator started at its
+/// equilibrium) and A = ∂Φ/∂z there with step `fd_step`.
+pub(super) fn linearise(
     setup: &SimSetup,
     base: &FrozenBase,
     h0: f64,
     opts: &MonodromyOptions,
-) -> Result<Monodromy, SimError> {
+) -> Result<Linearised, SimError> {
     let map = frozen_map(setup, base, h0);
-    let d = map.layout.dim();
     let mut z = base.z0.clone();
     // Start the compensator at its equilibrium for the H0 = 0 force: x_j = H0 (d_j·F).
     {
@@ -475,28 +492,61 @@ pub(super) fn monodromy_from_base(
     }
     let residual = map.newton(&mut z, opts)?;
     let a = map.jacobian(&z, opts.fd_step);
-    let a2 = map.jacobian(&z, opts.fd_check_step);
-    let (rho, ev) = spectral_radius_of(&a, d)?;
-    let (rho2, _) = spectral_radius_of(&a2, d)?;
-    let num: f64 = a.iter().zip(&a2).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt();
-    let den: f64 = a.iter().map(|x| x * x).sum::<f64>().sqrt();
     let mut ws = LoopWs::new();
-    let st = map.layout.unpack(&z);
-    let fn_ = map.lp.plant.contact_at(&mut ws.plant, &st.x).normal_n;
+    let mut normal = |z: &[f64]| map.lp.plant.contact_at(&mut ws.plant, &map.layout.unpack(z).x).normal_n;
+    let fn_ = normal(&z);
     if fn_ <= 0.0 {
         return Err(SimError::Monodromy(format!(
             "no contact at the frozen fixed point (t* = {} s)",
             base.t_freeze
         )));
     }
+    let normal_force_gradient = (0..z.len())
+        .map(|i| {
+            let eps = opts.fd_step * (1.0 + z[i].abs());
+            let (mut zp, mut zm) = (z.clone(), z.clone());
+            zp[i] += eps;
+            zm[i] -= eps;
+            (normal(&zp) - normal(&zm)) / (2.0 * eps)
+        })
+        .collect();
+    Ok(Linearised {
+        z,
+        residual,
+        a,
+        normal_force_n: fn_,
+        normal_force_gradient,
+    })
+}
+
+pub(super) fn monodromy_from_base(
+    setup: &SimSetup,
+    base: &FrozenBase,
+    h0: f64,
+    opts: &MonodromyOptions,
+) -> Result<Monodromy, SimError> {
+    let lin = linearise(setup, base, h0, opts)?;
+    let map = frozen_map(setup, base, h0);
+    let d = map.layout.dim();
+    let a2 = map.jacobian(&lin.z, opts.fd_check_step);
+    let (rho, ev) = spectral_radius_of(&lin.a, d)?;
+    let (rho2, _) = spectral_radius_of(&a2, d)?;
+    let num: f64 = lin
+        .a
+        .iter()
+        .zip(&a2)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt();
+    let den: f64 = lin.a.iter().map(|x| x * x).sum::<f64>().sqrt();
     Ok(Monodromy {
         h0_m_per_n: h0,
         freeze_time_s: base.t_freeze,
         state_labels: map.layout.labels(),
-        fixed_point: z,
-        fixed_point_residual: residual,
-        normal_force_n: fn_,
-        matrix: a,
+        fixed_point: lin.z,
+        fixed_point_residual: lin.residual,
+        normal_force_n: lin.normal_force_n,
+        matrix: lin.a,
         eigenvalues: ev,
         spectral_radius: rho,
         spectral_radius_check: rho2,

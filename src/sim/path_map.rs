@@ -14,8 +14,8 @@
 //! counts as ρ = ∞, so that a failure can only lower the prediction.
 
 use super::monodromy::{
-    BoundaryOptions, Bracket, FrozenBase, MonodromyOptions, bisect, commanded_contact_intervals_s, frozen_base,
-    monodromy_from_base,
+    BoundaryOptions, Bracket, FrozenBase, Linearised, MonodromyOptions, bisect, commanded_contact_intervals_s,
+    frozen_base, linearise, spectral_radius_of,
 };
 use super::{SimError, SimSetup};
 use crate::input::checks::positive;
@@ -102,6 +102,15 @@ pub struct PathCell {
     pub failure: Option<String>,
 }
 
+/// One cell's linearised map for one H0.
+pub(super) struct CellMap {
+    pub freeze_time_s: f64,
+    pub stiffness_n_per_m: f64,
+    /// θ_d(t*), when the cell's fixed point was found.
+    pub q_frozen: Option<[f64; crate::model::MAX_JOINTS]>,
+    pub map: Result<Linearised, String>,
+}
+
 /// ρ along the path for one H0.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PathRadii {
@@ -172,21 +181,41 @@ impl<'s, 'a> PathAnalysis<'s, 'a> {
         &self.grid
     }
 
+    /// The linearised map at every cell for `h0_m_per_n`, in the grid's order (cells in
+    /// parallel), each with its freeze instant, stiffness and frozen command, or why it failed.
+    pub(super) fn linearised(&self, h0_m_per_n: f64) -> Vec<CellMap> {
+        self.bases
+            .par_iter()
+            .map(|(t, k, base)| CellMap {
+                freeze_time_s: *t,
+                stiffness_n_per_m: *k,
+                q_frozen: base.as_ref().ok().map(|b| b.q_frozen),
+                map: base
+                    .as_ref()
+                    .map_err(String::clone)
+                    .and_then(|b| linearise(self.setup, b, h0_m_per_n, &self.opts).map_err(|e| e.to_string())),
+            })
+            .collect()
+    }
+
     /// ρ(A) at every cell for `h0_m_per_n` (cells in parallel).
     pub fn radii(&self, h0_m_per_n: f64) -> Result<PathRadii, SimError> {
         SimError::check_h0(h0_m_per_n)?;
         let cells: Vec<PathCell> = self
-            .bases
-            .par_iter()
-            .map(|(t, k, base)| {
-                let r = base.as_ref().map_err(String::clone).and_then(|b| {
-                    monodromy_from_base(self.setup, b, h0_m_per_n, &self.opts).map_err(|e| e.to_string())
+            .linearised(h0_m_per_n)
+            .into_par_iter()
+            .map(|c| {
+                let r = c.map.and_then(|m| {
+                    let d = m.z.len();
+                    spectral_radius_of(&m.a, d)
+                        .map(|(rho, _)| (rho, m.normal_force_n))
+                        .map_err(|e| e.to_string())
                 });
                 PathCell {
-                    freeze_time_s: *t,
-                    stiffness_n_per_m: *k,
-                    spectral_radius: r.as_ref().ok().map(|m| m.spectral_radius),
-                    normal_force_n: r.as_ref().ok().map(|m| m.normal_force_n),
+                    freeze_time_s: c.freeze_time_s,
+                    stiffness_n_per_m: c.stiffness_n_per_m,
+                    spectral_radius: r.as_ref().ok().map(|m| m.0),
+                    normal_force_n: r.as_ref().ok().map(|m| m.1),
                     failure: r.err(),
                 }
             })

@@ -113,6 +113,9 @@ pub struct Study {
     pub singular_distance_rad: f64,
     /// Validated contact environment, if the study has one.
     pub environment: Option<Environment>,
+    /// The wall stiffness range [lo, hi] (N/m) the sampled-data certificate covers; `None`: the
+    /// environment's single k_e.
+    pub stiffness_range_n_per_m: Option<[f64; 2]>,
     /// Validated simulation options, if the study has them.
     pub simulation: Option<SimOptions>,
     /// Reference outcomes, if the study has them.
@@ -151,6 +154,10 @@ impl Study {
             .as_ref()
             .map(|e| simulation::environment_from_dto(path, "environment", e))
             .transpose()?;
+        let stiffness_range_n_per_m = match &dto.environment {
+            Some(e) => simulation::stiffness_range_from_dto(path, "environment", e)?,
+            None => None,
+        };
         let simulation = dto
             .simulation
             .as_ref()
@@ -175,6 +182,7 @@ impl Study {
             settings,
             singular_distance_rad,
             environment,
+            stiffness_range_n_per_m,
             simulation,
             reference,
             inputs: log,

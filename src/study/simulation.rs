@@ -49,6 +49,10 @@ pub struct EnvironmentDto {
     pub wall: WallDto,
     /// Contact stiffness k_e (N/m), > 0.
     pub stiffness_n_per_m: f64,
+    /// Uncertain wall: [lo, hi] (N/m), 0 < lo ≤ hi, containing `stiffness_n_per_m`; the
+    /// sampled-data certificate must hold for every k_e in it. Absent: the single k_e.
+    #[serde(default)]
+    pub stiffness_range_n_per_m: Option<[f64; 2]>,
     /// Contact damping (N·s/m), ≥ 0; default 0 (the paper's pure-spring wall).
     #[serde(default)]
     pub damping_n_s_per_m: f64,
@@ -181,6 +185,35 @@ pub fn environment_from_dto(file: &Path, prefix: &str, dto: &EnvironmentDto) -> 
     };
     env.validate().map_err(|e| e.in_object(file, prefix))?;
     Ok(env)
+}
+
+/// Validates `environment.stiffness_range_n_per_m` (when given) against the nominal k_e:
+/// finite, 0 < lo ≤ k_e ≤ hi.
+pub fn stiffness_range_from_dto(
+    file: &Path,
+    prefix: &str,
+    dto: &EnvironmentDto,
+) -> Result<Option<[f64; 2]>, InputError> {
+    let Some([lo, hi]) = dto.stiffness_range_n_per_m else {
+        return Ok(None);
+    };
+    let k = dto.stiffness_n_per_m;
+    let bad = |why: String| {
+        Err(FieldError::new("stiffness_range_n_per_m", format!("{why}, got [{lo}, {hi}]")).in_object(file, prefix))
+    };
+    if !(lo.is_finite() && hi.is_finite()) {
+        return bad("expected two finite stiffnesses [lo, hi] in N/m".into());
+    }
+    if lo <= 0.0 {
+        return bad("expected lo > 0 N/m".into());
+    }
+    if lo > hi {
+        return bad("expected lo ≤ hi".into());
+    }
+    if !(lo <= k && k <= hi) {
+        return bad(format!("expected a range containing stiffness_n_per_m = {k}"));
+    }
+    Ok(Some([lo, hi]))
 }
 
 /// Validates a `simulation` object; fields are reported as `{prefix}.field`.

@@ -46,6 +46,9 @@ pub struct Certificate {
     pub refinement: Refinement,
     /// One-line verdict for the proposed H0.
     pub verdict: CertificateVerdict,
+    /// The sampled-data certificate (criterion `sampled` or `both`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sampled: Option<super::sampled::SampledSection>,
     /// Closed-loop validation (`certify --validate`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub validation: Option<super::closed_loop::Validation>,
@@ -200,8 +203,14 @@ pub struct Refinement {
 /// Verdict on the proposed H0.
 #[derive(Debug, Clone, Serialize)]
 pub struct CertificateVerdict {
-    /// Whether the proposed H0 is certified by eq. (19).
+    /// The criterion of `proposed_certified`.
+    pub criterion: super::sampled::Criterion,
+    /// Whether the proposed H0 is certified by the criterion.
     pub proposed_certified: bool,
+    /// Whether eq. (19) certifies it.
+    pub eq19_certified: bool,
+    /// Whether the sampled-data certificate does (when computed).
+    pub sampled_certified: Option<bool>,
     /// Explanation.
     pub message: String,
 }
@@ -266,9 +275,9 @@ pub fn build(scenario: &Scenario, traj: &BuiltTrajectory, pc: &PathCertificate) 
             pc.samples[imin].t_s
         )
     } else if proposed_certified {
-        format!("CERTIFIED: H0 = {proposed} m/N < {lb:.6e} m/N (certified inf σmin(S), eq. 19)")
+        format!("eq. (19) CERTIFIED: H0 = {proposed} m/N < {lb:.6e} m/N (certified inf σmin(S), eq. 19)")
     } else {
-        format!("NOT CERTIFIED: H0 = {proposed} m/N ≥ {lb:.6e} m/N (certified inf σmin(S), eq. 19)")
+        format!("eq. (19) NOT CERTIFIED: H0 = {proposed} m/N ≥ {lb:.6e} m/N (certified inf σmin(S), eq. 19)")
     };
     let cart = traj.cartesian.as_ref();
     let tr = &traj.trajectory;
@@ -337,9 +346,13 @@ pub fn build(scenario: &Scenario, traj: &BuiltTrajectory, pc: &PathCertificate) 
                 .collect(),
         },
         verdict: CertificateVerdict {
+            criterion: super::sampled::Criterion::Eq19,
             proposed_certified,
+            eq19_certified: proposed_certified,
+            sampled_certified: None,
             message,
         },
+        sampled: None,
         validation: None,
     }
 }

@@ -1,12 +1,14 @@
 //! The certificate of a scenario ([`certificate`]: eq. (19) and the structured bound over its
 //! trajectory, as the `gaincert.certificate.v1` document) and its closed-loop validation
 //! ([`closed_loop`]: the simulator run at the requested H0 values, the actual path's σ(S), the
-//! stability boundary). This layer orchestrates `analysis` and `sim` for a study; nothing below
+//! stability boundary) and the sampled-data certificate of the loop as implemented ([`sampled`]:
+//! the gate's default criterion for studies that describe it). This layer orchestrates `analysis` and `sim` for a study; nothing below
 //! it knows about studies.
 
 pub mod certificate;
 pub mod closed_loop;
 pub mod run_files;
+pub mod sampled;
 
 use serde::Serialize;
 use std::fmt;

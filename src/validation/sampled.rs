@@ -1,0 +1,275 @@
+//! The certificate's `sampled` section: the sampled-data certificate of the loop as implemented
+//! (the study's `environment` and `simulation`), beside eq. (19)'s continuous-time condition, and
+//! the criterion the gate uses.
+//!
+//! For the study's main trajectory: ρ of the one-period map along the commanded contact for each
+//! requested H0 ([`crate::sim::path_map`]), the frozen-time **predicted** boundary, the
+//! parameter-dependent Lyapunov certificate of each requested H0 and the largest
+//! sampled-certified H0 by bisection ([`crate::sim::lyapunov`]), over the wall-stiffness nodes
+//! of `environment.stiffness_range_n_per_m` (or the single k_e).
+
+use super::RunRole;
+use super::closed_loop::sim_setup;
+use crate::input::InputError;
+use crate::settings;
+use crate::sim::lyapunov::{CertifiedBoundary, LyapunovOptions, NotCertified, SampledAnalysis};
+use crate::sim::monodromy::{BoundaryOptions, Bracket, MonodromyOptions, commanded_contact_intervals_s};
+use crate::sim::path_map::{PathAnalysis, PathGrid, PathRadii};
+use crate::study::Scenario;
+use serde::Serialize;
+use std::time::Instant;
+
+/// Which condition the gate applies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Criterion {
+    /// Eq. (19) of Part II: the continuous-time small-gain condition (does not cover sampling).
+    Eq19,
+    /// The sampled-data certificate of the loop as implemented.
+    Sampled,
+    /// Both must hold.
+    Both,
+}
+
+impl Criterion {
+    /// The default: `sampled` for a study that describes the implementation (`environment` and
+    /// `simulation`), `eq19` otherwise.
+    pub fn default_for(scenario: &Scenario) -> Self {
+        let s = scenario.study();
+        if s.environment.is_some() && s.simulation.is_some() {
+            Self::Sampled
+        } else {
+            Self::Eq19
+        }
+    }
+
+    /// Whether the sampled-data certificate is needed.
+    pub fn needs_sampled(&self) -> bool {
+        matches!(self, Self::Sampled | Self::Both)
+    }
+
+    /// The name used in files and messages.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Eq19 => "eq19",
+            Self::Sampled => "sampled",
+            Self::Both => "both",
+        }
+    }
+}
+
+/// The sampled-data verdict of one requested H0.
+#[derive(Debug, Clone, Serialize)]
+pub struct SampledVerdict {
+    /// H0 (m/N).
+    pub h0_m_per_n: f64,
+    /// Proposed or compared.
+    pub role: RunRole,
+    /// Certified for the sampled loop.
+    pub certified: bool,
+    /// Decrease rate γ of the certificate.
+    pub gamma: Option<f64>,
+    /// Why it is not certified.
+    pub reason: Option<NotCertified>,
+    /// max ρ along the path (frozen-time).
+    pub max_spectral_radius: f64,
+}
+
+/// The `sampled` section.
+#[derive(Debug, Clone, Serialize)]
+pub struct SampledSection {
+    /// What was computed.
+    pub method: &'static str,
+    /// The wall stiffness range covered (N/m): [k_e, k_e] without a range in the study.
+    pub stiffness_range_n_per_m: [f64; 2],
+    /// The commanded-contact intervals of the main trajectory (s); empty: no contact.
+    pub contact_intervals_s: Vec<[f64; 2]>,
+    /// Set when there is no commanded contact: nothing to certify for the compensator.
+    pub note: Option<String>,
+    /// The coarsest grid (instants, stiffness nodes); the certificate refines it (see
+    /// `max_certified.refinements`).
+    pub grid: Option<PathGrid>,
+    /// ρ along the path for each requested H0 (frozen-time).
+    pub spectral_radius: Vec<PathRadii>,
+    /// The frozen-time predicted boundary in H0 (ρ_max crosses 1): a prediction, not a
+    /// certificate.
+    pub predicted_boundary: Option<Bracket>,
+    /// Each requested H0 (proposed first).
+    pub requested: Vec<SampledVerdict>,
+    /// The largest sampled-certified H0 (bisection on feasibility, up to the predicted boundary).
+    pub max_certified: Option<CertifiedBoundary>,
+    /// The options.
+    pub options: LyapunovOptions,
+    /// Wall-clock time of the section (s).
+    pub time_s: f64,
+}
+
+impl SampledSection {
+    /// Whether the proposed H0 is certified for the sampled loop (true without commanded
+    /// contact: the compensator never acts).
+    pub fn proposed_certified(&self) -> bool {
+        self.requested.first().is_none_or(|v| v.certified)
+    }
+}
+
+/// Stiffness nodes over `[lo, hi]`: `count` geometric nodes, both ends; one node if lo = hi.
+fn stiffness_nodes([lo, hi]: [f64; 2], count: usize) -> Vec<f64> {
+    if lo == hi || count < 2 {
+        return vec![lo];
+    }
+    (0..count)
+        .map(|i| lo * (hi / lo).powf(i as f64 / (count - 1) as f64))
+        .collect()
+}
+
+/// The `sampled` section for the scenario's main trajectory and H0 values.
+pub fn sampled_section(scenario: &Scenario) -> Result<SampledSection, InputError> {
+    let t0 = Instant::now();
+    let setup = sim_setup(scenario)?;
+    let study = scenario.study();
+    let k = setup.environment().stiffness_n_per_m;
+    let range = study.stiffness_range_n_per_m.unwrap_or([k, k]);
+    let opts = LyapunovOptions::default();
+    let mono = MonodromyOptions::default();
+    let intervals = commanded_contact_intervals_s(&setup);
+    let h0s: Vec<(f64, RunRole)> = std::iter::once((scenario.h0().proposed_m_per_n, RunRole::Proposed))
+        .chain(scenario.h0().compare_m_per_n.iter().map(|&h| (h, RunRole::Compare)))
+        .collect();
+    let mut section = SampledSection {
+        method: "parameter-dependent Lyapunov function of the sampled loop's one-period maps along the commanded \
+                 contact (frozen-time linearisation, task coordinates, clarabel SDP re-verified by Cholesky)",
+        stiffness_range_n_per_m: range,
+        contact_intervals_s: intervals.clone(),
+        note: None,
+        grid: None,
+        spectral_radius: Vec::new(),
+        predicted_boundary: None,
+        requested: Vec::new(),
+        max_certified: None,
+        options: opts,
+        time_s: 0.0,
+    };
+    if intervals.is_empty() {
+        section.note = Some(
+            "no commanded contact on the trajectory: there is no contact loop to certify for the compensator \
+             (the gate passes it; the free-motion sampled loop is not analysed)"
+                .into(),
+        );
+        section.time_s = t0.elapsed().as_secs_f64();
+        return Ok(section);
+    }
+    let nodes = stiffness_nodes(range, opts.stiffness_nodes);
+    let bad = |e: crate::sim::SimError| InputError::new(&study.path, None, format!("sampled-data certificate: {e}"));
+    let analysis = SampledAnalysis::new(&setup, &nodes, &opts, &mono).map_err(bad)?;
+    let radii_grid = PathAnalysis::new(&setup, analysis.grid().clone(), &mono);
+    for &(h, _) in &h0s {
+        section.spectral_radius.push(radii_grid.radii(h).map_err(bad)?);
+    }
+    let upper = h0s
+        .iter()
+        .map(|h| h.0)
+        .fold(settings::SAMPLED_INITIAL_UPPER_M_PER_N, f64::max);
+    let mut bopts = BoundaryOptions::with_upper(upper);
+    bopts.relative_tolerance = opts.relative_tolerance;
+    let predicted = radii_grid.predicted_boundary(&bopts).map_err(bad)?;
+    for (&(h, role), radii) in h0s.iter().zip(&section.spectral_radius) {
+        // A frozen map with ρ ≥ 1 on the coarse grid already rules out a Lyapunov function.
+        let r = if radii.max_spectral_radius >= 1.0 {
+            Err(NotCertified::FrozenUnstable {
+                max_spectral_radius: radii.max_spectral_radius,
+            })
+        } else {
+            analysis.certify(h)
+        };
+        section.requested.push(SampledVerdict {
+            h0_m_per_n: h,
+            role,
+            certified: r.is_ok(),
+            gamma: r.as_ref().ok().map(|s| s.gamma),
+            reason: r.err(),
+            max_spectral_radius: radii.max_spectral_radius,
+        });
+    }
+    // Certification needs ρ < 1 on the grid: nothing above the predicted stable end can pass.
+    section.max_certified = predicted
+        .bracket
+        .stable_h0_m_per_n
+        .map(|hi| analysis.certified_boundary(hi));
+    section.grid = Some(analysis.grid().clone());
+    section.predicted_boundary = Some(predicted.bracket);
+    section.time_s = t0.elapsed().as_secs_f64();
+    Ok(section)
+}
+
+/// Computes the `sampled` section when `criterion` needs it and sets the certificate's verdict
+/// by the criterion: eq. (19), the sampled-data certificate, or both. Eq. (19) is always kept in
+/// the certificate as the paper's continuous-time condition.
+pub fn apply_criterion(
+    cert: &mut super::certificate::Certificate,
+    scenario: &Scenario,
+    criterion: Criterion,
+) -> Result<(), InputError> {
+    let eq19 = cert.verdict.eq19_certified;
+    cert.verdict.criterion = criterion;
+    if !criterion.needs_sampled() {
+        if criterion == Criterion::Eq19 && Criterion::default_for(scenario) == Criterion::Eq19 {
+            cert.verdict
+                .message
+                .push_str("\nnote: eq. (19) is a continuous-time condition; it does not cover the sampled controller");
+        }
+        return Ok(());
+    }
+    let section = sampled_section(scenario)?;
+    let sampled = section.proposed_certified();
+    cert.verdict.proposed_certified = match criterion {
+        Criterion::Sampled => sampled,
+        _ => sampled && eq19,
+    };
+    cert.verdict.message = format!("{}\n{}", sampled_message(&section), cert.verdict.message);
+    cert.verdict.sampled_certified = Some(sampled);
+    cert.sampled = Some(section);
+    Ok(())
+}
+
+/// The sampled-data lines of the verdict.
+fn sampled_message(s: &SampledSection) -> String {
+    let Some(p) = s.requested.first() else {
+        return format!("SAMPLED: {}", s.note.as_deref().unwrap_or("nothing to certify"));
+    };
+    let max = s
+        .max_certified
+        .as_ref()
+        .and_then(|m| m.certified_h0_m_per_n)
+        .map_or("no H0 is certified for the sampled loop".to_owned(), |h| {
+            format!("the largest H0 certified for the sampled loop is {h:.4e} m/N")
+        });
+    let predicted = s
+        .predicted_boundary
+        .and_then(|b| b.stable_h0_m_per_n)
+        .map_or(String::new(), |h| {
+            format!("; frozen-time predicted boundary {h:.4e} m/N (a prediction, not a certificate)")
+        });
+    let range = if s.stiffness_range_n_per_m[0] == s.stiffness_range_n_per_m[1] {
+        format!("k_e = {} N/m", s.stiffness_range_n_per_m[0])
+    } else {
+        format!(
+            "k_e in [{}, {}] N/m",
+            s.stiffness_range_n_per_m[0], s.stiffness_range_n_per_m[1]
+        )
+    };
+    if p.certified {
+        format!(
+            "CERTIFIED for the sampled controller: H0 = {} m/N ({range}, Lyapunov decrease γ = {:.4} per period); {max}{predicted}",
+            p.h0_m_per_n,
+            p.gamma.unwrap_or(f64::NAN)
+        )
+    } else {
+        format!(
+            "NOT CERTIFIED for the sampled controller: H0 = {} m/N ({range}): {}; {max}{predicted}. \
+             The sample-and-hold delays the compensator's force feedback (and the Kv Δθ̇ term feeds the \
+             force rate back through the hold), which eq. (19)'s continuous-time condition does not see",
+            p.h0_m_per_n,
+            p.reason.as_ref().map_or("not certified".into(), |r| r.describe())
+        )
+    }
+}
