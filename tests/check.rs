@@ -12,12 +12,63 @@ const STUDY: &str = "specs/umn/study.json";
 const PASSING: &str = "specs/umn/controllers.yaml";
 const PROPOSED: &str = "specs/umn/controllers_proposed.yaml";
 
+/// `gaincert check ARGS`, with `--criterion eq19` unless ARGS choose one: these tests are
+/// about the gate's mechanics, which every criterion shares; the sampled default has its own test.
 fn check(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gaincert"))
-        .arg("check")
-        .args(args)
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_gaincert"));
+    cmd.arg("check").args(args);
+    if !args.contains(&"--criterion") {
+        cmd.args(["--criterion", "eq19"]);
+    }
+    cmd.output().expect("the binary runs")
+}
+
+/// Without `--criterion`, the UMN study (which describes the sampled implementation) is gated
+/// by the sampled-data certificate on its main trajectory: the gain file eq. (19) passes fails,
+/// with a `sampled_certified` check in place of eq. (19)'s `h0_certified` there; `both` has both.
+#[test]
+fn sampled_criterion_is_the_default_for_a_study_with_a_simulation() {
+    let o = check(&[
+        "--study",
+        STUDY,
+        "--gains",
+        PASSING,
+        "--format",
+        "json",
+        "--criterion",
+        "sampled",
+    ]);
+    assert_eq!(code(&o), Some(1), "{}", stderr(&o));
+    let r = json(&o);
+    assert_eq!(r["settings"]["criterion"], "sampled");
+    let main = &r["trajectories"][0]["checks"];
+    let ids: Vec<&str> = main
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["id"].as_str().unwrap())
+        .collect();
+    assert!(
+        ids.contains(&"sampled_certified") && !ids.contains(&"h0_certified"),
+        "{ids:?}"
+    );
+    let sc = main
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["id"] == "sampled_certified")
+        .unwrap();
+    assert_eq!(sc["passed"], false);
+    assert!(sc["value"].as_f64().unwrap() < sc["threshold"].as_f64().unwrap());
+    let e = check(&["--study", STUDY, "--gains", PASSING, "--format", "json"]);
+    assert_eq!(code(&e), Some(0), "eq19 (the helper's default) passes: {}", stdout(&e));
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_gaincert"));
+    let d = cmd
+        .args(["check", "--study", STUDY, "--gains", PASSING, "--format", "json"])
         .output()
-        .expect("the binary runs")
+        .unwrap();
+    assert_eq!(code(&d), Some(1), "the default is sampled");
+    assert_eq!(json(&d)["settings"]["criterion"], "sampled");
 }
 
 fn stdout(o: &Output) -> String {

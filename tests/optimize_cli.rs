@@ -181,6 +181,8 @@ fn umn_stiffest_gains_for_the_paper_h0_are_recertified_and_round_trip() {
     // The study's own gains do not certify H0 = 0.0005 (the check can fail).
     let o = gaincert(&[
         "check",
+        "--criterion",
+        "eq19",
         "--study",
         STUDY,
         "--gains",
@@ -271,7 +273,17 @@ fn umn_stiffest_gains_for_the_paper_h0_are_recertified_and_round_trip() {
     let cert = json(&c);
     assert!(rel(f(&cert["h0"]["max_certified"]), lb) < 1e-12, "the same certificate");
     for g in [&out, &yaml] {
-        let o = gaincert(&["check", "--study", STUDY, "--gains", g, "--h0", "0.0005"]);
+        let o = gaincert(&[
+            "check",
+            "--criterion",
+            "eq19",
+            "--study",
+            STUDY,
+            "--gains",
+            g,
+            "--h0",
+            "0.0005",
+        ]);
         assert_eq!(
             o.status.code(),
             Some(0),
@@ -328,6 +340,8 @@ fn umn_paper_unstable_h0_with_margin_keep_kv_and_a_named_controller() {
     // A controller name that is not a plain YAML word is quoted and reads back.
     let o = gaincert(&[
         "check",
+        "--criterion",
+        "eq19",
         "--study",
         STUDY,
         "--gains",

@@ -27,6 +27,7 @@ use crate::linalg::sym_extremes;
 use crate::model::{Chain, JointKind};
 use crate::study::Study;
 use crate::validation::certificate::{Certificate, certify_trajectory};
+use crate::validation::sampled::{Criterion, SampledSection, sampled_section};
 use baseline::Baseline;
 use gainfile::{GainFile, GainFormat, Note, Severity};
 use nalgebra::SymmetricEigen;
@@ -46,6 +47,9 @@ pub const SINGULAR_MARGIN: &str = "singular_margin";
 pub const BASELINE_H0: &str = "baseline_h0";
 /// Check id: the singular margin did not fall too far against the baseline.
 pub const BASELINE_SINGULAR_MARGIN: &str = "baseline_singular_margin";
+/// Check id: the sampled-data certificate holds at the requested H0 (criterion `sampled` or
+/// `both`; the study's main trajectory, the one its `environment` and `simulation` describe).
+pub const SAMPLED_CERTIFIED: &str = "sampled_certified";
 /// Check id: the closed-loop simulation at the requested H0 is stable (`--validate`; the study's
 /// main trajectory, which is the one the simulation runs).
 pub const CLOSED_LOOP: &str = "closed_loop";
@@ -67,6 +71,8 @@ pub struct CheckOptions {
     pub baseline: Option<Baseline>,
     /// Largest allowed fall (percent, ≥ 0) of the baseline quantities.
     pub max_regression_percent: f64,
+    /// The gate's criterion; `None`: [`Criterion::default_for`] the study.
+    pub criterion: Option<Criterion>,
 }
 
 impl CheckOptions {
@@ -173,6 +179,8 @@ pub struct SettingsInfo {
     pub margin_relative: f64,
     /// `eq19` or `structured`.
     pub bound: &'static str,
+    /// The criterion of the main trajectory's H0 check: `eq19`, `sampled` or `both`.
+    pub criterion: Criterion,
     /// Singular-margin threshold (rad).
     pub min_singular_margin_rad: f64,
     /// Baseline file.
@@ -221,10 +229,21 @@ pub fn run(study: &Study, gf: &GainFile, opts: &CheckOptions) -> Result<CheckRep
     let h0 = scenario.h0().proposed_m_per_n;
     let threshold_rad = opts.min_singular_margin_rad.unwrap_or(study.singular_distance_rad);
     let trajectories = study.trajectories();
-    let certs: Vec<Certificate> = trajectories
+    let mut certs: Vec<Certificate> = trajectories
         .par_iter()
         .map(|(_, t)| certify_trajectory(&scenario, t).1)
         .collect();
+    let criterion = opts.criterion.unwrap_or_else(|| Criterion::default_for(&scenario));
+    let sampled = if criterion.needs_sampled() {
+        let required = h0 * (1.0 + opts.margin_relative);
+        let section = sampled_section(&scenario.clone().with_h0_list(&[required])?)?;
+        let c = sampled_check(&section, required);
+        certs[0].verdict.sampled_certified = Some(c.passed);
+        certs[0].sampled = Some(section);
+        Some(c)
+    } else {
+        None
+    };
     // The simulation runs the study's main trajectory (the first) with the proposed gains.
     let closed_loop = if opts.validate {
         let (sweep, _) = crate::validation::closed_loop::sweep_h0(&scenario, &certs[0], &[h0], false)?;
@@ -246,7 +265,12 @@ pub fn run(study: &Study, gf: &GainFile, opts: &CheckOptions) -> Result<CheckRep
     if let Some(b) = &opts.baseline {
         notes.extend(baseline_notes(b, &names));
     }
-    let reports = trajectory_reports(&ctx, opts, &names, certs, closed_loop, h0, threshold_rad);
+    let main = MainChecks {
+        closed_loop,
+        sampled,
+        criterion,
+    };
+    let reports = trajectory_reports(&ctx, opts, &names, certs, main, h0, threshold_rad);
     let checks: usize = reports.iter().map(|r| r.checks.len()).sum();
     let failures = reports.iter().flat_map(|r| &r.checks).filter(|c| !c.passed).count();
     Ok(CheckReport {
@@ -259,6 +283,7 @@ pub fn run(study: &Study, gf: &GainFile, opts: &CheckOptions) -> Result<CheckRep
             h0_m_per_n: h0,
             margin_relative: opts.margin_relative,
             bound: if opts.structured { "structured" } else { "eq19" },
+            criterion,
             min_singular_margin_rad: threshold_rad,
             baseline: opts.baseline.as_ref().map(|b| b.path.display().to_string()),
             max_regression_percent: opts.baseline.as_ref().map(|_| opts.max_regression_percent),
@@ -327,20 +352,26 @@ fn trajectory_reports(
     opts: &CheckOptions,
     names: &[&str],
     certs: Vec<Certificate>,
-    mut closed_loop: Option<CheckResult>,
+    mut main: MainChecks,
     h0: f64,
     threshold_rad: f64,
 ) -> Vec<TrajectoryReport> {
     let mut reports = Vec::with_capacity(certs.len());
-    for (name, cert) in names.iter().zip(certs) {
+    for (i, (name, cert)) in names.iter().zip(certs).enumerate() {
         let mut checks = Vec::new();
-        checks.extend(closed_loop.take());
+        checks.extend(main.closed_loop.take());
         let bound = if opts.structured {
             cert.h0.max_certified_structured
         } else {
             cert.h0.max_certified
         };
-        checks.push(h0_check(ctx, &cert, h0, opts, bound));
+        // On the main trajectory the criterion decides; the others have no simulation model
+        // of their own and keep eq. (19).
+        let sampled = main.sampled.take();
+        if i > 0 || main.criterion != Criterion::Sampled {
+            checks.push(h0_check(ctx, &cert, h0, opts, bound));
+        }
+        checks.extend(sampled);
         checks.push(singular_check(&cert, threshold_rad));
         if let Some(b) = opts.baseline.as_ref().and_then(|b| b.get(name)) {
             checks.extend(baseline_checks(ctx, &cert, b, opts, bound));
@@ -352,6 +383,53 @@ fn trajectory_reports(
         });
     }
     reports
+}
+
+/// The checks that belong to the study's main trajectory only.
+struct MainChecks {
+    closed_loop: Option<CheckResult>,
+    sampled: Option<CheckResult>,
+    criterion: Criterion,
+}
+
+/// The sampled-data certificate at the required H0 = H0·(1+M).
+fn sampled_check(section: &SampledSection, required: f64) -> CheckResult {
+    let passed = section.proposed_certified();
+    let max = section
+        .max_certified
+        .as_ref()
+        .and_then(|m| m.certified_h0_m_per_n)
+        .unwrap_or(0.0);
+    let message = match section.requested.first() {
+        None => format!(
+            "sampled-data certificate: {}",
+            section.note.as_deref().unwrap_or("nothing to certify")
+        ),
+        Some(v) if v.certified => format!(
+            "H0 = {} m/N is certified for the sampled controller (Lyapunov decrease γ = {:.4}; largest sampled-certified H0 {} m/N)",
+            sci(required),
+            v.gamma.unwrap_or(f64::NAN),
+            sci(max)
+        ),
+        Some(v) => format!(
+            "NOT certified for the sampled controller: H0 = {} m/N: {}; largest sampled-certified H0 {} m/N",
+            sci(required),
+            v.reason.as_ref().map_or(String::new(), |r| r.describe()),
+            sci(max)
+        ),
+    };
+    CheckResult {
+        id: SAMPLED_CERTIFIED,
+        passed,
+        value: max,
+        threshold: required,
+        unit: "m/N",
+        baseline: None,
+        change_percent: None,
+        message,
+        joint: None,
+        pos: None,
+    }
 }
 
 /// The two baseline checks of one trajectory.

@@ -46,6 +46,10 @@ pub struct CheckArgs {
     /// Output format.
     #[arg(long, value_enum, default_value_t = Format::Human)]
     pub format: Format,
+    /// The H0 check's criterion on the main trajectory: `sampled` (default for studies with
+    /// `environment` and `simulation`), `eq19` (default otherwise) or `both`.
+    #[arg(long, value_enum)]
+    pub criterion: Option<crate::validation::sampled::Criterion>,
 }
 
 pub(super) fn run(a: CheckArgs) -> anyhow::Result<Outcome> {
@@ -74,6 +78,7 @@ fn check(a: CheckArgs) -> Result<(String, bool), InputError> {
         validate: a.validate,
         baseline: None,
         max_regression_percent: a.max_regression,
+        criterion: a.criterion,
     };
     opts.validate_values()?;
     let study = Study::load(&a.study)?;
