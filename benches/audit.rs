@@ -63,22 +63,31 @@ fn bench(c: &mut Criterion) {
     const RUN: u64 = 1000;
     g.throughput(Throughput::Elements(RUN));
     let dir = tempfile::tempdir().expect("temporary folder");
-    g.bench_function("panda/run_1000", |b| {
-        b.iter(|| {
-            let cfg = AuditConfig {
-                source: Source::Generate { count: RUN, seed: 1 },
-                h0_m_per_n: 2e-4,
-                settings,
-                out: dir.path().join("audit.csv"),
-                resume: false,
-                shard: Shard::ALL,
-                jobs: None,
-                progress: false,
-            };
-            let _ = std::fs::remove_file(&cfg.out);
-            black_box(audit::run(&study, &cfg).expect("the audit runs"));
-        })
-    });
+    for (name, gate) in [
+        ("panda/run_1000", gaincert::validation::sampled::Criterion::Eq19),
+        (
+            "panda/run_1000_sampled",
+            gaincert::validation::sampled::Criterion::Sampled,
+        ),
+    ] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let cfg = AuditConfig {
+                    source: Source::Generate { count: RUN, seed: 1 },
+                    h0_m_per_n: 2e-4,
+                    settings,
+                    criterion: gate,
+                    out: dir.path().join("audit.csv"),
+                    resume: false,
+                    shard: Shard::ALL,
+                    jobs: None,
+                    progress: false,
+                };
+                let _ = std::fs::remove_file(&cfg.out);
+                black_box(audit::run(&study, &cfg).expect("the audit runs"));
+            })
+        });
+    }
     g.finish();
 }
 

@@ -49,6 +49,8 @@ fn generate_args<'a>(count: &'a str, out: &'a str, extra: &[&'a str]) -> Vec<&'a
         "audit",
         "--study",
         PANDA,
+        "--criterion",
+        "eq19",
         "--generate",
         count,
         "--seed",
@@ -65,7 +67,7 @@ fn generate_args<'a>(count: &'a str, out: &'a str, extra: &[&'a str]) -> Vec<&'a
 fn rows(path: &Path) -> Vec<Vec<String>> {
     let t = std::fs::read_to_string(path).unwrap();
     let mut lines = t.lines();
-    assert!(lines.next().unwrap().starts_with("# {\"schema\":\"gaincert.audit.v1\""));
+    assert!(lines.next().unwrap().starts_with("# {\"schema\":\"gaincert.audit.v2\""));
     let header = lines.next().unwrap();
     let mut rd = csv::ReaderBuilder::new()
         .has_headers(false)
@@ -109,6 +111,8 @@ fn a_killed_audit_resumes_to_the_same_bytes() {
             "audit",
             "--study",
             study,
+            "--criterion",
+            "eq19",
             "--generate",
             &count,
             "--seed",
@@ -281,7 +285,8 @@ fn three_shards_merge_to_the_single_run() {
     // A shard of another audit (another seed) is refused, naming the field.
     let other = p("other.csv");
     let mut args = generate_args("30", s(&other), &["--shard", "2/3"]);
-    args[6] = "8";
+    let seed = args.iter().position(|a| *a == "--seed").unwrap() + 1;
+    args[seed] = "8";
     run(&args);
     let o = run(&[
         "merge",
@@ -307,6 +312,8 @@ fn corrupt_files_among_good_ones_are_each_reported_and_exit_2() {
         "audit",
         "--study",
         UMN,
+        "--criterion",
+        "eq19",
         "--trajectories",
         "tests/data/audit/folder",
         "--out",
@@ -444,6 +451,8 @@ fn one_row_matches_the_closed_form() {
             "audit",
             "--study",
             UMN,
+            "--criterion",
+            "eq19",
             "--trajectories",
             s(&input),
             "--out",
@@ -496,6 +505,8 @@ fn manifest_lines_good_and_bad() {
         "audit",
         "--study",
         UMN,
+        "--criterion",
+        "eq19",
         "--manifest",
         "tests/data/audit/manifest.jsonl",
         "--out",
@@ -585,6 +596,8 @@ fn existing_files_and_bad_options_are_refused() {
         "audit",
         "--study",
         PANDA,
+        "--criterion",
+        "eq19",
         "--generate",
         "3",
         "--seed",
@@ -598,6 +611,8 @@ fn existing_files_and_bad_options_are_refused() {
         "audit",
         "--study",
         UMN,
+        "--criterion",
+        "eq19",
         "--trajectories",
         "tests/data/audit/folder",
         "--out",
@@ -614,6 +629,8 @@ fn existing_files_and_bad_options_are_refused() {
         "audit",
         "--study",
         PANDA,
+        "--criterion",
+        "eq19",
         "--trajectories",
         s(&dir.path().join("nope")),
         "--out",
@@ -621,4 +638,126 @@ fn existing_files_and_bad_options_are_refused() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o.stderr).contains("cannot read folder"), "{}", show(&o));
+}
+
+/// The sampled criterion (the default for studies with `environment` and `simulation`): a
+/// trajectory that enters the wall gets the sampled-data certificate, the same one `certify`
+/// computes for the study's own arc; one that stays clear of it has no contact loop to certify
+/// and passes; a study without the sections is refused before anything is written.
+#[test]
+fn sampled_criterion_certifies_contact_and_passes_free_motion() {
+    let dir = tempfile::tempdir().unwrap();
+    let manifest = dir.path().join("m.jsonl");
+    // The study's arc (radius 0.565 m, wall at 0.53 m) and one of radius 0.45 m that never
+    // reaches the wall.
+    std::fs::write(
+        &manifest,
+        "{\"id\": \"arc-study\", \"trajectory\": {\"kind\": \"arc\", \"center_m\": [0.0, 0.0], \"radius_m\": 0.565, \
+         \"start_angle_deg\": -30.0, \"end_angle_deg\": 30.0, \"speed_m_per_s\": 0.42, \"elbow\": \"negative\"}}\n\
+         {\"id\": \"arc-free\", \"trajectory\": {\"kind\": \"arc\", \"center_m\": [0.0, 0.0], \"radius_m\": 0.45, \
+         \"start_angle_deg\": -30.0, \"end_angle_deg\": 30.0, \"speed_m_per_s\": 0.42, \"elbow\": \"negative\"}}\n",
+    )
+    .unwrap();
+    let cert_dir = dir.path().join("cert");
+    let o = run(&["certify", UMN, "--out", s(&cert_dir)]);
+    assert_eq!(o.status.code(), Some(1), "{}", show(&o));
+    let cert: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cert_dir.join("certificate.json")).unwrap()).unwrap();
+    let max_sampled = cert["sampled"]["max_certified"]["certified_h0_m_per_n"]
+        .as_f64()
+        .unwrap();
+    let predicted = cert["sampled"]["predicted_boundary"]["stable_h0_m_per_n"]
+        .as_f64()
+        .unwrap();
+    let proposed = cert["h0"]["requested"][0]["h0_m_per_n"].as_f64().unwrap();
+    assert!(max_sampled < proposed, "the UMN finding: {max_sampled} < {proposed}");
+
+    let audit = |out: &Path, extra: &[&str]| {
+        let mut a = vec!["audit", "--study", UMN, "--manifest", s(&manifest), "--out", s(out)];
+        a.extend_from_slice(extra);
+        run(&a)
+    };
+    let out = dir.path().join("default.csv");
+    let o = audit(&out, &[]);
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "the proposed H0 fails on the arc: {}",
+        show(&o)
+    );
+    let meta = std::fs::read_to_string(&out).unwrap();
+    assert!(
+        meta.lines().next().unwrap().contains("\"criterion\":\"sampled\""),
+        "{meta}"
+    );
+    assert!(
+        text(&o.stdout).contains("1 trajectories enter the wall, 0 of them certified"),
+        "{}",
+        show(&o)
+    );
+    let rs = rows(&out);
+    let by_id = |id: &str| rs.iter().find(|r| r[0] == id).unwrap().clone();
+    let arc = by_id("arc-study");
+    assert_eq!((arc[1].as_str(), arc[col("contact")].as_str()), ("fail", "true"));
+    assert_eq!(arc[col("sampled_certified")], "false");
+    // The same set-up as certify's main trajectory: the same bisection, the same numbers.
+    assert_eq!(arc[col("max_h0_sampled_m_per_n")].parse::<f64>().unwrap(), max_sampled);
+    assert_eq!(
+        arc[col("predicted_boundary_m_per_n")].parse::<f64>().unwrap(),
+        predicted
+    );
+    // eq. (19) is still reported: it certifies the proposed H0 on this arc.
+    assert!(arc[col("max_h0_m_per_n")].parse::<f64>().unwrap() > proposed);
+    let free = by_id("arc-free");
+    assert_eq!(
+        (
+            free[1].as_str(),
+            free[col("contact")].as_str(),
+            free[col("sampled_certified")].as_str()
+        ),
+        ("pass", "false", "true")
+    );
+    assert_eq!(free[col("max_h0_sampled_m_per_n")], "");
+
+    // Below the largest sampled-certified H0 both pass; `both` then also needs eq. (19).
+    let h = format!("{:e}", 0.5 * max_sampled);
+    let out = dir.path().join("low.csv");
+    let o = audit(&out, &["--h0", &h, "--criterion", "both"]);
+    assert_eq!(o.status.code(), Some(0), "{}", show(&o));
+    let rs = rows(&out);
+    assert!(
+        rs.iter()
+            .all(|r| r[1] == "pass" && r[col("sampled_certified")] == "true"),
+        "{rs:?}"
+    );
+
+    // A study without `environment` and `simulation` cannot serve the sampled criterion.
+    let bare = dir.path().join("bare");
+    std::fs::create_dir(&bare).unwrap();
+    for f in ["robot.json", "gains.json"] {
+        std::fs::copy(Path::new("specs/umn").join(f), bare.join(f)).unwrap();
+    }
+    let mut study: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string("specs/umn/study.json").unwrap()).unwrap();
+    let obj = study.as_object_mut().unwrap();
+    for k in ["environment", "simulation", "reference"] {
+        obj.remove(k);
+    }
+    let bare_study = bare.join("study.json");
+    std::fs::write(&bare_study, serde_json::to_string_pretty(&study).unwrap()).unwrap();
+    let out = dir.path().join("bare.csv");
+    let o = run(&[
+        "audit",
+        "--study",
+        s(&bare_study),
+        "--criterion",
+        "sampled",
+        "--manifest",
+        s(&manifest),
+        "--out",
+        s(&out),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    assert!(text(&o.stderr).contains("--criterion"), "{}", show(&o));
+    assert!(!out.exists(), "nothing is written for a refused audit");
 }

@@ -1,5 +1,10 @@
 //! Per-trajectory evaluation: load or generate the trajectory, run the guaranteed certificate
-//! ([`certify_path`]), and reduce it to one [`Row`].
+//! ([`certify_path`]) and, for the criteria `sampled` and `both`, the sampled-data certificate of
+//! its commanded contact ([`sampled_section_of`]), and reduce them to one [`Row`].
+//!
+//! Most audited trajectories never enter the wall: finding that takes one pass over the
+//! commanded path, so they cost little more than eq. (19); trajectories with contact get the
+//! full sampled-data certificate.
 
 use super::generate::Generator;
 use super::row::{AuditVerdict, Row};
@@ -8,9 +13,12 @@ use crate::analysis::{CertifySettings, PathCertificate, SensitivityProblem, cert
 use crate::input::InputError;
 use crate::input::InputLog;
 use crate::kinematics::TaskSpace;
-use crate::model::Chain;
-use crate::study::Scenario;
+use crate::model::{Chain, Gains};
+use crate::sim::SimSetup;
+use crate::study::{Scenario, Study};
 use crate::trajectory::{self, BuiltTrajectory, load_file};
+use crate::validation::RunRole;
+use crate::validation::sampled::{Criterion, SampledSection, sampled_section_of};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
 /// Everything a worker needs to audit one input (shared read-only by all workers).
@@ -22,20 +30,45 @@ pub struct Auditor<'a> {
     settings: CertifySettings,
     h0_m_per_n: f64,
     generator: Option<Generator<'a>>,
+    criterion: Criterion,
+    /// The study (environment, controller, compensator) and gains, for the sampled criterion.
+    study: &'a Study,
+    gains: Gains,
 }
 
 impl<'a> Auditor<'a> {
     /// An auditor with the scenario's robot, gains, task, compensator directions and proposed
-    /// H0, and the audit's refinement settings; `seed` enables generated inputs.
-    pub fn new(scenario: &Scenario<'a>, settings: CertifySettings, seed: Option<u64>) -> Self {
-        Self {
+    /// H0, and the audit's refinement settings and criterion; `seed` enables generated inputs.
+    /// The sampled criteria need the study's `environment` and `simulation` sections.
+    pub fn new(
+        scenario: &Scenario<'a>,
+        settings: CertifySettings,
+        seed: Option<u64>,
+        criterion: Criterion,
+    ) -> Result<Self, InputError> {
+        let study = scenario.study();
+        if criterion.needs_sampled() && (study.environment.is_none() || study.simulation.is_none()) {
+            return Err(InputError::new(
+                "--criterion",
+                None,
+                format!(
+                    "`{}` needs the study's `environment` and `simulation` sections ({} has none); use --criterion eq19",
+                    criterion.name(),
+                    study.path.display()
+                ),
+            ));
+        }
+        Ok(Self {
             chain: scenario.chain(),
             task: scenario.task(),
             prob: scenario.problem(),
             settings,
             h0_m_per_n: scenario.h0().proposed_m_per_n,
             generator: seed.map(|s| Generator::new(scenario.chain(), scenario.task(), s)),
-        }
+            criterion,
+            study,
+            gains: scenario.gains().clone(),
+        })
     }
 
     /// Audits one input. Never panics on input: a bad input gives an error row, and a panic
@@ -90,10 +123,63 @@ impl<'a> Auditor<'a> {
         match self.load(item) {
             Ok(t) => {
                 let pc = certify_path(self.chain, &self.prob, &t.trajectory, &self.settings);
-                row_of(item.id.clone(), &t, &pc, self.h0_m_per_n)
+                let row = row_of(item.id.clone(), &t, &pc, self.h0_m_per_n);
+                if !self.criterion.needs_sampled() {
+                    return row;
+                }
+                match self.sampled(&t) {
+                    Ok(section) => with_sampled(row, &section, self.criterion),
+                    Err(msg) => Row::bad(item.id.clone(), &msg),
+                }
             }
             Err(msg) => Row::bad(item.id.clone(), &msg),
         }
+    }
+
+    /// The sampled-data certificate of the trajectory's commanded contact at the requested H0.
+    fn sampled(&self, t: &BuiltTrajectory) -> Result<SampledSection, String> {
+        let (Some(env), Some(opts)) = (self.study.environment, self.study.simulation) else {
+            return Err("the sampled criterion needs the study's environment and simulation".into());
+        };
+        let setup = SimSetup::new(
+            self.chain,
+            &self.gains,
+            self.task,
+            &t.trajectory,
+            env,
+            self.study.compensator.clone(),
+            opts,
+        )
+        .map_err(|e| format!("cannot set up the sampled loop: {e}"))?;
+        sampled_section_of(
+            &setup,
+            self.study.stiffness_range_n_per_m,
+            &[(self.h0_m_per_n, RunRole::Proposed)],
+        )
+        .map_err(|e| format!("sampled-data certificate: {e}"))
+    }
+}
+
+/// The row with the sampled-data certificate's columns, its verdict by `criterion`.
+fn with_sampled(row: Row, s: &SampledSection, criterion: Criterion) -> Row {
+    let sampled = s.proposed_certified();
+    let eq19 = row.verdict == AuditVerdict::Pass;
+    let pass = match criterion {
+        Criterion::Eq19 => eq19,
+        Criterion::Sampled => sampled,
+        Criterion::Both => eq19 && sampled,
+    };
+    Row {
+        verdict: if pass { AuditVerdict::Pass } else { AuditVerdict::Fail },
+        contact: Some(!s.contact_intervals_s.is_empty()),
+        sampled_certified: Some(sampled),
+        max_h0_sampled_m_per_n: s
+            .max_certified
+            .as_ref()
+            .and_then(|m| m.certified_h0_m_per_n)
+            .and_then(fin),
+        predicted_boundary_m_per_n: s.predicted_boundary.and_then(|b| b.stable_h0_m_per_n).and_then(fin),
+        ..row
     }
 }
 
@@ -149,6 +235,10 @@ pub fn row_of(id: String, t: &BuiltTrajectory, pc: &PathCertificate, h0_m_per_n:
         min_sigma_min_j_m_per_rad: fin(pc.argmin_sigma_min_j().1),
         samples: Some(pc.samples.len() as u64),
         converged: Some(pc.converged),
+        contact: None,
+        sampled_certified: None,
+        max_h0_sampled_m_per_n: None,
+        predicted_boundary_m_per_n: None,
         error: String::new(),
     }
 }

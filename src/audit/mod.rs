@@ -38,6 +38,7 @@ use crate::input::InputError;
 use crate::input::sha256_hex;
 use crate::output::atomic_write;
 use crate::study::Study;
+use crate::validation::sampled::Criterion;
 use rayon::prelude::*;
 use std::collections::{BTreeMap, HashSet};
 use std::io::Write;
@@ -59,6 +60,8 @@ pub struct AuditConfig {
     pub h0_m_per_n: f64,
     /// Refinement settings of every certificate.
     pub settings: CertifySettings,
+    /// Which condition decides pass/fail.
+    pub criterion: Criterion,
     /// Output file (`.csv` or `.jsonl`).
     pub out: PathBuf,
     /// Continue an interrupted audit in `out` instead of refusing an existing file.
@@ -174,6 +177,16 @@ pub fn run(study: &Study, cfg: &AuditConfig) -> Result<AuditReport, InputError> 
             ),
         ));
     }
+    // Before any file is written: a criterion the study cannot serve is refused first.
+    let auditor = Auditor::new(
+        &study.scenario().with_proposed_h0(cfg.h0_m_per_n),
+        cfg.settings,
+        match cfg.source {
+            Source::Generate { seed, .. } => Some(seed),
+            _ => None,
+        },
+        cfg.criterion,
+    )?;
     let inputs = source::discover(&cfg.source)?;
     let mine: Vec<&Item> = inputs.items.iter().filter(|i| cfg.shard.contains(&i.id)).collect();
     let meta = AuditMeta {
@@ -192,6 +205,7 @@ pub fn run(study: &Study, cfg: &AuditConfig) -> Result<AuditReport, InputError> 
         tolerance: cfg.settings.tolerance,
         initial_samples: cfg.settings.initial_samples,
         max_samples: cfg.settings.max_samples,
+        criterion: cfg.criterion.name().into(),
         shard: (!cfg.shard.is_all()).then(|| cfg.shard.to_string()),
         shard_inputs: (!cfg.shard.is_all()).then_some(mine.len() as u64),
     };
@@ -267,14 +281,6 @@ pub fn run(study: &Study, cfg: &AuditConfig) -> Result<AuditReport, InputError> 
         .filter(|i| !done_ids.contains(i.id.as_str()))
         .collect();
 
-    let auditor = Auditor::new(
-        &study.scenario().with_proposed_h0(cfg.h0_m_per_n),
-        cfg.settings,
-        match cfg.source {
-            Source::Generate { seed, .. } => Some(seed),
-            _ => None,
-        },
-    );
     let t0 = Instant::now();
     let new_rows = compute(&auditor, &todo, out, format, cfg)?;
     let compute_s = t0.elapsed().as_secs_f64();

@@ -20,10 +20,10 @@ use std::fmt::Write;
 use std::path::Path;
 
 /// Schema name of the audit file's metadata line.
-pub const SCHEMA: &str = "gaincert.audit.v1";
+pub const SCHEMA: &str = "gaincert.audit.v2";
 
 /// Column names of the CSV header (and the JSONL keys), in order.
-pub const COLUMNS: [&str; 14] = [
+pub const COLUMNS: [&str; 18] = [
     "id",
     "verdict",
     "length_m",
@@ -37,6 +37,10 @@ pub const COLUMNS: [&str; 14] = [
     "min_sigma_min_j_m_per_rad",
     "samples",
     "converged",
+    "contact",
+    "sampled_certified",
+    "max_h0_sampled_m_per_n",
+    "predicted_boundary_m_per_n",
     "error",
 ];
 
@@ -76,7 +80,8 @@ impl Format {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum AuditVerdict {
-    /// The requested H0 is certified by eq. (19): H0 < certified inf σmin(S).
+    /// The requested H0 is certified by the audit's criterion (eq. (19): H0 < certified
+    /// inf σmin(S); sampled: the sampled-data certificate; both: both).
     Pass,
     /// It is not.
     Fail,
@@ -128,6 +133,15 @@ pub struct Row {
     /// Whether the refinement reached the tolerance within the sample budget (the bound holds
     /// either way).
     pub converged: Option<bool>,
+    /// Whether the commanded tip enters the wall (criterion `sampled`/`both` only): without
+    /// contact there is no contact loop to certify and the sampled gate passes.
+    pub contact: Option<bool>,
+    /// Whether the requested H0 is certified for the sampled loop (criterion `sampled`/`both`).
+    pub sampled_certified: Option<bool>,
+    /// Largest sampled-certified H0 (m/N; trajectories with contact; empty when none is).
+    pub max_h0_sampled_m_per_n: Option<f64>,
+    /// Frozen-time predicted boundary (m/N; a prediction, not a certificate).
+    pub predicted_boundary_m_per_n: Option<f64>,
     /// Why the input is bad (empty otherwise).
     pub error: String,
 }
@@ -149,6 +163,10 @@ impl Row {
             min_sigma_min_j_m_per_rad: None,
             samples: None,
             converged: None,
+            contact: None,
+            sampled_certified: None,
+            max_h0_sampled_m_per_n: None,
+            predicted_boundary_m_per_n: None,
             error: one_line(error),
         }
     }
@@ -191,6 +209,8 @@ pub struct AuditMeta {
     pub initial_samples: usize,
     /// Sample budget per trajectory.
     pub max_samples: usize,
+    /// The criterion of the verdicts: `eq19`, `sampled` or `both`.
+    pub criterion: String,
     /// `K/N` of a sharded run (absent for a whole or merged audit).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shard: Option<String>,
@@ -286,9 +306,17 @@ pub fn row_line(format: Format, r: &Row) -> String {
             if let Some(n) = r.samples {
                 let _ = write!(s, "{n}");
             }
-            s.push(',');
-            if let Some(b) = r.converged {
-                s.push_str(if b { "true" } else { "false" });
+            for b in [r.converged, r.contact, r.sampled_certified] {
+                s.push(',');
+                if let Some(b) = b {
+                    s.push_str(if b { "true" } else { "false" });
+                }
+            }
+            for v in [r.max_h0_sampled_m_per_n, r.predicted_boundary_m_per_n] {
+                s.push(',');
+                if let Some(v) = v {
+                    num(&mut s, v);
+                }
             }
             s.push(',');
             csv_text(&mut s, &r.error);
@@ -405,7 +433,11 @@ pub fn parse_row(format: Format, line: &str) -> Result<Row, String> {
                 min_sigma_min_j_m_per_rad: f(10)?,
                 samples,
                 converged: b(12)?,
-                error: c[13].clone(),
+                contact: b(13)?,
+                sampled_certified: b(14)?,
+                max_h0_sampled_m_per_n: f(15)?,
+                predicted_boundary_m_per_n: f(16)?,
+                error: c[17].clone(),
             })
         }
     }
@@ -455,7 +487,7 @@ pub fn parse_file(path: &Path, format: Format, bytes: &[u8]) -> Result<ParsedFil
         return Err(InputError::new(
             path,
             None,
-            "empty audit file: expected the metadata line `# {\"schema\": \"gaincert.audit.v1\", …}`",
+            format!("empty audit file: expected the metadata line `# {{\"schema\": \"{SCHEMA}\", …}}`"),
         )
         .at(1, 1));
     };
@@ -533,13 +565,12 @@ mod tests {
                 Just(AuditVerdict::Fail),
                 Just(AuditVerdict::Error)
             ],
-            proptest::collection::vec(any_f64(), 8),
-            proptest::option::of(any::<bool>()),
+            proptest::collection::vec(any_f64(), 10),
+            proptest::collection::vec(proptest::option::of(any::<bool>()), 4),
             proptest::option::of(any::<u64>()),
-            proptest::option::of(any::<bool>()),
             ".{0,30}",
         )
-            .prop_map(|(id, verdict, v, ps, samples, conv, err)| Row {
+            .prop_map(|(id, verdict, v, b, samples, err)| Row {
                 id: one_line(&id),
                 verdict,
                 length_m: v[0],
@@ -548,11 +579,15 @@ mod tests {
                 argmin_t_s: v[3],
                 max_h0_m_per_n: v[4],
                 max_h0_structured_m_per_n: v[5],
-                pass_structured: ps,
+                pass_structured: b[0],
                 singular_margin_rad: v[6],
                 min_sigma_min_j_m_per_rad: v[7],
                 samples,
-                converged: conv,
+                converged: b[1],
+                contact: b[2],
+                sampled_certified: b[3],
+                max_h0_sampled_m_per_n: v[8],
+                predicted_boundary_m_per_n: v[9],
                 error: one_line(&err),
             })
     }
@@ -580,7 +615,10 @@ mod tests {
                     };
                     prop_assert_eq!(&back.id, &r.id);
                     prop_assert_eq!(&back.error, &r.error);
-                    prop_assert_eq!((back.verdict, back.pass_structured, back.samples, back.converged), (r.verdict, r.pass_structured, r.samples, r.converged));
+                    prop_assert_eq!(
+                        (back.verdict, back.pass_structured, back.samples, back.converged, back.contact, back.sampled_certified),
+                        (r.verdict, r.pass_structured, r.samples, r.converged, r.contact, r.sampled_certified)
+                    );
                     for (a, b) in [
                         (back.length_m, r.length_m),
                         (back.duration_s, r.duration_s),
@@ -590,6 +628,8 @@ mod tests {
                         (back.max_h0_structured_m_per_n, r.max_h0_structured_m_per_n),
                         (back.singular_margin_rad, r.singular_margin_rad),
                         (back.min_sigma_min_j_m_per_rad, r.min_sigma_min_j_m_per_rad),
+                        (back.max_h0_sampled_m_per_n, r.max_h0_sampled_m_per_n),
+                        (back.predicted_boundary_m_per_n, r.predicted_boundary_m_per_n),
                     ] {
                         prop_assert!(close(a, b), "{:?} vs {:?}", a, b);
                     }
@@ -611,7 +651,7 @@ mod tests {
         let rec = rd.records().next().unwrap().unwrap();
         assert_eq!(rec.len(), COLUMNS.len());
         assert_eq!(&rec[0], "a,\"b\"");
-        assert_eq!(&rec[13], "x, y");
+        assert_eq!(&rec[COLUMNS.len() - 1], "x, y");
     }
 
     #[test]
@@ -629,6 +669,7 @@ mod tests {
             tolerance: 0.01,
             initial_samples: 10,
             max_samples: 100,
+            criterion: "eq19".into(),
             shard: None,
             shard_inputs: None,
         };

@@ -26,7 +26,9 @@ pub struct Worst {
 pub struct Summary {
     /// Rows.
     pub rows: usize,
-    /// Requested H0 certified by eq. (19).
+    /// The criterion of `pass` and `fail` (`eq19`, `sampled` or `both`).
+    pub criterion: String,
+    /// Requested H0 certified by the criterion.
     pub pass: usize,
     /// Not certified.
     pub fail: usize,
@@ -36,6 +38,13 @@ pub struct Summary {
     pub pass_structured: usize,
     /// Rows whose refinement did not reach the tolerance within the sample budget.
     pub not_converged: usize,
+    /// Trajectories whose commanded tip enters the wall (sampled criteria only).
+    pub contact: usize,
+    /// Of those, the ones whose requested H0 is certified for the sampled loop.
+    pub contact_sampled_certified: usize,
+    /// Smallest, median and largest sampled-certified H0 over the trajectories with contact
+    /// (m/N; 0 where none is certified).
+    pub max_h0_sampled_quantiles_m_per_n: Option<[f64; 3]>,
     /// The requested H0 (m/N).
     pub h0_m_per_n: f64,
     /// Smallest, median and largest certified H0 over the audited trajectories (m/N).
@@ -49,7 +58,7 @@ pub struct Summary {
 }
 
 /// Summarises rows for the requested H0, listing the `worst_n` worst trajectories.
-pub fn summarize(rows: &[Row], h0_m_per_n: f64, worst_n: usize) -> Summary {
+pub fn summarize(rows: &[Row], h0_m_per_n: f64, criterion: &str, worst_n: usize) -> Summary {
     let count = |v: AuditVerdict| rows.iter().filter(|r| r.verdict == v).count();
     let mut ok: Vec<&Row> = rows.iter().filter(|r| r.verdict != AuditVerdict::Error).collect();
     ok.sort_by(|a, b| {
@@ -61,8 +70,19 @@ pub fn summarize(rows: &[Row], h0_m_per_n: f64, worst_n: usize) -> Summary {
             .max_h0_m_per_n
             .unwrap_or(0.0)
     };
+    let contact: Vec<&Row> = rows.iter().filter(|r| r.contact == Some(true)).collect();
+    let mut sampled: Vec<f64> = contact
+        .iter()
+        .map(|r| r.max_h0_sampled_m_per_n.unwrap_or(0.0))
+        .collect();
+    sampled.sort_by(f64::total_cmp);
+    let qs = |f: f64| sampled[((sampled.len() - 1) as f64 * f).round() as usize];
     Summary {
         rows: rows.len(),
+        criterion: criterion.to_owned(),
+        contact: contact.len(),
+        contact_sampled_certified: contact.iter().filter(|r| r.sampled_certified == Some(true)).count(),
+        max_h0_sampled_quantiles_m_per_n: (!sampled.is_empty()).then(|| [qs(0.0), qs(0.5), qs(1.0)]),
         pass: count(AuditVerdict::Pass),
         fail: count(AuditVerdict::Fail),
         error: count(AuditVerdict::Error),
@@ -95,9 +115,23 @@ impl Summary {
         let mut s = String::new();
         let _ = writeln!(
             s,
-            "{} trajectories: {} pass, {} fail, {} bad input (requested H0 = {:e} m/N, eq. 19)",
-            self.rows, self.pass, self.fail, self.error, self.h0_m_per_n
+            "{} trajectories: {} pass, {} fail, {} bad input (requested H0 = {:e} m/N, criterion {})",
+            self.rows, self.pass, self.fail, self.error, self.h0_m_per_n, self.criterion
         );
+        if self.criterion != "eq19" {
+            let _ = writeln!(
+                s,
+                "sampled-data certificate: {} trajectories enter the wall, {} of them certified at the requested H0 \
+                 (the others have no contact loop to certify)",
+                self.contact, self.contact_sampled_certified
+            );
+            if let Some([lo, med, hi]) = self.max_h0_sampled_quantiles_m_per_n {
+                let _ = writeln!(
+                    s,
+                    "sampled-certified H0 over those: min {lo:.4e}, median {med:.4e}, max {hi:.4e} m/N"
+                );
+            }
+        }
         let _ = writeln!(s, "structured bound certifies {} of them", self.pass_structured);
         if let Some([lo, med, hi]) = self.max_h0_quantiles_m_per_n {
             let _ = writeln!(
@@ -232,7 +266,7 @@ mod tests {
             row("d", Some(1e-4), AuditVerdict::Fail),
             row("e", Some(4e-4), AuditVerdict::Pass),
         ];
-        let s = summarize(&rows, 2e-4, 2);
+        let s = summarize(&rows, 2e-4, "eq19", 2);
         assert_eq!((s.rows, s.pass, s.fail, s.error), (5, 2, 2, 1));
         assert_eq!(s.worst.iter().map(|w| w.id.as_str()).collect::<Vec<_>>(), ["b", "d"]);
         assert_eq!(s.errors, vec![("c".to_string(), "broken".to_string())]);

@@ -6,6 +6,7 @@ use crate::input::InputError;
 use crate::output::atomic_write;
 use crate::settings;
 use crate::study::Study;
+use crate::validation::sampled::Criterion;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
@@ -61,6 +62,11 @@ pub struct AuditArgs {
     /// Worst trajectories listed in the summary.
     #[arg(long, value_name = "N", default_value_t = 10)]
     pub worst: usize,
+    /// What decides pass/fail: `sampled` (default for studies with `environment` and
+    /// `simulation`: the sampled-data certificate of each trajectory's commanded contact),
+    /// `eq19` (default otherwise) or `both`.
+    #[arg(long, value_enum)]
+    pub criterion: Option<Criterion>,
 }
 
 /// `gaincert merge FILE… --out FILE`.
@@ -85,12 +91,13 @@ pub struct MergeArgs {
 fn report(
     rows: &[audit::Row],
     h0: f64,
+    criterion: &str,
     title: &str,
     svg: &Path,
     worst: usize,
     out: &Path,
 ) -> anyhow::Result<(Summary, Outcome)> {
-    let s = summary::summarize(rows, h0, worst);
+    let s = summary::summarize(rows, h0, criterion, worst);
     let doc = summary::histogram_svg(rows, h0, title)
         .map_err(|e| InputError::new(svg, None, format!("cannot draw the histogram: {e}")))?;
     atomic_write(svg, doc.as_bytes()).map_err(|e| InputError::new(svg, None, format!("cannot write: {e}")))?;
@@ -112,7 +119,7 @@ fn report(
 }
 
 /// The audit's configuration from the arguments (`h0` is the checked H0, `out` the rows file).
-fn config(a: &AuditArgs, h0: f64, out: PathBuf) -> Result<AuditConfig, InputError> {
+fn config(a: &AuditArgs, h0: f64, criterion: Criterion, out: PathBuf) -> Result<AuditConfig, InputError> {
     let settings = audit::validate_settings(a.tolerance, a.initial_samples, a.max_samples)?;
     let source = match (&a.trajectories, &a.manifest, a.generate, a.seed) {
         (Some(d), None, None, None) => Source::Directory(d.clone()),
@@ -138,6 +145,7 @@ fn config(a: &AuditArgs, h0: f64, out: PathBuf) -> Result<AuditConfig, InputErro
         source,
         h0_m_per_n: h0,
         settings,
+        criterion,
         out,
         resume: a.resume,
         shard,
@@ -185,12 +193,13 @@ pub(super) fn run(a: AuditArgs) -> anyhow::Result<Outcome> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(&study.name).join("audit.csv"));
-    let cfg = config(&a, h0, out.clone())?;
+    let criterion = a.criterion.unwrap_or_else(|| Criterion::default_for(&study.scenario()));
+    let cfg = config(&a, h0, criterion, out.clone())?;
     let r = audit::run(&study, &cfg)?;
     print_progress(&r, cfg.shard);
     let svg = a.histogram.unwrap_or_else(|| audit::histogram_path(&out));
     let title = format!("{}: certified H0 of {} trajectories", study.name, r.rows.len());
-    Ok(report(&r.rows, h0, &title, &svg, a.worst, &out)?.1)
+    Ok(report(&r.rows, h0, criterion.name(), &title, &svg, a.worst, &out)?.1)
 }
 
 pub(super) fn merge(a: MergeArgs) -> anyhow::Result<Outcome> {
@@ -198,5 +207,14 @@ pub(super) fn merge(a: MergeArgs) -> anyhow::Result<Outcome> {
     println!("merged {} files: {} rows", a.files.len(), m.rows.len());
     let svg = a.histogram.unwrap_or_else(|| audit::histogram_path(&a.out));
     let title = format!("{}: certified H0 of {} trajectories", m.meta.study, m.rows.len());
-    Ok(report(&m.rows, m.meta.h0_m_per_n, &title, &svg, a.worst, &a.out)?.1)
+    Ok(report(
+        &m.rows,
+        m.meta.h0_m_per_n,
+        &m.meta.criterion,
+        &title,
+        &svg,
+        a.worst,
+        &a.out,
+    )?
+    .1)
 }

@@ -36,8 +36,10 @@ use crate::input::InputError;
 use crate::model::{Chain, Gains};
 use crate::sim::{RunVerdict, force_reduction, simulate};
 use crate::study::{H0Values, Scenario, Study};
+use crate::validation::RunRole;
 use crate::validation::certificate::{Certificate, certify_scenario};
 use crate::validation::closed_loop::sim_setup;
+use crate::validation::sampled::{SampledSection, sampled_section_of};
 use serde::Serialize;
 use std::fmt::{self, Write};
 use thiserror::Error;
@@ -216,6 +218,38 @@ pub struct SimCheck {
     pub force_reduction: Option<f64>,
     /// Warnings of the run.
     pub warnings: Vec<String>,
+    /// The sampled-data certificate of the new gains at H0_req (the gate of `certify` and
+    /// `check` for such studies).
+    pub sampled: SampledCheck,
+}
+
+/// The sampled-data verdict of the synthesised gains.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SampledCheck {
+    /// Whether H0_req is certified for the sampled loop (true without commanded contact).
+    pub certified: bool,
+    /// Why not.
+    pub reason: Option<String>,
+    /// The largest sampled-certified H0 of the new gains (m/N); `None` without contact or when
+    /// none is.
+    pub max_certified_h0_m_per_n: Option<f64>,
+    /// The frozen-time predicted boundary (m/N; a prediction, not a certificate).
+    pub predicted_boundary_m_per_n: Option<f64>,
+}
+
+impl SampledCheck {
+    fn of(s: &SampledSection) -> Self {
+        let proposed = s.requested.first();
+        Self {
+            certified: s.proposed_certified(),
+            reason: proposed
+                .and_then(|v| v.reason.as_ref())
+                .map(|r| r.describe())
+                .or_else(|| s.note.clone()),
+            max_certified_h0_m_per_n: s.max_certified.as_ref().and_then(|m| m.certified_h0_m_per_n),
+            predicted_boundary_m_per_n: s.predicted_boundary.and_then(|b| b.stable_h0_m_per_n),
+        }
+    }
 }
 
 /// Whether and how the validation ran.
@@ -274,7 +308,8 @@ pub struct OptimizeReport {
     pub recertification_note: Option<String>,
     /// The closed-loop validation.
     pub validation: ValidationOutcome,
-    /// Optimised, re-certified and (if run) validated stable.
+    /// Optimised, re-certified and (if run) validated: stable in the simulation and certified
+    /// for the sampled controller.
     pub passed: bool,
     /// One-line verdict.
     pub verdict: String,
@@ -584,6 +619,8 @@ impl Pipeline<'_> {
         let setup = sim_setup(scenario)?;
         let h0 = self.opts.h0_req_m_per_n;
         let (run, base_run) = rayon::join(|| simulate(&setup, h0), || simulate(&setup, 0.0));
+        let sampled = sampled_section_of(&setup, study.stiffness_range_n_per_m, &[(h0, RunRole::Proposed)])
+            .map_err(|e| InputError::new(&study.path, None, format!("sampled-data certificate: {e}")))?;
         Ok(ValidationOutcome::Run(SimCheck {
             h0_m_per_n: h0,
             verdict: run.report.verdict,
@@ -592,6 +629,7 @@ impl Pipeline<'_> {
             baseline_verdict: base_run.report.verdict,
             force_reduction: force_reduction(&base_run, &run),
             warnings: run.warnings.clone(),
+            sampled: SampledCheck::of(&sampled),
         }))
     }
 
@@ -602,6 +640,10 @@ impl Pipeline<'_> {
             ValidationOutcome::Run(s) => Some(s.verdict == RunVerdict::Stable),
             ValidationOutcome::Skipped { .. } => None,
         };
+        let sampled = match validation {
+            ValidationOutcome::Run(s) => Some(&s.sampled),
+            ValidationOutcome::Skipped { .. } => None,
+        };
         let verdict = match (certified, validation) {
             (false, _) => format!(
                 "NOT RE-CERTIFIED: H0 = {h0} m/N ≥ {lb:.6e} m/N, the guaranteed inf σmin(S) of the synthesised gains"
@@ -610,15 +652,23 @@ impl Pipeline<'_> {
                 "RE-CERTIFIED, VALIDATION FAILED: H0 = {h0} m/N < {lb:.6e} m/N, but the closed-loop simulation at H0 is {:?}",
                 s.verdict
             ),
-            (true, ValidationOutcome::Run(_)) => format!(
-                "OPTIMISED, RE-CERTIFIED AND VALIDATED: H0 = {h0} m/N < {lb:.6e} m/N (guaranteed inf σmin(S)); the closed-loop \
-                 simulation at H0 is stable"
+            (true, ValidationOutcome::Run(s)) if !s.sampled.certified => format!(
+                "RE-CERTIFIED BY EQ. (19) ONLY: H0 = {h0} m/N < {lb:.6e} m/N and the closed-loop simulation at H0 is stable, \
+                 but H0 is not certified for the sampled controller ({}; {})",
+                s.sampled.reason.as_deref().unwrap_or("not certified"),
+                largest_sampled(&s.sampled)
+            ),
+            (true, ValidationOutcome::Run(s)) => format!(
+                "OPTIMISED, RE-CERTIFIED AND VALIDATED: H0 = {h0} m/N < {lb:.6e} m/N (guaranteed inf σmin(S)), certified for \
+                 the sampled controller ({}), and the closed-loop simulation at H0 is stable",
+                largest_sampled(&s.sampled)
             ),
             (true, ValidationOutcome::Skipped { reason }) => format!(
                 "OPTIMISED AND RE-CERTIFIED: H0 = {h0} m/N < {lb:.6e} m/N (guaranteed inf σmin(S)); validation not run: {reason}"
             ),
         };
-        (certified && stable != Some(false), verdict)
+        let sampled_ok = sampled.is_none_or(|s| s.certified);
+        (certified && stable != Some(false) && sampled_ok, verdict)
     }
 
     /// The report.
@@ -649,6 +699,15 @@ impl Pipeline<'_> {
             passed: d.passed,
             verdict: d.verdict,
         }
+    }
+}
+
+/// The largest sampled-certified H0, in words.
+fn largest_sampled(s: &SampledCheck) -> String {
+    match (s.max_certified_h0_m_per_n, &s.reason) {
+        (Some(h), _) => format!("the largest sampled-certified H0 of these gains is {h:.4e} m/N"),
+        (None, Some(r)) if s.certified => r.clone(),
+        (None, _) => "no H0 is certified for the sampled loop with these gains".into(),
     }
 }
 
@@ -924,6 +983,17 @@ pub fn summary_text(r: &OptimizeReport) -> String {
                     .map(|f| format!("{f:.2} N"))
                     .unwrap_or_else(|| "—".into()),
                 v.baseline_verdict
+            );
+            let _ = writeln!(
+                s,
+                "  sampled-data certificate of the new gains at H0 = {} m/N: {}; {}",
+                v.h0_m_per_n,
+                if v.sampled.certified {
+                    "certified"
+                } else {
+                    "NOT certified"
+                },
+                largest_sampled(&v.sampled)
             );
             for w in &v.warnings {
                 let _ = writeln!(s, "  warning: {w}");

@@ -239,8 +239,11 @@ pub struct SampledAnalysis<'s, 'a> {
     setup: &'s SimSetup<'a>,
     opts: LyapunovOptions,
     mono: MonodromyOptions,
-    /// Level ℓ's grid analysis; level ℓ + 1 is its refinement.
-    levels: Vec<PathAnalysis<'s, 'a>>,
+    /// Level ℓ's grid; level ℓ + 1 is its refinement (levels 0 ..= `max_refinements` + 2).
+    grids: Vec<PathGrid>,
+    /// The fixed points of level 2, the finest grid the unrefined certificate needs (its
+    /// instants and stiffness nodes contain the coarser levels').
+    level2: PathAnalysis<'s, 'a>,
     intervals: Vec<[f64; 2]>,
 }
 
@@ -254,9 +257,8 @@ impl<'s, 'a> SampledAnalysis<'s, 'a> {
     ) -> Result<Self, super::SimError> {
         let grid = PathGrid::along_contact(setup, opts.path_points, stiffness_nodes_n_per_m)?;
         let intervals = commanded_contact_intervals_s(setup);
-        let levels_needed = opts.max_refinements + 3;
         let mut grids = vec![grid];
-        while grids.len() < levels_needed {
+        while grids.len() < opts.max_refinements + 3 {
             let g = refine(
                 grids.last().expect("non-empty"),
                 setup.options().controller_period_s,
@@ -264,38 +266,47 @@ impl<'s, 'a> SampledAnalysis<'s, 'a> {
             );
             grids.push(g);
         }
-        // Bases of the finest grid contain every coarser one's; computing each level separately
-        // keeps the code simple and costs a third more at two refinements.
-        let levels = grids.into_iter().map(|g| PathAnalysis::new(setup, g, mono)).collect();
+        let level2 = PathAnalysis::new(setup, grids[2].clone(), mono);
         Ok(Self {
             setup,
             opts: *opts,
             mono: *mono,
-            levels,
+            grids,
+            level2,
             intervals,
         })
     }
 
     /// The coarsest grid.
     pub fn grid(&self) -> &PathGrid {
-        self.levels[0].grid()
+        &self.grids[0]
+    }
+
+    /// The maps of grid level `level` ≥ 2 at `h0` (levels above 2 are analysed on demand: only a
+    /// failed midpoint check needs them).
+    fn cells(&self, level: usize, h0: f64) -> Result<Cells, NotCertified> {
+        let grid = &self.grids[level];
+        if level == 2 {
+            return Cells::new(grid, &self.level2.linearised(h0));
+        }
+        Cells::new(
+            grid,
+            &PathAnalysis::new(self.setup, grid.clone(), &self.mono).linearised(h0),
+        )
     }
 
     /// The Lyapunov certificate at `h0_m_per_n`, refining the grid where the midpoint check fails.
     pub fn certify(&self, h0_m_per_n: f64) -> Attempt {
-        // cells[i] holds level i + 1: level ℓ's points take their maps from level ℓ + 1 (which
-        // contains their instants) and are checked on level ℓ + 2.
-        let mut cells: Vec<Cells> = Vec::with_capacity(self.levels.len() - 1);
+        // Level ℓ's points take their maps from level ℓ + 1 (which contains their instants) and
+        // are checked on level ℓ + 2.
         let mut last = None;
         for level in 0..=self.opts.max_refinements {
-            while cells.len() < level + 2 {
-                let l = &self.levels[cells.len() + 1];
-                cells.push(Cells::new(l.grid(), &l.linearised(h0_m_per_n))?);
-            }
+            let check = self.cells(level + 2, h0_m_per_n)?;
+            let fine = check.restrict(&self.grids[level + 1]);
             let lv = Level {
-                points: Points::new(self.levels[level].grid(), &cells[level], &self.intervals, self.setup)?,
-                fine: &cells[level],
-                check: &cells[level + 1],
+                points: Points::new(&self.grids[level], &fine, &self.intervals, self.setup)?,
+                fine: &fine,
+                check: &check,
             };
             match lv.solve(&self.opts, h0_m_per_n) {
                 Ok(mut sol) => {
@@ -315,12 +326,22 @@ impl<'s, 'a> SampledAnalysis<'s, 'a> {
     }
 
     /// The largest certified H0 in [0, `upper_m_per_n`] by bisection on [`Self::certify`] (which
-    /// assumes feasibility is monotone in H0; the proposed H0 is always tested itself).
-    pub fn certified_boundary(&self, upper_m_per_n: f64) -> CertifiedBoundary {
-        let mut evaluations = 1;
-        let at0 = self.certify(0.0);
-        let mut best = match at0 {
-            Ok(s) => s,
+    /// assumes feasibility is monotone in H0; the proposed H0 is always tested itself), starting
+    /// from `known` (an H0 already certified, with its certificate) or else from H0 = 0.
+    pub fn certified_boundary(&self, upper_m_per_n: f64, known: Option<(f64, LyapunovSolution)>) -> CertifiedBoundary {
+        let mut evaluations = 0;
+        // Feasibility is monotone in H0 only up to the solver's accuracy: a slow mode (ρ near 1)
+        // can leave H0 = 0 just short of a verified solution while a larger H0 passes, so a
+        // certified H0 already known starts the bracket instead of a failed H0 = 0 ending it.
+        let start = match known {
+            Some(k) => Ok(k),
+            None => {
+                evaluations += 1;
+                self.certify(0.0).map(|s| (0.0, s))
+            }
+        };
+        let (lo0, mut best) = match start {
+            Ok(k) => k,
             Err(e) => {
                 return CertifiedBoundary {
                     certified_h0_m_per_n: None,
@@ -331,7 +352,16 @@ impl<'s, 'a> SampledAnalysis<'s, 'a> {
                 };
             }
         };
-        let (mut lo, mut hi) = (0.0, upper_m_per_n);
+        if lo0 >= upper_m_per_n {
+            return CertifiedBoundary {
+                certified_h0_m_per_n: Some(lo0),
+                not_certified_h0_m_per_n: None,
+                at_certified: Some(best),
+                reason_not_certified: None,
+                evaluations,
+            };
+        }
+        let (mut lo, mut hi) = (lo0, upper_m_per_n);
         evaluations += 1;
         let mut reason = match self.certify(hi) {
             Ok(s) => {
@@ -411,6 +441,8 @@ struct Cells {
     force: Vec<(f64, Vec<f64>)>,
     /// θ_d at each instant.
     q: Vec<[f64; MAX_JOINTS]>,
+    /// Spectral radius of each map, same index.
+    rho: Vec<f64>,
     max_rho: f64,
 }
 
@@ -419,7 +451,7 @@ impl Cells {
         let kn = grid.stiffnesses_n_per_m.len();
         let mut a = Vec::with_capacity(cells.len());
         let mut force = Vec::with_capacity(cells.len());
-        let mut max_rho: f64 = 0.0;
+        let mut rhos = Vec::with_capacity(cells.len());
         for c in cells {
             let failed = |reason: String| NotCertified::CellFailed {
                 freeze_time_s: c.freeze_time_s,
@@ -429,7 +461,7 @@ impl Cells {
             let m = c.map.as_ref().map_err(|r| failed(r.clone()))?;
             let d = m.z.len();
             let (rho, _) = spectral_radius_of(&m.a, d).map_err(|e| failed(e.to_string()))?;
-            max_rho = max_rho.max(rho);
+            rhos.push(rho);
             a.push(DMatrix::from_row_slice(d, d, &m.a));
             force.push((m.normal_force_n, m.normal_force_gradient.clone()));
         }
@@ -442,8 +474,42 @@ impl Cells {
             a,
             force,
             q,
-            max_rho,
+            max_rho: rhos.iter().copied().fold(0.0, f64::max),
+            rho: rhos,
         })
+    }
+}
+
+impl Cells {
+    /// The cells of a coarser level of the same refinement chain (its instants and stiffness
+    /// nodes are among these).
+    fn restrict(&self, grid: &PathGrid) -> Cells {
+        let kn = self.ks.len();
+        let fs: Vec<usize> = grid
+            .freeze_times_s
+            .iter()
+            .map(|t| {
+                self.times
+                    .iter()
+                    .position(|u| u == t)
+                    .expect("refinement keeps instants")
+            })
+            .collect();
+        let ls: Vec<usize> = grid
+            .stiffnesses_n_per_m
+            .iter()
+            .map(|k| self.ks.iter().position(|u| u == k).expect("refinement keeps nodes"))
+            .collect();
+        let idx: Vec<usize> = fs.iter().flat_map(|&f| ls.iter().map(move |&l| f * kn + l)).collect();
+        Cells {
+            times: grid.freeze_times_s.clone(),
+            ks: grid.stiffnesses_n_per_m.clone(),
+            a: idx.iter().map(|&i| self.a[i].clone()).collect(),
+            force: idx.iter().map(|&i| self.force[i].clone()).collect(),
+            q: fs.iter().map(|&f| self.q[f]).collect(),
+            rho: idx.iter().map(|&i| self.rho[i]).collect(),
+            max_rho: idx.iter().map(|&i| self.rho[i]).fold(0.0, f64::max),
+        }
     }
 }
 
@@ -1065,17 +1131,18 @@ mod tests {
     fn synthetic(a: Vec<DMatrix<f64>>) -> (Points, Cells) {
         let m = a.len();
         let d = a[0].nrows();
-        let max_rho = a
+        let rho: Vec<f64> = a
             .iter()
             .map(|x| spectral_radius_of(x.transpose().as_slice(), d).unwrap().0)
-            .fold(0.0, f64::max);
+            .collect();
         let cells = Cells {
             times: (0..m).map(|f| f as f64).collect(),
             ks: vec![1.0],
             force: vec![(1.0, vec![1.0; d]); m],
             q: vec![[0.0; MAX_JOINTS]; m],
             a,
-            max_rho,
+            max_rho: rho.iter().copied().fold(0.0, f64::max),
+            rho,
         };
         let times: Vec<f64> = (0..m).step_by(2).map(|f| f as f64).collect();
         let p = times.len();

@@ -328,7 +328,8 @@ pub fn commanded_contact_intervals_s(setup: &SimSetup) -> Vec<[f64; 2]> {
     let mut intervals = Vec::new();
     let mut open: Option<[f64; 2]> = None;
     for k in 0..=setup.periods() {
-        let t = t0 + k as f64 * period;
+        // The last sample may round past the end (periods() floors with a tolerance).
+        let t = (t0 + k as f64 * period).min(cmd.t_end_s());
         cmd.eval(t, &mut q[..n], &mut qd[..n], &mut qdd[..n]);
         model.update_frames(&q[..n], &mut fr);
         if setup.environment().penetration_m(&fr.tip_m()) > 0.0 {

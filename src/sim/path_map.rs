@@ -66,7 +66,7 @@ impl PathGrid {
             let first = ((a - t0) / period).round() as usize;
             for i in 0..k {
                 let offset = if k == 1 { (m - 1) / 2 } else { (i * (m - 1)) / (k - 1) };
-                times.push(t0 + (first + offset) as f64 * period);
+                times.push((t0 + (first + offset) as f64 * period).min(setup.commanded().t_end_s()));
             }
         }
         times.dedup();

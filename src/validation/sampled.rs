@@ -15,6 +15,7 @@ use crate::settings;
 use crate::sim::lyapunov::{CertifiedBoundary, LyapunovOptions, NotCertified, SampledAnalysis};
 use crate::sim::monodromy::{BoundaryOptions, Bracket, MonodromyOptions, commanded_contact_intervals_s};
 use crate::sim::path_map::{PathAnalysis, PathGrid, PathRadii};
+use crate::sim::{SimError, SimSetup};
 use crate::study::Scenario;
 use serde::Serialize;
 use std::time::Instant;
@@ -100,8 +101,9 @@ pub struct SampledSection {
     pub max_certified: Option<CertifiedBoundary>,
     /// The options.
     pub options: LyapunovOptions,
-    /// Wall-clock time of the section (s).
-    pub time_s: f64,
+    /// Wall-clock time of the section (s); `None` in reports, which are byte-reproducible.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub time_s: Option<f64>,
 }
 
 impl SampledSection {
@@ -124,17 +126,29 @@ fn stiffness_nodes([lo, hi]: [f64; 2], count: usize) -> Vec<f64> {
 
 /// The `sampled` section for the scenario's main trajectory and H0 values.
 pub fn sampled_section(scenario: &Scenario) -> Result<SampledSection, InputError> {
-    let t0 = Instant::now();
     let setup = sim_setup(scenario)?;
     let study = scenario.study();
-    let k = setup.environment().stiffness_n_per_m;
-    let range = study.stiffness_range_n_per_m.unwrap_or([k, k]);
-    let opts = LyapunovOptions::default();
-    let mono = MonodromyOptions::default();
-    let intervals = commanded_contact_intervals_s(&setup);
     let h0s: Vec<(f64, RunRole)> = std::iter::once((scenario.h0().proposed_m_per_n, RunRole::Proposed))
         .chain(scenario.h0().compare_m_per_n.iter().map(|&h| (h, RunRole::Compare)))
         .collect();
+    sampled_section_of(&setup, study.stiffness_range_n_per_m, &h0s)
+        .map_err(|e| InputError::new(&study.path, None, format!("sampled-data certificate: {e}")))
+}
+
+/// The `sampled` section of one set-up (a study's trajectory with its robot, gains, environment
+/// and controller) for the H0 values `h0s` (proposed first) over the wall-stiffness range
+/// (`None`: the set-up's single k_e).
+pub fn sampled_section_of(
+    setup: &SimSetup<'_>,
+    stiffness_range_n_per_m: Option<[f64; 2]>,
+    h0s: &[(f64, RunRole)],
+) -> Result<SampledSection, SimError> {
+    let t0 = Instant::now();
+    let k = setup.environment().stiffness_n_per_m;
+    let range = stiffness_range_n_per_m.unwrap_or([k, k]);
+    let opts = LyapunovOptions::default();
+    let mono = MonodromyOptions::default();
+    let intervals = commanded_contact_intervals_s(setup);
     let mut section = SampledSection {
         method: "parameter-dependent Lyapunov function of the sampled loop's one-period maps along the commanded \
                  contact (frozen-time linearisation, task coordinates, clarabel SDP re-verified by Cholesky)",
@@ -147,23 +161,18 @@ pub fn sampled_section(scenario: &Scenario) -> Result<SampledSection, InputError
         requested: Vec::new(),
         max_certified: None,
         options: opts,
-        time_s: 0.0,
+        time_s: None,
     };
     if intervals.is_empty() {
-        section.note = Some(
-            "no commanded contact on the trajectory: there is no contact loop to certify for the compensator \
-             (the gate passes it; the free-motion sampled loop is not analysed)"
-                .into(),
-        );
-        section.time_s = t0.elapsed().as_secs_f64();
+        section.note = Some(NO_CONTACT_NOTE.into());
+        section.time_s = Some(t0.elapsed().as_secs_f64());
         return Ok(section);
     }
     let nodes = stiffness_nodes(range, opts.stiffness_nodes);
-    let bad = |e: crate::sim::SimError| InputError::new(&study.path, None, format!("sampled-data certificate: {e}"));
-    let analysis = SampledAnalysis::new(&setup, &nodes, &opts, &mono).map_err(bad)?;
-    let radii_grid = PathAnalysis::new(&setup, analysis.grid().clone(), &mono);
-    for &(h, _) in &h0s {
-        section.spectral_radius.push(radii_grid.radii(h).map_err(bad)?);
+    let analysis = SampledAnalysis::new(setup, &nodes, &opts, &mono)?;
+    let radii_grid = PathAnalysis::new(setup, analysis.grid().clone(), &mono);
+    for &(h, _) in h0s {
+        section.spectral_radius.push(radii_grid.radii(h)?);
     }
     let upper = h0s
         .iter()
@@ -171,10 +180,19 @@ pub fn sampled_section(scenario: &Scenario) -> Result<SampledSection, InputError
         .fold(settings::SAMPLED_INITIAL_UPPER_M_PER_N, f64::max);
     let mut bopts = BoundaryOptions::with_upper(upper);
     bopts.relative_tolerance = opts.relative_tolerance;
-    let predicted = radii_grid.predicted_boundary(&bopts).map_err(bad)?;
+    let predicted = radii_grid.predicted_boundary(&bopts)?;
+    let mut known = None;
     for (&(h, role), radii) in h0s.iter().zip(&section.spectral_radius) {
-        // A frozen map with ρ ≥ 1 on the coarse grid already rules out a Lyapunov function.
-        let r = if radii.max_spectral_radius >= 1.0 {
+        // A frozen map with ρ ≥ 1 on the coarse grid already rules out a Lyapunov function; a
+        // cell whose map could not be computed is reported as such, not as instability.
+        let failed = radii.cells.iter().find(|c| c.failure.is_some());
+        let r = if let Some(c) = failed {
+            Err(NotCertified::CellFailed {
+                freeze_time_s: c.freeze_time_s,
+                stiffness_n_per_m: c.stiffness_n_per_m,
+                reason: c.failure.clone().unwrap_or_default(),
+            })
+        } else if radii.max_spectral_radius >= 1.0 {
             Err(NotCertified::FrozenUnstable {
                 max_spectral_radius: radii.max_spectral_radius,
             })
@@ -186,20 +204,29 @@ pub fn sampled_section(scenario: &Scenario) -> Result<SampledSection, InputError
             role,
             certified: r.is_ok(),
             gamma: r.as_ref().ok().map(|s| s.gamma),
-            reason: r.err(),
+            reason: r.as_ref().err().cloned(),
             max_spectral_radius: radii.max_spectral_radius,
         });
+        if let Ok(sol) = r
+            && known.as_ref().is_none_or(|(k, _)| h > *k)
+        {
+            known = Some((h, sol));
+        }
     }
     // Certification needs ρ < 1 on the grid: nothing above the predicted stable end can pass.
     section.max_certified = predicted
         .bracket
         .stable_h0_m_per_n
-        .map(|hi| analysis.certified_boundary(hi));
+        .map(|hi| analysis.certified_boundary(hi, known));
     section.grid = Some(analysis.grid().clone());
     section.predicted_boundary = Some(predicted.bracket);
-    section.time_s = t0.elapsed().as_secs_f64();
+    section.time_s = Some(t0.elapsed().as_secs_f64());
     Ok(section)
 }
+
+/// The note of a trajectory without commanded contact.
+pub const NO_CONTACT_NOTE: &str = "no commanded contact on the trajectory: there is no contact loop to certify for \
+     the compensator (the gate passes it; the free-motion sampled loop is not analysed)";
 
 /// Computes the `sampled` section when `criterion` needs it and sets the certificate's verdict
 /// by the criterion: eq. (19), the sampled-data certificate, or both. Eq. (19) is always kept in

@@ -25,6 +25,15 @@ pub(super) fn stability_figure(cx: &Ctx) -> Result<FigureDoc, ReportError> {
         None if has_sim(cx) => caption.push(t("No stability boundary search was supplied. ")),
         None => caption.push(t("Validation not run: no simulated boundary or spectral radius. ")),
     }
+    if let Some(sd) = &cx.cert.sampled
+        && sd.predicted_boundary.is_some()
+    {
+        caption.push(t(
+            "The sampled-data certificate (a Lyapunov function of the sampled loop along the whole commanded contact) \
+             certifies the green interval of its row; the frozen-time row is where the one-period maps along the \
+             path all have ρ < 1, a prediction, not a certificate. ",
+        ));
+    }
     if cx.val.is_some_and(|v| !v.spectral_radius.is_empty()) {
         caption.push(t(
             "Lower panel: spectral radius ρ of the monodromy matrix of the sampled loop; ρ < 1 is local asymptotic stability.",
@@ -113,6 +122,30 @@ fn stability_plot(cx: &Ctx) -> StabilityPlot {
             mark: bd.and_then(|b| boundary_mark(&b.simulation)),
         });
         x_max = verdicts.iter().map(|v| v.0).fold(x_max, f64::max);
+    }
+    if let Some(sd) = &cert.sampled
+        && let Some(p) = &sd.predicted_boundary
+    {
+        let certified = sd.max_certified.as_ref().and_then(|m| m.certified_h0_m_per_n);
+        rows.push(match certified {
+            Some(h) => certified_row("sampled-data certificate", h),
+            None => BandRow {
+                label: "sampled-data certificate".into(),
+                bands: vec![(0.0, f64::INFINITY, Band::Unknown)],
+                points: vec![],
+                mark: Some((0.0, "no H0 certified".into())),
+            },
+        });
+        rows.push(BandRow {
+            label: "frozen-time: max ρ along path < 1".into(),
+            bands: bracket_bands(p),
+            points: vec![],
+            mark: boundary_mark(p),
+        });
+        x_max = [p.stable_h0_m_per_n, p.unstable_h0_m_per_n, certified]
+            .into_iter()
+            .flatten()
+            .fold(x_max, f64::max);
     }
     if let Some(b) = bd {
         rows.push(BandRow {
