@@ -225,14 +225,26 @@ fn umn_stiffest_gains_for_the_paper_h0_are_recertified_and_round_trip() {
     assert_eq!(rc["certified"], true, "{rc}");
     let lb = f(&rc["inf_sigma_min_s_lower_bound"]);
     assert!(lb > 0.0005 && lb <= f(&rc["inf_sigma_min_s"]));
-    // The exit code follows the verdicts: 0 iff re-certified and the simulation (run: the study
-    // has `environment` and `simulation`) is stable.
+    // The exit code follows the verdicts: 0 iff re-certified, the simulation (run: the study
+    // has `environment` and `simulation`) is stable and the sampled-data certificate holds.
     let v = &r["validation"];
     assert_eq!(v["status"], "run", "{v}");
     assert_eq!(v["h0_m_per_n"], 0.0005);
     let stable = v["verdict"] == "stable";
-    assert_eq!(r["passed"], stable);
-    assert_eq!(o.status.code(), Some(if stable { 0 } else { 1 }), "{}", stderr(&o));
+    let sampled = v["sampled"]["certified"]
+        .as_bool()
+        .expect("the sampled verdict is reported");
+    if let Some(h) = v["sampled"]["max_certified_h0_m_per_n"].as_f64() {
+        // A certified H0_req bounds the largest sampled-certified H0 from below.
+        assert!(!sampled || h >= 0.0005, "{v}");
+    }
+    assert_eq!(r["passed"], stable && sampled);
+    assert_eq!(
+        o.status.code(),
+        Some(if stable && sampled { 0 } else { 1 }),
+        "{}",
+        stderr(&o)
+    );
     let human = gaincert(&args);
     let text = stdout(&human);
     assert!(
@@ -244,6 +256,10 @@ fn umn_stiffest_gains_for_the_paper_h0_are_recertified_and_round_trip() {
         "{text}"
     );
     assert!(text.contains("Kv rescaled"), "{text}");
+    assert!(
+        text.contains("sampled-data certificate of the new gains at H0 = 0.0005 m/N"),
+        "{text}"
+    );
     assert_eq!(human.status.code(), o.status.code());
     println!("{text}");
 
