@@ -700,12 +700,15 @@ fn sampled_criterion_certifies_contact_and_passes_free_motion() {
     let arc = by_id("arc-study");
     assert_eq!((arc[1].as_str(), arc[col("contact")].as_str()), ("fail", "true"));
     assert_eq!(arc[col("sampled_certified")], "false");
-    // The same set-up as certify's main trajectory: the same bisection, the same numbers.
-    assert_eq!(arc[col("max_h0_sampled_m_per_n")].parse::<f64>().unwrap(), max_sampled);
-    assert_eq!(
-        arc[col("predicted_boundary_m_per_n")].parse::<f64>().unwrap(),
-        predicted
-    );
+    // The same set-up as certify's main trajectory. The bisections start from different
+    // brackets (certify's also holds the compared H0 values), so they agree to their relative
+    // tolerance: each end bracket is narrower than it.
+    let tol = cert["sampled"]["options"]["relative_tolerance"].as_f64().unwrap();
+    let close = |a: f64, b: f64| (a - b).abs() <= tol * (1.0 + tol) * a.max(b);
+    let row_max: f64 = arc[col("max_h0_sampled_m_per_n")].parse().unwrap();
+    assert!(close(row_max, max_sampled), "{row_max} vs certify's {max_sampled}");
+    let row_pred: f64 = arc[col("predicted_boundary_m_per_n")].parse().unwrap();
+    assert!(close(row_pred, predicted), "{row_pred} vs certify's {predicted}");
     // eq. (19) is still reported: it certifies the proposed H0 on this arc.
     assert!(arc[col("max_h0_m_per_n")].parse::<f64>().unwrap() > proposed);
     let free = by_id("arc-free");
@@ -720,7 +723,7 @@ fn sampled_criterion_certifies_contact_and_passes_free_motion() {
     assert_eq!(free[col("max_h0_sampled_m_per_n")], "");
 
     // Below the largest sampled-certified H0 both pass; `both` then also needs eq. (19).
-    let h = format!("{:e}", 0.5 * max_sampled);
+    let h = format!("{:e}", 0.5 * row_max.min(max_sampled));
     let out = dir.path().join("low.csv");
     let o = audit(&out, &["--h0", &h, "--criterion", "both"]);
     assert_eq!(o.status.code(), Some(0), "{}", show(&o));

@@ -1151,3 +1151,38 @@ fn certify_report_writes_the_report_of_the_certificate_it_computed() {
     assert!(plain.pointer("/validation").is_none() && with.pointer("/validation").is_some());
     assert_eq!(plain["h0"], with["h0"]);
 }
+
+/// With the default criterion on the UMN study, `certify --report` draws the sampled-data
+/// certificate in figure 4: its row, the frozen-time row, and ρ along the commanded contact; the
+/// report's certificate carries the same `sampled` section.
+#[test]
+fn certify_report_draws_the_sampled_data_certificate() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (out, rep) = (tmp.path().join("c"), tmp.path().join("c/report"));
+    let o = gaincert(&[
+        "certify",
+        "specs/umn/study.json",
+        "--out",
+        out.to_str().unwrap(),
+        "--report",
+        rep.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "UMN's 0.0003 is not sampled-certified: {}",
+        text(&o.stderr)
+    );
+    let svg = std::fs::read_to_string(rep.join("fig4-stability.svg")).unwrap();
+    for label in [
+        "sampled-data certificate",
+        "frozen-time: max ρ along path &lt; 1",
+        "ρ along the path",
+    ] {
+        assert!(svg.contains(label), "figure 4 lacks {label:?}");
+    }
+    let cert: Value = serde_json::from_str(&std::fs::read_to_string(rep.join("certificate.json")).unwrap()).unwrap();
+    let plain: Value = serde_json::from_str(&std::fs::read_to_string(out.join("certificate.json")).unwrap()).unwrap();
+    assert_eq!(cert["sampled"], plain["sampled"]);
+    assert_eq!(cert["verdict"]["criterion"], "sampled");
+}

@@ -211,10 +211,6 @@ pub fn report_certificate(
     };
     let mut data = None;
     if want {
-        // Reports are byte-reproducible: no wall-clock time (the section comes from `certify`).
-        if let Some(s) = cert.sampled.as_mut() {
-            s.time_s = None;
-        }
         let setup = sim_setup(scenario)?;
         let pb = bar(opts.progress, 2 + 20);
         pb.set_message("closed-loop simulations and the stability boundary");

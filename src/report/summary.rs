@@ -345,7 +345,5 @@ fn sampled_text(s: &mut String, sd: &crate::validation::sampled::SampledSection)
     if let Some(n) = &sd.note {
         let _ = writeln!(s, "  {n}");
     }
-    if let Some(t) = sd.time_s {
-        let _ = writeln!(s, "  ({t:.2} s)");
-    }
+    let _ = writeln!(s, "  ({:.2} s)", sd.time_s);
 }

@@ -209,6 +209,7 @@ pub struct LyapunovSolution {
     /// Interior-point iterations (all programs).
     pub solver_iterations: u32,
     /// Solver time (s, all programs).
+    #[serde(skip)]
     pub solve_time_s: f64,
     /// P_j in point j's coordinates (row-major), path order.
     #[serde(skip)]

@@ -101,9 +101,10 @@ pub struct SampledSection {
     pub max_certified: Option<CertifiedBoundary>,
     /// The options.
     pub options: LyapunovOptions,
-    /// Wall-clock time of the section (s); `None` in reports, which are byte-reproducible.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub time_s: Option<f64>,
+    /// Wall-clock time of the section (s): printed, not written, so that certificates and
+    /// check outputs are the same bytes on every run and thread count.
+    #[serde(skip)]
+    pub time_s: f64,
 }
 
 impl SampledSection {
@@ -161,11 +162,11 @@ pub fn sampled_section_of(
         requested: Vec::new(),
         max_certified: None,
         options: opts,
-        time_s: None,
+        time_s: 0.0,
     };
     if intervals.is_empty() {
         section.note = Some(NO_CONTACT_NOTE.into());
-        section.time_s = Some(t0.elapsed().as_secs_f64());
+        section.time_s = t0.elapsed().as_secs_f64();
         return Ok(section);
     }
     let nodes = stiffness_nodes(range, opts.stiffness_nodes);
@@ -220,7 +221,7 @@ pub fn sampled_section_of(
         .map(|hi| analysis.certified_boundary(hi, known));
     section.grid = Some(analysis.grid().clone());
     section.predicted_boundary = Some(predicted.bracket);
-    section.time_s = Some(t0.elapsed().as_secs_f64());
+    section.time_s = t0.elapsed().as_secs_f64();
     Ok(section)
 }
 

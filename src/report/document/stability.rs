@@ -31,7 +31,8 @@ pub(super) fn stability_figure(cx: &Ctx) -> Result<FigureDoc, ReportError> {
         caption.push(t(
             "The sampled-data certificate (a Lyapunov function of the sampled loop along the whole commanded contact) \
              certifies the green interval of its row; the frozen-time row is where the one-period maps along the \
-             path all have ρ < 1, a prediction, not a certificate. ",
+             path all have ρ < 1, a prediction, not a certificate. Bottom panel: ρ of those maps along the path for \
+             each requested H0 (the largest over the wall-stiffness nodes at each instant). ",
         ));
     }
     if cx.val.is_some_and(|v| !v.spectral_radius.is_empty()) {
@@ -178,5 +179,33 @@ fn stability_plot(cx: &Ctx) -> StabilityPlot {
             .collect(),
         rho,
         x_max: if x_max > 0.0 { x_max * 1.12 } else { 1e-3 },
+        along_path: along_path(cert),
     }
+}
+
+/// ρ along the commanded contact for each requested H0 (the max over the stiffness nodes at
+/// each instant), coloured as the requested H0.
+fn along_path(cert: &crate::validation::certificate::Certificate) -> Vec<(plotters::style::RGBColor, Vec<(f64, f64)>)> {
+    let Some(sd) = &cert.sampled else {
+        return Vec::new();
+    };
+    (sd.spectral_radius.iter())
+        .map(|radii| {
+            let i = (cert.h0.requested.iter())
+                .position(|r| r.h0_m_per_n == radii.h0_m_per_n)
+                .unwrap_or(0);
+            let mut pts: Vec<(f64, f64)> = Vec::new();
+            for c in radii.cells.iter() {
+                let Some(r) = c.spectral_radius.filter(|r| r.is_finite()) else {
+                    continue;
+                };
+                match pts.last_mut() {
+                    Some(last) if last.0 == c.freeze_time_s => last.1 = last.1.max(r),
+                    _ => pts.push((c.freeze_time_s, r)),
+                }
+            }
+            (colour::h0(i), pts)
+        })
+        .filter(|(_, p)| !p.is_empty())
+        .collect()
 }

@@ -56,6 +56,9 @@ pub struct StabilityPlot {
     pub rho: Vec<(f64, f64)>,
     /// Right end of the H0 axis (m/N).
     pub x_max: f64,
+    /// The sampled-data certificate's ρ along the commanded contact, one curve per requested H0
+    /// (colour, (freeze instant s, max ρ over the stiffness nodes)); empty without it.
+    pub along_path: Vec<(RGBColor, Vec<(f64, f64)>)>,
 }
 
 const ROW_H: f64 = 70.0;
@@ -79,6 +82,12 @@ impl StabilityPlot {
         ];
         if !self.rho.is_empty() {
             v.push(item("ρ(monodromy matrix)", Swatch::Line(colour::COMMANDED, 2.5)));
+        }
+        if !self.along_path.is_empty() {
+            v.push(item(
+                "ρ along the commanded contact (bottom panel, each requested H0 in its colour)",
+                Swatch::Line(colour::h0(0), 2.0),
+            ));
         }
         for (_, l, c) in &self.requested {
             v.push(item(l.clone(), Swatch::Dashed(*c, 2.0)));
@@ -207,32 +216,14 @@ impl StabilityPlot {
         let (r0, r1) = min_max(self.rho.iter().map(|p| p.1));
         let y1 = (r1.max(1.0) * 1.08).min(1e6);
         let y0 = (r0.min(1.0) - 0.08 * (y1 - r0.min(1.0))).max(0.0);
-        let mut c2 = ChartBuilder::on(area)
-            .margin(sc.px(12.0))
-            .margin_right(sc.px(24.0))
-            .x_label_area_size(sc.px(52.0))
-            .y_label_area_size(sc.px(LEFT_W))
-            .build_cartesian_2d(0.0..x_max, y0..y1)
-            .map_err(err)?;
-        let dx = Ticks::new(0.0, x_max);
-        let fx = |x: &f64| dx.fmt(*x);
-        let dy = Ticks::new(y0, y1);
-        let fy = |x: &f64| dy.fmt(*x);
-        style(&mut c2.configure_mesh(), sc)
-            .x_desc("compensator gain H0 (m/N)")
-            .x_label_formatter(&fx)
-            .y_label_formatter(&fy)
-            .draw()
-            .map_err(err)?;
-        // The axis name beside the tick labels, like the row labels above (the wide label
-        // area keeps both H0 axes aligned, which would push a rotated name far left).
+        let mut c2 = rho_chart(
+            area,
+            (0.0, x_max),
+            (y0, y1),
+            ("compensator gain H0 (m/N)", "spectral radius ρ"),
+            sc,
+        )?;
         let (xr, yr) = plot_ranges(&c2, area);
-        area.draw(&Text::new(
-            "spectral radius ρ".to_string(),
-            (xr.start - sc.px(64.0), (yr.start + yr.end) / 2),
-            sc.text(LEGEND, colour::TEXT).pos(Pos::new(HPos::Right, VPos::Center)),
-        ))
-        .map_err(err)?;
         self.draw_rho_data(&mut c2, (y0, y1), sc)?;
         boxed_text(
             area,
@@ -247,16 +238,7 @@ impl StabilityPlot {
 
     /// The shaded region ρ > 1, the line ρ = 1, the requested H0 and the ρ curve.
     fn draw_rho_data<DB: DrawingBackend>(&self, c2: &mut Chart<DB>, (y0, y1): (f64, f64), sc: &Sc) -> Res {
-        c2.draw_series(std::iter::once(Rectangle::new(
-            [(0.0, 1.0), (self.x_max, y1)],
-            colour::BAD.mix(0.08).filled(),
-        )))
-        .map_err(err)?;
-        c2.draw_series(std::iter::once(PathElement::new(
-            vec![(0.0, 1.0), (self.x_max, 1.0)],
-            sc.stroke(colour::BAD, 1.5),
-        )))
-        .map_err(err)?;
+        shade_unstable(c2, (0.0, self.x_max), y1, sc)?;
         self.draw_requested(c2, (y0, y1), sc)?;
         c2.draw_series(LineSeries::new(
             self.rho.iter().copied(),
@@ -273,22 +255,109 @@ impl StabilityPlot {
     }
 }
 
+impl StabilityPlot {
+    /// The bottom panel: ρ of the one-period maps along the commanded contact against time.
+    fn draw_along_path<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>, sc: &Sc) -> Res {
+        let pts = || self.along_path.iter().flat_map(|(_, p)| p.iter());
+        let (t0, t1) = min_max(pts().map(|p| p.0));
+        let t1 = if t1 > t0 { t1 } else { t0 + 1.0 };
+        let (r0, r1) = min_max(pts().map(|p| p.1));
+        // The axis always shows ρ = 1.
+        let y1 = (r1.max(1.0) * 1.05).min(1e6);
+        let y0 = (r0 - 0.08 * (y1 - r0)).max(0.0);
+        let mut c = rho_chart(
+            area,
+            (t0, t1),
+            (y0, y1),
+            ("freeze instant along the commanded contact (s)", "ρ along the path"),
+            sc,
+        )?;
+        shade_unstable(&mut c, (t0, t1), y1, sc)?;
+        for (col, p) in &self.along_path {
+            c.draw_series(LineSeries::new(p.iter().copied(), sc.stroke(*col, 2.0)))
+                .map_err(err)?;
+            c.draw_series(p.iter().map(|&q| Circle::new(q, sc.u(3.5), col.filled())))
+                .map_err(err)?;
+        }
+        Ok(())
+    }
+}
+
+/// A panel of ρ against `x_desc` over `x` × `y`, its axis name `y_name` beside the tick labels
+/// like the row labels above (the wide label area keeps the panels' axes aligned, which would
+/// push a rotated name far left).
+fn rho_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+    (x_desc, y_name): (&str, &str),
+    sc: &Sc,
+) -> Result<Chart<'a, DB>, String> {
+    let mut c = ChartBuilder::on(area)
+        .margin(sc.px(12.0))
+        .margin_right(sc.px(24.0))
+        .x_label_area_size(sc.px(52.0))
+        .y_label_area_size(sc.px(LEFT_W))
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(err)?;
+    let (dx, dy) = (Ticks::new(x0, x1), Ticks::new(y0, y1));
+    let (fx, fy) = (|x: &f64| dx.fmt(*x), |y: &f64| dy.fmt(*y));
+    style(&mut c.configure_mesh(), sc)
+        .x_desc(x_desc)
+        .x_label_formatter(&fx)
+        .y_label_formatter(&fy)
+        .draw()
+        .map_err(err)?;
+    let (xr, yr) = plot_ranges(&c, area);
+    area.draw(&Text::new(
+        y_name.to_string(),
+        (xr.start - sc.px(64.0), (yr.start + yr.end) / 2),
+        sc.text(LEGEND, colour::TEXT).pos(Pos::new(HPos::Right, VPos::Center)),
+    ))
+    .map_err(err)?;
+    Ok(c)
+}
+
+/// The region ρ > 1 shaded up to `y1`, and the line ρ = 1.
+fn shade_unstable<DB: DrawingBackend>(c: &mut Chart<DB>, (x0, x1): (f64, f64), y1: f64, sc: &Sc) -> Res {
+    c.draw_series(std::iter::once(Rectangle::new(
+        [(x0, 1.0), (x1, y1)],
+        colour::BAD.mix(0.08).filled(),
+    )))
+    .map_err(err)?;
+    c.draw_series(std::iter::once(PathElement::new(
+        vec![(x0, 1.0), (x1, 1.0)],
+        sc.stroke(colour::BAD, 1.5),
+    )))
+    .map_err(err)?;
+    Ok(())
+}
+
 impl Plot for StabilityPlot {
     fn size(&self) -> (u32, u32) {
         let rho = if self.rho.is_empty() { 0.0 } else { RHO_H };
+        let path = if self.along_path.is_empty() { 0.0 } else { RHO_H };
         (
             WIDTH,
-            (self.top_h() + rho + legend_height(&self.legend(), LEGEND_W)) as u32,
+            (self.top_h() + rho + path + legend_height(&self.legend(), LEGEND_W)) as u32,
         )
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, sc: &Sc) -> Res {
         let legend = self.legend();
         let (upper, bottom) = split_legend(root, &legend, LEGEND_W, sc);
-        let (bars, rho_area) = upper.split_vertically(sc.px(self.top_h()));
+        let (bars, lower) = upper.split_vertically(sc.px(self.top_h()));
         self.draw_bars(&bars, sc)?;
+        let (rho_area, path_area) = if self.rho.is_empty() {
+            lower.split_vertically(0)
+        } else {
+            lower.split_vertically(sc.px(RHO_H))
+        };
         if !self.rho.is_empty() {
             self.draw_rho(&rho_area, sc)?;
+        }
+        if !self.along_path.is_empty() {
+            self.draw_along_path(&path_area, sc)?;
         }
         draw_legend(&bottom, &legend, 20.0, sc)
     }
