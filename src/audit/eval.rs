@@ -164,13 +164,12 @@ impl<'a> Auditor<'a> {
 fn with_sampled(row: Row, s: &SampledSection, criterion: Criterion) -> Row {
     let sampled = s.proposed_certified();
     let eq19 = row.verdict == AuditVerdict::Pass;
-    let pass = match criterion {
-        Criterion::Eq19 => eq19,
-        Criterion::Sampled => sampled,
-        Criterion::Both => eq19 && sampled,
-    };
     Row {
-        verdict: if pass { AuditVerdict::Pass } else { AuditVerdict::Fail },
+        verdict: if criterion.passes(eq19, sampled) {
+            AuditVerdict::Pass
+        } else {
+            AuditVerdict::Fail
+        },
         contact: Some(!s.contact_intervals_s.is_empty()),
         sampled_certified: Some(sampled),
         max_h0_sampled_m_per_n: s

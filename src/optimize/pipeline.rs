@@ -965,7 +965,14 @@ pub fn summary_text(r: &OptimizeReport) -> String {
     if let Some(n) = &r.recertification_note {
         let _ = writeln!(s, "  note: {n}");
     }
-    match &r.validation {
+    validation_text(&mut s, &r.validation);
+    let _ = writeln!(s, "\n{}", r.verdict);
+    s
+}
+
+/// The summary's validation lines: the closed-loop run and the sampled-data certificate.
+fn validation_text(s: &mut String, validation: &ValidationOutcome) {
+    match validation {
         ValidationOutcome::Run(v) => {
             let pct = v
                 .force_reduction
@@ -1003,6 +1010,4 @@ pub fn summary_text(r: &OptimizeReport) -> String {
             let _ = writeln!(s, "validation not run: {reason}");
         }
     }
-    let _ = writeln!(s, "\n{}", r.verdict);
-    s
 }

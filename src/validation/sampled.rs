@@ -49,6 +49,15 @@ impl Criterion {
         matches!(self, Self::Sampled | Self::Both)
     }
 
+    /// The gate's verdict from the two conditions' verdicts.
+    pub fn passes(&self, eq19: bool, sampled: bool) -> bool {
+        match self {
+            Self::Eq19 => eq19,
+            Self::Sampled => sampled,
+            Self::Both => eq19 && sampled,
+        }
+    }
+
     /// The name used in files and messages.
     pub fn name(&self) -> &'static str {
         match self {
@@ -249,10 +258,7 @@ pub fn apply_criterion(
     }
     let section = sampled_section(scenario)?;
     let sampled = section.proposed_certified();
-    cert.verdict.proposed_certified = match criterion {
-        Criterion::Sampled => sampled,
-        _ => sampled && eq19,
-    };
+    cert.verdict.proposed_certified = criterion.passes(eq19, sampled);
     cert.verdict.message = format!("{}\n{}", sampled_message(&section), cert.verdict.message);
     cert.verdict.sampled_certified = Some(sampled);
     cert.sampled = Some(section);
