@@ -15,6 +15,8 @@ pub mod audit;
 pub mod check;
 /// Command-line interface.
 pub mod cli;
+/// The sampled-data certificate validated against the simulator on a random corpus of studies.
+pub mod corpus;
 /// The input boundary: input errors, range checks, hashes of every file read.
 pub mod input;
 /// Forward kinematics and Jacobians.

@@ -78,3 +78,6 @@ pub const SAMPLED_RELATIVE_TOLERANCE: f64 = 0.01;
 pub const SAMPLED_SOLVER_TOLERANCE: f64 = 1e-8;
 /// clarabel's iteration limit for the Lyapunov program.
 pub const SAMPLED_SOLVER_MAX_ITER: u32 = 200;
+/// Instants of the free-motion check of a trajectory without commanded contact (both ends
+/// included).
+pub const SAMPLED_FREE_MOTION_POINTS: usize = 5;

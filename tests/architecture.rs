@@ -16,7 +16,7 @@ const LAYERS: &[&[&str]] = &[
     &["analysis", "sim"],
     &["study"],
     &["validation"],
-    &["optimize", "check", "audit"],
+    &["optimize", "check", "audit", "corpus"],
     &["report"],
     &["cli"],
 ];

@@ -770,3 +770,94 @@ fn every_modelling_option_runs_and_the_delay_memory_enters_the_monodromy_state()
         .is_err()
     );
 }
+
+/// The steady-sliding start begins on the sliding equilibrium: its first normal force is the
+/// quasi-static force δ_d / (S_eff + 1/k_e + H0) of the kinematics alone (the frozen fixed point
+/// drops only dynamic terms: 3 %), at H0 = 0 it continues the impact run once that has settled,
+/// and it finds the instability of H0 = 0.0003 without an impact to excite it.
+#[test]
+fn sliding_start_begins_on_the_sliding_equilibrium() {
+    use gaincert::sim::{Start, simulate_with};
+    let chain = umn_chain();
+    let gains = umn_gains(&chain);
+    let arc = UmnArc::paper();
+    let setup = umn_setup(&chain, &gains, &arc, umn_options());
+    let at_s = 0.34 * 0.0068 * 100.0; // a controller sample, 0.23 s into the contact
+    let mu = umn_env().friction_coefficient;
+    for h0 in [0.0, 5e-5] {
+        let run = simulate_with(&setup, 80_000.0, h0, Start::Sliding { at_s });
+        let s = &run.series;
+        let t0 = s.t_s[0];
+        assert!((t0 - at_s).abs() < 1e-9, "starts at {t0}");
+        let expect = static_mean_force(&chain, &gains, &arc, [t0, t0], h0, mu);
+        let f0 = s.normal_force_n[0];
+        assert!(
+            (f0 - expect).abs() < 0.03 * expect,
+            "H0 {h0}: {f0} N vs quasi-static {expect} N"
+        );
+        assert_eq!(run.verdict(), RunVerdict::Stable, "H0 {h0}: {:?}", run.report);
+    }
+    let impact = simulate_with(&setup, 80_000.0, 0.0, Start::Impact);
+    let sliding = simulate_with(&setup, 80_000.0, 0.0, Start::Sliding { at_s });
+    // At a sample late in the steady contact (t = 1.0064 s), the same force.
+    let at = |r: &gaincert::sim::SimRun| {
+        let k = r
+            .series
+            .t_s
+            .iter()
+            .position(|t| (t - 148.0 * 0.0068).abs() < 1e-9)
+            .unwrap();
+        r.series.normal_force_n[k]
+    };
+    let (fi, fs) = (at(&impact), at(&sliding));
+    assert!(fi > 10.0 && (fi - fs).abs() < 1e-3 * fi, "{fi} vs {fs}");
+    let unstable = simulate_with(&setup, 80_000.0, 3e-4, Start::Sliding { at_s });
+    assert_eq!(unstable.verdict(), RunVerdict::Unstable, "{:?}", unstable.report);
+}
+
+/// The free-motion check's ρ at a frozen configuration equals the exact zero-order-hold
+/// discretisation of the linearised arm under PD (at rest C = 0, no gravity):
+/// Φ = [[I, T I], [0, I]], Γ = [[T²/2 M⁻¹], [T M⁻¹]], A = Φ − Γ [Kp Kv], next to the decoupled
+/// compensator mode e^{−T/τ_h} (H0 = 0 leaves it undriven): M from CRBA, eigenvalues by
+/// nalgebra's Schur form, not the simulator's map or faer.
+#[test]
+fn free_motion_radius_is_the_discretised_pd_loop() {
+    let chain = umn_chain();
+    let gains = umn_gains(&chain);
+    let arc = UmnArc::paper();
+    let setup = umn_setup(&chain, &gains, &arc, umn_options());
+    let (t, rho) = gaincert::sim::monodromy::free_motion_radius(&setup, 0.0, &MonodromyOptions::default()).unwrap();
+    assert_eq!(t, 0.0);
+    let (mut q, mut qd, mut qdd) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+    arc.eval(0.0, &mut q, &mut qd, &mut qdd);
+    let model = RigidBodyModel::new(&chain, Vector3::zeros());
+    let m = mass_matrix(&model, &q);
+    let m = nalgebra::Matrix2::from_fn(|i, j| m.a[i][j]);
+    let minv = m.try_inverse().unwrap();
+    let period = 0.0068;
+    let kp = nalgebra::Matrix2::from_diagonal(&nalgebra::Vector2::new(gains.kp_nm_per_rad[0], gains.kp_nm_per_rad[1]));
+    let kv = nalgebra::Matrix2::from_diagonal(&nalgebra::Vector2::new(
+        gains.kv_nm_s_per_rad[0],
+        gains.kv_nm_s_per_rad[1],
+    ));
+    let mut a = nalgebra::Matrix4::<f64>::identity();
+    a.fixed_view_mut::<2, 2>(0, 2)
+        .copy_from(&(nalgebra::Matrix2::identity() * period));
+    let g_pos = minv * (0.5 * period * period);
+    let g_vel = minv * period;
+    let mut gk = nalgebra::Matrix4::<f64>::zeros();
+    gk.fixed_view_mut::<2, 2>(0, 0).copy_from(&(g_pos * kp));
+    gk.fixed_view_mut::<2, 2>(0, 2).copy_from(&(g_pos * kv));
+    gk.fixed_view_mut::<2, 2>(2, 0).copy_from(&(g_vel * kp));
+    gk.fixed_view_mut::<2, 2>(2, 2).copy_from(&(g_vel * kv));
+    let pd = (a - gk)
+        .complex_eigenvalues()
+        .iter()
+        .map(|e| e.norm())
+        .fold(0.0, f64::max);
+    let expect = pd.max((-period / umn_compensator().tau_h_s).exp());
+    assert!(
+        (rho - expect).abs() < 1e-6,
+        "ρ {rho} vs exact ZOH {expect} (PD part {pd})"
+    );
+}

@@ -5,6 +5,7 @@
 mod audit;
 mod certify;
 mod check;
+mod corpus;
 mod optimize;
 mod report;
 mod scan;
@@ -54,6 +55,10 @@ pub enum Command {
     /// SVG and PNG beside it, and certificate.json (with the closed-loop validation when the
     /// study has `environment` and `simulation` sections).
     Report(report::ReportArgs),
+    /// Validate the sampled-data certificate against the simulator on a seeded corpus of random
+    /// studies (planar 2R/3R arms, random gains, periods, walls, friction and options): exit 1
+    /// if a certified H0 is unstable in simulation from steady sliding.
+    Corpus(corpus::CorpusArgs),
 }
 
 /// `gaincert certify STUDY.json [--h0 H ...] [--json] [--out DIR]`.
@@ -189,6 +194,7 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
         Command::Audit(a) => audit::run(a),
         Command::Merge(a) => audit::merge(a),
         Command::Report(a) => report::run(a),
+        Command::Corpus(a) => corpus::run(a),
     }
 }
 

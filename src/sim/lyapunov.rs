@@ -4,9 +4,10 @@
 //!
 //! **Model.** Near the sliding motion the loop's deviation obeys δz_{k+1} = A(s_k, k_e) δz_k,
 //! A the one-period map of [`super::path_map`] at the path instant s_k (frozen-time
-//! linearisation, see [`super::monodromy`]). The path's commanded-contact intervals are covered
-//! by points s_0 < s_1 < … (controller samples); point j owns the *cell* of samples nearer to
-//! it than to its neighbours in the same interval, N_j periods long.
+//! linearisation, see [`super::monodromy`]). The steady part of each commanded-contact interval
+//! ([`super::monodromy::steady_contact_intervals_s`]: where contact is neither made nor lost) is
+//! covered by points s_0 < s_1 < … (controller samples); point j owns the *cell* of samples
+//! nearer to it than to its neighbours in the same interval, N_j periods long.
 //!
 //! **Coordinates that move with the configuration.** Each point has its own coordinates
 //! δz̃ = T_j δz, T_j = D · diag(C_j, C_j, I): C_j = [J(θ_j); L Nᵀ(θ_j)] maps joint deviations
@@ -49,7 +50,7 @@
 //! starts inside keeps the linearised normal force positive.
 
 use super::SimSetup;
-use super::monodromy::{MonodromyOptions, commanded_contact_intervals_s, spectral_radius_of};
+use super::monodromy::{MonodromyOptions, spectral_radius_of, steady_contact_intervals_s};
 use super::path_map::{CellMap, PathAnalysis, PathGrid};
 use crate::kinematics::{Jacobian, jacobian};
 use crate::linalg::conic::{
@@ -64,7 +65,7 @@ use std::f64::consts::SQRT_2;
 /// Options of the sampled-data certificate (every default in [`crate::settings`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct LyapunovOptions {
-    /// Path points of the coarsest grid (spread over the commanded-contact intervals).
+    /// Path points of the coarsest grid (spread over the steady commanded-contact intervals).
     pub path_points: usize,
     /// Stiffness nodes of the coarsest grid when the study gives a range (geometric; both ends).
     pub stiffness_nodes: usize,
@@ -257,7 +258,7 @@ impl<'s, 'a> SampledAnalysis<'s, 'a> {
         mono: &MonodromyOptions,
     ) -> Result<Self, super::SimError> {
         let grid = PathGrid::along_contact(setup, opts.path_points, stiffness_nodes_n_per_m)?;
-        let intervals = commanded_contact_intervals_s(setup);
+        let intervals = steady_contact_intervals_s(setup);
         let mut grids = vec![grid];
         while grids.len() < opts.max_refinements + 3 {
             let g = refine(

@@ -45,7 +45,7 @@ mod step_estimate;
 
 pub use environment::Environment;
 pub use options::{JacobianAt, SimOptions};
-pub use run::{SimRun, SweepPoint, TimeSeries, force_reduction, free_motion, simulate, sweep};
+pub use run::{SimRun, Start, SweepPoint, TimeSeries, force_reduction, free_motion, simulate, simulate_with, sweep};
 pub use setup::SimSetup;
 pub use step_estimate::{STEP_WARNING_THRESHOLD, StepEstimate, step_estimate};
 pub use verdict::{Metrics, RunVerdict, VerdictOptions, VerdictReason, VerdictReport};

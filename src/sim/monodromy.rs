@@ -318,6 +318,32 @@ pub fn commanded_contact_interval_s(setup: &SimSetup) -> Option<[f64; 2]> {
 /// Every commanded-contact interval [first, last] (s): the maximal runs of controller samples
 /// at which the commanded tip penetrates the wall, in time order.
 pub fn commanded_contact_intervals_s(setup: &SimSetup) -> Vec<[f64; 2]> {
+    contact_runs(setup)
+        .iter()
+        .map(|run| [run[0].0, run[run.len() - 1].0])
+        .collect()
+}
+
+/// The steady part of each commanded-contact interval: from its first to its last controller
+/// sample whose commanded penetration is at least `verdict.steady_penetration_fraction` of the
+/// interval's largest, the window the simulator's verdict judges. The sampled-data certificate
+/// covers these: where the commanded contact begins and ends the force goes to zero and the
+/// sliding linearisation loses its meaning (contact is made or lost there).
+pub fn steady_contact_intervals_s(setup: &SimSetup) -> Vec<[f64; 2]> {
+    let fraction = setup.options().verdict.steady_penetration_fraction;
+    contact_runs(setup)
+        .iter()
+        .filter_map(|run| {
+            let level = fraction * run.iter().map(|s| s.1).fold(0.0, f64::max);
+            let first = run.iter().find(|s| s.1 >= level)?;
+            let last = run.iter().rfind(|s| s.1 >= level)?;
+            Some([first.0, last.0])
+        })
+        .collect()
+}
+
+/// The maximal runs of controller samples (t, commanded penetration) with penetration > 0.
+fn contact_runs(setup: &SimSetup) -> Vec<Vec<(f64, f64)>> {
     let n = setup.chain().dof();
     let cmd = setup.commanded();
     let t0 = cmd.t_start_s();
@@ -325,21 +351,24 @@ pub fn commanded_contact_intervals_s(setup: &SimSetup) -> Vec<[f64; 2]> {
     let model = setup.model();
     let mut fr = super::dynamics::Frames::new();
     let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
-    let mut intervals = Vec::new();
-    let mut open: Option<[f64; 2]> = None;
+    let mut runs = Vec::new();
+    let mut open: Vec<(f64, f64)> = Vec::new();
     for k in 0..=setup.periods() {
         // The last sample may round past the end (periods() floors with a tolerance).
         let t = (t0 + k as f64 * period).min(cmd.t_end_s());
         cmd.eval(t, &mut q[..n], &mut qd[..n], &mut qdd[..n]);
         model.update_frames(&q[..n], &mut fr);
-        if setup.environment().penetration_m(&fr.tip_m()) > 0.0 {
-            open = Some([open.map_or(t, |[a, _]| a), t]);
-        } else if let Some(iv) = open.take() {
-            intervals.push(iv);
+        let pen = setup.environment().penetration_m(&fr.tip_m());
+        if pen > 0.0 {
+            open.push((t, pen));
+        } else if !open.is_empty() {
+            runs.push(std::mem::take(&mut open));
         }
     }
-    intervals.extend(open);
-    intervals
+    if !open.is_empty() {
+        runs.push(open);
+    }
+    runs
 }
 
 /// Middle of the first commanded-contact interval, rounded to a controller sample (s).
@@ -477,21 +506,7 @@ pub(super) fn linearise(
     h0: f64,
     opts: &MonodromyOptions,
 ) -> Result<Linearised, SimError> {
-    let map = frozen_map(setup, base, h0);
-    let mut z = base.z0.clone();
-    // Start the compensator at its equilibrium for the H0 = 0 force: x_j = H0 (d_j·F).
-    {
-        let st = map.layout.unpack(&z);
-        let mut ws = LoopWs::new();
-        let f = map.lp.measured_force(&mut ws, &st.x);
-        let mut st2 = st;
-        for j in 0..map.layout.nd {
-            let dj = &map.lp.ctrl.dirs[j];
-            st2.xh[j] = h0 * (0..map.lp.plant.m).map(|r| dj[r] * f[r]).sum::<f64>();
-        }
-        map.layout.pack(&st2, &mut z);
-    }
-    let residual = map.newton(&mut z, opts)?;
+    let (map, z, residual) = fixed_point(setup, base, h0, opts)?;
     let a = map.jacobian(&z, opts.fd_step);
     let mut ws = LoopWs::new();
     let mut normal = |z: &[f64]| map.lp.plant.contact_at(&mut ws.plant, &map.layout.unpack(z).x).normal_n;
@@ -518,6 +533,103 @@ pub(super) fn linearise(
         normal_force_n: fn_,
         normal_force_gradient,
     })
+}
+
+/// The frozen map at `h0` and its fixed point, with the final scaled residual: Newton from the
+/// H0 = 0 fixed point with the compensator at its equilibrium for that force, or, when that
+/// start is too far (a large H0 drops the force a lot, and the first Newton step leaves the
+/// wall), from the state `opts.settle_periods` periods of the loop at `h0` after it.
+fn fixed_point<'s>(
+    setup: &'s SimSetup,
+    base: &FrozenBase,
+    h0: f64,
+    opts: &MonodromyOptions,
+) -> Result<(FrozenMap<'s>, Vec<f64>, f64), SimError> {
+    let map = frozen_map(setup, base, h0);
+    let mut z = base.z0.clone();
+    // Start the compensator at its equilibrium for the H0 = 0 force: x_j = H0 (d_j·F).
+    let mut ws = LoopWs::new();
+    let mut st = map.layout.unpack(&z);
+    let f = map.lp.measured_force(&mut ws, &st.x);
+    for j in 0..map.layout.nd {
+        let dj = &map.lp.ctrl.dirs[j];
+        st.xh[j] = h0 * (0..map.lp.plant.m).map(|r| dj[r] * f[r]).sum::<f64>();
+    }
+    map.layout.pack(&st, &mut z);
+    match map.newton(&mut z, opts) {
+        Ok(residual) => Ok((map, z, residual)),
+        Err(first) => {
+            let mut st = map.layout.unpack(&base.z0);
+            for _ in 0..opts.settle_periods {
+                map.lp.period(&mut ws, &map.cmd, map.cmd.t, &mut st);
+            }
+            map.layout.pack(&st, &mut z);
+            let residual = map.newton(&mut z, opts).map_err(|_| first)?;
+            Ok((map, z, residual))
+        }
+    }
+}
+
+/// ρ of the one-period map at H0 = 0 in free motion, the command frozen at the controller sample
+/// nearest `t_s` (the fixed point: Newton from θ = θ_d, everything else 0), with that sample's
+/// instant: the frozen-time check of a trajectory that never commands contact.
+pub fn free_motion_radius(setup: &SimSetup, t_s: f64, opts: &MonodromyOptions) -> Result<(f64, f64), SimError> {
+    let n = setup.chain().dof();
+    let cmd = setup.commanded();
+    let period = setup.options().controller_period_s;
+    let t0 = cmd.t_start_s();
+    let k = ((t_s.clamp(t0, cmd.t_end_s()) - t0) / period).round();
+    let t = (t0 + k * period).min(cmd.t_end_s());
+    let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+    cmd.eval(t, &mut q[..n], &mut qd[..n], &mut qdd[..n]);
+    let lp = setup.closed_loop(setup.environment(), 0.0);
+    let layout = Layout::of(&lp);
+    let map = FrozenMap {
+        lp,
+        cmd: Frozen { q, n, t },
+        layout,
+    };
+    let mut st = LoopState {
+        x: [0.0; MAX_STATE],
+        xh: [0.0; MAX_TASK],
+        held_prev: Held::zero(),
+    };
+    st.x[..n].copy_from_slice(&q[..n]);
+    let mut z = vec![0.0; layout.dim()];
+    layout.pack(&st, &mut z);
+    map.newton(&mut z, opts)?;
+    let a = map.jacobian(&z, opts.fd_step);
+    Ok((t, spectral_radius_of(&a, layout.dim())?.0))
+}
+
+/// The loop state of steady sliding at H0 = `h0_m_per_n` on the wall `env` at the controller
+/// sample nearest `t_s`, with that sample's index: the frozen fixed point (the state the
+/// sampled-data certificate linearises about) with the commanded joint velocity added back,
+/// since the frozen map keeps the robot still and slides the wall instead.
+pub(crate) fn sliding_state(
+    setup: &SimSetup,
+    env: &Environment,
+    t_s: f64,
+    h0_m_per_n: f64,
+) -> Result<(usize, LoopState), SimError> {
+    let opts = MonodromyOptions {
+        freeze_time_s: Some(t_s),
+        ..MonodromyOptions::default()
+    };
+    let base = frozen_base(setup, env, &opts)?;
+    let (map, z, _) = fixed_point(setup, &base, h0_m_per_n, &opts)?;
+    let mut st = map.layout.unpack(&z);
+    let n = setup.chain().dof();
+    let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+    setup
+        .commanded()
+        .eval(base.t_freeze, &mut q[..n], &mut qd[..n], &mut qdd[..n]);
+    for i in 0..n {
+        st.x[n + i] += qd[i];
+    }
+    let period = setup.options().controller_period_s;
+    let k = ((base.t_freeze - setup.commanded().t_start_s()) / period).round() as usize;
+    Ok((k, st))
 }
 
 pub(super) fn monodromy_from_base(
@@ -637,7 +749,10 @@ pub struct StabilityBoundary {
     pub conservatism_spectral: Option<f64>,
 }
 
-pub(super) fn bisect(
+/// Brackets the smallest H0 ≥ 0 at which `unstable` holds: H0 = 0 first, then `upper`
+/// doubled until unstable (at most `opts.max_doublings` times), then bisection to
+/// `opts.relative_tolerance` (assumes one crossing).
+pub fn bisect(
     upper: f64,
     opts: &BoundaryOptions,
     mut unstable: impl FnMut(f64) -> Result<bool, SimError>,

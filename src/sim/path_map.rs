@@ -1,6 +1,6 @@
 //! The linearised one-period map along the whole commanded contact: the spectral radius of the
-//! sampled loop at a grid of freeze instants covering every commanded-contact interval and at a
-//! grid of wall stiffness values, and the **predicted** boundary in H0 where its maximum reaches 1.
+//! sampled loop at a grid of freeze instants covering the steady part of every commanded-contact
+//! interval (see [`steady_contact_intervals_s`]) and at a grid of wall stiffness values, and the **predicted** boundary in H0 where its maximum reaches 1.
 //!
 //! Each grid cell is the frozen sliding analysis of [`super::monodromy`] (command frozen at the
 //! cell's instant, wall surface sliding at the commanded contact velocity, fixed point by Newton,
@@ -14,8 +14,8 @@
 //! counts as ρ = ∞, so that a failure can only lower the prediction.
 
 use super::monodromy::{
-    BoundaryOptions, Bracket, FrozenBase, Linearised, MonodromyOptions, bisect, commanded_contact_intervals_s,
-    frozen_base, linearise, spectral_radius_of,
+    BoundaryOptions, Bracket, FrozenBase, Linearised, MonodromyOptions, bisect, frozen_base, linearise,
+    spectral_radius_of, steady_contact_intervals_s,
 };
 use super::{SimError, SimSetup};
 use crate::input::checks::positive;
@@ -26,17 +26,17 @@ use serde::Serialize;
 /// stiffness values (N/m).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PathGrid {
-    /// Freeze instants t* (s), each a controller sample inside a commanded-contact interval.
+    /// Freeze instants t* (s), each a controller sample inside a steady commanded-contact interval.
     pub freeze_times_s: Vec<f64>,
     /// Wall stiffness values k_e (N/m), each > 0.
     pub stiffnesses_n_per_m: Vec<f64>,
 }
 
 impl PathGrid {
-    /// `points` freeze instants spread over every commanded-contact interval of `setup` (in
-    /// proportion to the intervals' lengths, at least one per interval, both ends of each
-    /// interval included when it gets two or more), on controller samples, with the wall
-    /// stiffness values `stiffnesses_n_per_m`.
+    /// `points` freeze instants spread over the steady part of every commanded-contact interval
+    /// of `setup` ([`steady_contact_intervals_s`]; in proportion to the intervals' lengths, at
+    /// least one per interval, both ends of each interval included when it gets two or more),
+    /// on controller samples, with the wall stiffness values `stiffnesses_n_per_m`.
     pub fn along_contact(setup: &SimSetup, points: usize, stiffnesses_n_per_m: &[f64]) -> Result<Self, SimError> {
         for &k in stiffnesses_n_per_m {
             positive("stiffness_n_per_m", k).map_err(SimError::in_object("environment"))?;
@@ -44,7 +44,7 @@ impl PathGrid {
         if stiffnesses_n_per_m.is_empty() {
             return Err(SimError::Monodromy("no wall stiffness to analyse".into()));
         }
-        let intervals = commanded_contact_intervals_s(setup);
+        let intervals = steady_contact_intervals_s(setup);
         if intervals.is_empty() {
             return Err(SimError::Monodromy(
                 "the commanded path never penetrates the wall".into(),
@@ -268,33 +268,46 @@ impl<'s, 'a> PathAnalysis<'s, 'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::monodromy::{monodromy, tests::with_umn_setup};
+    use crate::sim::monodromy::{commanded_contact_intervals_s, monodromy, tests::with_umn_setup};
 
-    /// The grid's instants are controller samples at which the commanded tip is inside the
-    /// wall, and every commanded-contact interval gets at least one.
+    /// The grid's instants are controller samples inside a commanded-contact interval at which
+    /// the commanded penetration is at least the steady fraction of its largest (recomputed here
+    /// from the command and the kinematics), every steady interval gets one, and both ends of
+    /// the (single) steady interval are in the grid.
     #[test]
-    fn grid_instants_lie_in_commanded_contact() {
+    fn grid_instants_lie_in_the_steady_commanded_contact() {
         with_umn_setup(|setup| {
             let grid = PathGrid::along_contact(setup, 12, &[80_000.0]).unwrap();
-            let intervals = commanded_contact_intervals_s(setup);
-            assert!(!intervals.is_empty());
-            assert!(grid.freeze_times_s.len() >= 12.min(intervals.len()).max(2), "{grid:?}");
+            let contact = commanded_contact_intervals_s(setup);
+            let steady = steady_contact_intervals_s(setup);
+            assert_eq!((contact.len(), steady.len()), (1, 1));
+            assert!(
+                steady[0][0] > contact[0][0] && steady[0][1] < contact[0][1],
+                "{steady:?} in {contact:?}"
+            );
+            assert!(grid.freeze_times_s.len() >= 12, "{grid:?}");
+            let pen = |t: f64| {
+                let (mut q, mut qd, mut qdd) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+                setup.commanded().eval(t, &mut q, &mut qd, &mut qdd);
+                let mut fr = crate::sim::dynamics::Frames::new();
+                setup.model().update_frames(&q, &mut fr);
+                setup.environment().penetration_m(&fr.tip_m())
+            };
             let period = setup.options().controller_period_s;
+            let [a, b] = contact[0];
+            let max = (0..=((b - a) / period).round() as usize)
+                .map(|k| pen(a + k as f64 * period))
+                .fold(0.0, f64::max);
+            let level = setup.options().verdict.steady_penetration_fraction * max;
             for &t in &grid.freeze_times_s {
                 let k = t / period;
                 assert!((k - k.round()).abs() < 1e-9, "{t} is not a sample");
-                assert!(
-                    intervals.iter().any(|[a, b]| t >= a - 1e-12 && t <= b + 1e-12),
-                    "{t} outside contact"
-                );
+                assert!(pen(t) >= level, "{t}: penetration {} below {level}", pen(t));
             }
-            for [a, b] in &intervals {
-                assert!(grid.freeze_times_s.iter().any(|t| t >= a && t <= b));
-            }
-            // Both ends of the (single) interval are in the grid.
-            let [a, b] = intervals[0];
-            assert!((grid.freeze_times_s[0] - a).abs() < 1e-12);
-            assert!((grid.freeze_times_s.last().unwrap() - b).abs() < 1e-12);
+            // One sample outside the steady interval is below the level.
+            assert!(pen(steady[0][0] - period) < level && pen(steady[0][1] + period) < level);
+            assert!((grid.freeze_times_s[0] - steady[0][0]).abs() < 1e-12);
+            assert!((grid.freeze_times_s.last().unwrap() - steady[0][1]).abs() < 1e-12);
         });
     }
 

@@ -3,7 +3,7 @@
 
 use super::controller::{ControlOut, Held};
 use super::dynamics::RigidBodyModel;
-use super::integrate::{self, LoopWs, PeriodLog, Plant};
+use super::integrate::{self, LoopState, LoopWs, PeriodLog, Plant};
 use super::step_estimate::{friction_step_warning, step_estimate, step_warnings};
 use super::verdict::{self, Metrics, RunVerdict, VerdictReport};
 use super::{Environment, SimError, SimOptions, SimSetup};
@@ -168,11 +168,34 @@ pub fn force_reduction(baseline: &SimRun, run: &SimRun) -> Option<f64> {
 /// An invalid H0 (negative or not finite) gives a run with no samples and a divergent verdict
 /// naming the problem; validate H0 at the input boundary.
 pub fn simulate(setup: &SimSetup, h0_m_per_n: f64) -> SimRun {
-    simulate_in(setup, setup.environment(), h0_m_per_n)
+    simulate_in(setup, setup.environment(), h0_m_per_n, Start::Impact)
+}
+
+/// How a run meets the wall.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Start {
+    /// From the commanded start: the approach, the impact and its transient at H0.
+    Impact,
+    /// In steady sliding at H0 from the controller sample nearest `at_s` (inside a commanded
+    /// contact): the frozen sliding fixed point the sampled-data certificate linearises about,
+    /// with the commanded velocity (see `monodromy::sliding_state`). The verdict then leaves
+    /// out only the shortest transient, [`crate::settings::VERDICT_MIN_IMPACT_TRANSIENT_S`].
+    Sliding {
+        /// The start instant (s).
+        at_s: f64,
+    },
+}
+
+/// [`simulate`] on the setup's wall with stiffness `stiffness_n_per_m`, started as `start` says.
+pub fn simulate_with(setup: &SimSetup, stiffness_n_per_m: f64, h0_m_per_n: f64, start: Start) -> SimRun {
+    let mut env = *setup.environment();
+    env.stiffness_n_per_m = stiffness_n_per_m;
+    simulate_in(setup, &env, h0_m_per_n, start)
 }
 
 /// [`simulate`] against the wall `env` (a sweep point's stiffness on the setup's wall).
-fn simulate_in(setup: &SimSetup, env: &Environment, h0: f64) -> SimRun {
+fn simulate_in(setup: &SimSetup, env: &Environment, h0: f64, start: Start) -> SimRun {
     let o = setup.options();
     let transient = o.verdict.transient_s(setup.compensator().tau_h_s);
     let run = |series, report, warnings| SimRun {
@@ -191,7 +214,21 @@ fn simulate_in(setup: &SimSetup, env: &Environment, h0: f64) -> SimRun {
     }
     let est = step_estimate(setup, env);
     let mut warnings = step_warnings(o, &est);
-    let trace = Trace::record(setup, env, h0);
+    let (from, transient) = match start {
+        Start::Impact => (None, transient),
+        Start::Sliding { at_s } => match super::monodromy::sliding_state(setup, env, at_s, h0) {
+            Ok(from) => (Some(from), crate::settings::VERDICT_MIN_IMPACT_TRANSIENT_S),
+            Err(e) => {
+                // No steady sliding to start from: nothing to judge.
+                let msg = format!("no steady sliding state at t = {at_s} s: {e}");
+                let series = TimeSeries::with_capacity(setup.chain().dof(), setup.task().dim(), 0);
+                let report = verdict::classify(&series.force_record(None, 0.0, 0.0, None), &o.verdict, transient);
+                warnings.push(msg);
+                return run(series, report, warnings);
+            }
+        },
+    };
+    let trace = Trace::record(setup, env, h0, from);
     warnings.extend(friction_step_warning(o, trace.log.max_friction_viscosity, &est));
     let rec = trace.series.force_record(
         trace.log.first_contact_s,
@@ -212,16 +249,17 @@ struct Trace {
 }
 
 impl Trace {
-    /// Runs the closed loop with H0 = `h0` against `env` from the commanded start, period by
-    /// period, until the end of the command or the first fault or divergence.
-    fn record(setup: &SimSetup, env: &Environment, h0: f64) -> Self {
+    /// Runs the closed loop with H0 = `h0` against `env` from the commanded start, or from
+    /// `from` (a sample index and the loop state there), period by period, until the end of
+    /// the command or the first fault or divergence.
+    fn record(setup: &SimSetup, env: &Environment, h0: f64, from: Option<(usize, LoopState)>) -> Self {
         let n = setup.chain().dof();
         let o = setup.options();
         let periods = setup.periods();
         let lp = setup.closed_loop(env, h0);
         let cmd = setup.commanded();
         let t0 = cmd.t_start_s();
-        let mut st = setup.initial_state();
+        let (k0, mut st) = from.unwrap_or((0, setup.initial_state()));
         let mut ws = LoopWs::new();
         let mut tr = Trace {
             series: TimeSeries::with_capacity(n, setup.task().dim(), periods + 1),
@@ -229,10 +267,10 @@ impl Trace {
             max_joint_error_rad: 0.0,
             fault: None,
         };
-        for k in 0..=periods {
+        for k in k0..=periods {
             let t_k = t0 + k as f64 * o.controller_period_s;
             let out = lp.control(&mut ws, cmd, t_k, &mut st);
-            if k == 0 {
+            if k == 0 && from.is_none() {
                 st.held_prev = out.held;
             }
             let cmd_pen = env.penetration_m(&ws.ctrl.fr.tip_m());
@@ -310,7 +348,7 @@ pub fn sweep(setup: &SimSetup, h0s_m_per_n: &[f64], stiffnesses_n_per_m: &[f64])
         .map(|&(k, h0)| {
             let mut env = *setup.environment();
             env.stiffness_n_per_m = k;
-            let run = simulate_in(setup, &env, h0);
+            let run = simulate_in(setup, &env, h0, Start::Impact);
             SweepPoint {
                 h0_m_per_n: h0,
                 stiffness_n_per_m: k,

@@ -13,7 +13,9 @@ use super::closed_loop::sim_setup;
 use crate::input::InputError;
 use crate::settings;
 use crate::sim::lyapunov::{CertifiedBoundary, LyapunovOptions, NotCertified, SampledAnalysis};
-use crate::sim::monodromy::{BoundaryOptions, Bracket, MonodromyOptions, commanded_contact_intervals_s};
+use crate::sim::monodromy::{
+    BoundaryOptions, Bracket, MonodromyOptions, commanded_contact_intervals_s, steady_contact_intervals_s,
+};
 use crate::sim::path_map::{PathAnalysis, PathGrid, PathRadii};
 use crate::sim::{SimError, SimSetup};
 use crate::study::Scenario;
@@ -94,8 +96,14 @@ pub struct SampledSection {
     pub stiffness_range_n_per_m: [f64; 2],
     /// The commanded-contact intervals of the main trajectory (s); empty: no contact.
     pub contact_intervals_s: Vec<[f64; 2]>,
+    /// The part of each the certificate covers (s): from the first to the last sample whose
+    /// commanded penetration is at least the verdict's `steady_penetration_fraction` of the
+    /// interval's largest (contact is made and lost outside it).
+    pub certified_intervals_s: Vec<[f64; 2]>,
     /// Set when there is no commanded contact: nothing to certify for the compensator.
     pub note: Option<String>,
+    /// Without commanded contact: the free-motion sampled loop at H0 = 0 along the path.
+    pub free_motion: Option<FreeMotion>,
     /// The coarsest grid (instants, stiffness nodes); the certificate refines it (see
     /// `max_certified.refinements`).
     pub grid: Option<PathGrid>,
@@ -116,12 +124,47 @@ pub struct SampledSection {
     pub time_s: f64,
 }
 
+/// The free-motion check of a trajectory without commanded contact: ρ of the one-period map at
+/// H0 = 0 with the command frozen at instants spread over the trajectory (frozen-time).
+#[derive(Debug, Clone, Serialize)]
+pub struct FreeMotion {
+    /// The instants (s, controller samples).
+    pub instants_s: Vec<f64>,
+    /// ρ at each.
+    pub spectral_radius: Vec<f64>,
+    /// The largest (< 1 to pass).
+    pub max_spectral_radius: f64,
+}
+
 impl SampledSection {
-    /// Whether the proposed H0 is certified for the sampled loop (true without commanded
-    /// contact: the compensator never acts).
+    /// Whether the proposed H0 is certified for the sampled loop. Without commanded contact the
+    /// compensator never acts: it passes when the free-motion loop has ρ < 1 along the path.
     pub fn proposed_certified(&self) -> bool {
-        self.requested.first().is_none_or(|v| v.certified)
+        match self.requested.first() {
+            Some(v) => v.certified,
+            None => self.free_motion.as_ref().is_none_or(|f| f.max_spectral_radius < 1.0),
+        }
     }
+}
+
+/// The free-motion check at [`settings::SAMPLED_FREE_MOTION_POINTS`] instants spread evenly over
+/// the trajectory, both ends included.
+fn free_motion(setup: &SimSetup<'_>, mono: &MonodromyOptions) -> Result<FreeMotion, SimError> {
+    let (t0, t1) = (setup.commanded().t_start_s(), setup.commanded().t_end_s());
+    let m = settings::SAMPLED_FREE_MOTION_POINTS;
+    let mut fm = FreeMotion {
+        instants_s: Vec::with_capacity(m),
+        spectral_radius: Vec::with_capacity(m),
+        max_spectral_radius: 0.0,
+    };
+    for i in 0..m {
+        let t = t0 + (t1 - t0) * i as f64 / (m - 1) as f64;
+        let (t, rho) = crate::sim::monodromy::free_motion_radius(setup, t, mono)?;
+        fm.instants_s.push(t);
+        fm.spectral_radius.push(rho);
+        fm.max_spectral_radius = fm.max_spectral_radius.max(rho);
+    }
+    Ok(fm)
 }
 
 /// Stiffness nodes over `[lo, hi]`: `count` geometric nodes, both ends; one node if lo = hi.
@@ -164,7 +207,9 @@ pub fn sampled_section_of(
                  contact (frozen-time linearisation, task coordinates, clarabel SDP re-verified by Cholesky)",
         stiffness_range_n_per_m: range,
         contact_intervals_s: intervals.clone(),
+        certified_intervals_s: steady_contact_intervals_s(setup),
         note: None,
+        free_motion: None,
         grid: None,
         spectral_radius: Vec::new(),
         predicted_boundary: None,
@@ -175,6 +220,7 @@ pub fn sampled_section_of(
     };
     if intervals.is_empty() {
         section.note = Some(NO_CONTACT_NOTE.into());
+        section.free_motion = Some(free_motion(setup, &mono)?);
         section.time_s = t0.elapsed().as_secs_f64();
         return Ok(section);
     }
@@ -236,7 +282,8 @@ pub fn sampled_section_of(
 
 /// The note of a trajectory without commanded contact.
 pub const NO_CONTACT_NOTE: &str = "no commanded contact on the trajectory: there is no contact loop to certify for \
-     the compensator (the gate passes it; the free-motion sampled loop is not analysed)";
+     the compensator; the gate passes it when the free-motion sampled loop at H0 = 0 has spectral radius < 1 along \
+     the path (frozen-time)";
 
 /// Computes the `sampled` section when `criterion` needs it and sets the certificate's verdict
 /// by the criterion: eq. (19), the sampled-data certificate, or both. Eq. (19) is always kept in
@@ -268,7 +315,18 @@ pub fn apply_criterion(
 /// The sampled-data lines of the verdict.
 fn sampled_message(s: &SampledSection) -> String {
     let Some(p) = s.requested.first() else {
-        return format!("SAMPLED: {}", s.note.as_deref().unwrap_or("nothing to certify"));
+        let free = s.free_motion.as_ref().map_or(String::new(), |f| {
+            format!(
+                "; free-motion sampled loop at H0 = 0: max ρ {:.4} along the path ({})",
+                f.max_spectral_radius,
+                if f.max_spectral_radius < 1.0 {
+                    "< 1, passes"
+                } else {
+                    "≥ 1, FAILS"
+                }
+            )
+        });
+        return format!("SAMPLED: {}{free}", s.note.as_deref().unwrap_or("nothing to certify"));
     };
     let max = s
         .max_certified
