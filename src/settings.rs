@@ -58,6 +58,12 @@ pub const VERDICT_DIVERGENCE_PENETRATION_M: f64 = 0.1;
 pub const VERDICT_MIN_IMPACT_TRANSIENT_S: f64 = 0.1;
 /// The default impact transient in compensator time constants τ_h.
 pub const VERDICT_IMPACT_TRANSIENT_TAU_H: f64 = 4.0;
+/// A sliding start pushes the tip into the wall by this fraction of its steady compression
+/// f_n / k_e: exactly on the steady state an unstable mode would grow from rounding and stay
+/// under the verdict's oscillation floor for the whole run. 10 % is five times that floor
+/// ([`VERDICT_OSCILLATION_FLOOR_FRACTION`] of the mean force), so a growing mode is seen from
+/// the first third of the window, and a tenth of what lifts the tip off.
+pub const SLIDING_START_PUSH_FRACTION: f64 = 0.1;
 
 /// Path points of the sampled-data certificate's coarsest grid (over every commanded-contact
 /// interval; the midpoint check uses twice as many).

@@ -751,6 +751,7 @@ fn numbers_from_the_certificates_validation_section_are_quoted_from_it() {
             force_reduction: force_reduction(base, r),
             actual_path: actual_path(&u.study.scenario(), r),
             warnings: r.warnings.clone(),
+            start: gaincert::sim::Start::Impact,
         })
         .collect();
     let counterexamples: Vec<f64> = summaries

@@ -771,31 +771,38 @@ fn every_modelling_option_runs_and_the_delay_memory_enters_the_monodromy_state()
     );
 }
 
-/// The steady-sliding start begins on the sliding equilibrium: its first normal force is the
-/// quasi-static force δ_d / (S_eff + 1/k_e + H0) of the kinematics alone (the frozen fixed point
-/// drops only dynamic terms: 3 %), at H0 = 0 it continues the impact run once that has settled,
-/// and it finds the instability of H0 = 0.0003 without an impact to excite it.
+/// The steady-sliding start begins on the sliding motion, pushed into the wall by
+/// `SLIDING_START_PUSH_FRACTION` of its compression: at a sample where the impact run has
+/// settled (0.27 s after the impact) its first normal force is (1 + push) × the impact run's at
+/// that sample (1 %: the wall force is linear in the tip's penetration, so only the push's
+/// second-order term and what is left of the impact transient differ), although the commanded
+/// tip still moves into the wall at about 0.08 m/s there (the damping of that motion is part of
+/// the force, which a frozen, quasi-static start leaves out); at H0 = 0 it continues the impact
+/// run once the push has decayed, and it finds the instability of H0 = 0.0003 without an impact
+/// to excite it.
 #[test]
 fn sliding_start_begins_on_the_sliding_equilibrium() {
+    use gaincert::settings::SLIDING_START_PUSH_FRACTION as PUSH;
     use gaincert::sim::{Start, simulate_with};
     let chain = umn_chain();
     let gains = umn_gains(&chain);
     let arc = UmnArc::paper();
     let setup = umn_setup(&chain, &gains, &arc, umn_options());
-    let at_s = 0.34 * 0.0068 * 100.0; // a controller sample, 0.23 s into the contact
-    let mu = umn_env().friction_coefficient;
+    let at_s = 74.0 * 0.0068; // a controller sample, 0.27 s after the impact
     for h0 in [0.0, 5e-5] {
         let run = simulate_with(&setup, 80_000.0, h0, Start::Sliding { at_s });
         let s = &run.series;
         let t0 = s.t_s[0];
         assert!((t0 - at_s).abs() < 1e-9, "starts at {t0}");
-        let expect = static_mean_force(&chain, &gains, &arc, [t0, t0], h0, mu);
-        let f0 = s.normal_force_n[0];
-        assert!(
-            (f0 - expect).abs() < 0.03 * expect,
-            "H0 {h0}: {f0} N vs quasi-static {expect} N"
-        );
+        assert!(run.warnings.is_empty(), "{:?}", run.warnings);
         assert_eq!(run.verdict(), RunVerdict::Stable, "H0 {h0}: {:?}", run.report);
+        let impact = simulate_with(&setup, 80_000.0, h0, Start::Impact);
+        let k = impact.series.t_s.iter().position(|t| (t - t0).abs() < 1e-9).unwrap();
+        let (f0, settled) = (s.normal_force_n[0], (1.0 + PUSH) * impact.series.normal_force_n[k]);
+        assert!(
+            (f0 - settled).abs() < 0.01 * settled,
+            "H0 {h0}: {f0} N vs (1 + push) × the impact run's {settled} N"
+        );
     }
     let impact = simulate_with(&setup, 80_000.0, 0.0, Start::Impact);
     let sliding = simulate_with(&setup, 80_000.0, 0.0, Start::Sliding { at_s });

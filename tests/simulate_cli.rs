@@ -158,6 +158,45 @@ fn one_run_writes_its_time_series_and_summary() {
     }
 }
 
+/// `--start sliding`: the run begins inside the contact at the requested sample (not at the
+/// commanded start), its summary records the start, and the boundary's bisection from that start
+/// finds H0 = 0.0003 unstable as the impact runs do; `--sliding-at-s` outside the trajectory or
+/// without `--start sliding` is bad input.
+#[test]
+fn sliding_start_from_the_command_line() {
+    let c = Case::new(|_| {});
+    let o = c.simulate(&[
+        "--h0",
+        "0.0003",
+        "--json",
+        "--start",
+        "sliding",
+        "--sliding-at-s",
+        "0.68",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "unstable is a failed run: {}", stderr(&o));
+    let summary: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(summary["verdict"], "unstable");
+    assert_eq!(summary["start"], json!({"kind": "sliding", "at_s": 0.68}));
+    let csv = std::fs::read_to_string(c.out().join("sim_h0_0.0003").join("timeseries.csv")).unwrap();
+    let t0: f64 = csv.lines().nth(1).unwrap().split(',').next().unwrap().parse().unwrap();
+    assert!((t0 - 0.68).abs() < 0.0068 / 2.0 + 1e-9, "first sample at {t0}");
+    let impact = c.simulate(&["--h0", "0", "--json"]);
+    let impact: Value = serde_json::from_slice(&impact.stdout).unwrap();
+    assert!(
+        impact.get("start").is_none(),
+        "impact runs keep their summary: {impact}"
+    );
+    bad(
+        &c.simulate(&["--h0", "0", "--start", "sliding", "--sliding-at-s", "9"]),
+        &["--sliding-at-s", "inside"],
+    );
+    bad(
+        &c.simulate(&["--h0", "0", "--sliding-at-s", "0.68"]),
+        &["--sliding-at-s", "--start sliding"],
+    );
+}
+
 /// Each Markdown table the binary prints for the UMN study and its variants is in README.md
 /// verbatim, under a heading naming the study file (scripts/umn_reproduction.sh makes them).
 #[test]

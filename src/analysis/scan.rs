@@ -45,6 +45,37 @@ pub fn splitmix64(mut x: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// A SplitMix64 stream from a keyed start: the random draws of the trajectory and corpus
+/// generators (each keys its start by what identifies the draw, so a draw never depends on the
+/// thread count or on how many are asked for).
+#[derive(Debug, Clone)]
+pub struct SplitMixStream(u64);
+
+impl SplitMixStream {
+    /// The stream whose state starts at `key`.
+    pub fn new(key: u64) -> Self {
+        Self(key)
+    }
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        let r = splitmix64(self.0);
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        r
+    }
+    /// Uniform in [a, b).
+    pub fn uniform(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * ((self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64))
+    }
+    /// Log-uniform in [a, b) (a, b > 0).
+    pub fn log_uniform(&mut self, [a, b]: [f64; 2]) -> f64 {
+        self.uniform(a.ln(), b.ln()).exp()
+    }
+    /// True with probability p.
+    pub fn chance(&mut self, p: f64) -> bool {
+        self.uniform(0.0, 1.0) < p
+    }
+}
+
 /// Uniform number in [0, 1) for stream (seed, index, joint).
 #[inline]
 fn uniform(seed: u64, index: u64, joint: usize) -> f64 {

@@ -16,7 +16,7 @@
 //! again from (seed, i, attempt), up to [`MAX_ATTEMPTS`] times, then replaced by the joint
 //! segment of the first attempt: every index yields a trajectory.
 
-use crate::analysis::scan::splitmix64;
+use crate::analysis::scan::{SplitMixStream, splitmix64};
 use crate::input::InputLog;
 use crate::kinematics::TaskSpace;
 use crate::kinematics::ik::{Elbow, Planar2R};
@@ -66,23 +66,11 @@ pub struct Generated {
 }
 
 /// A counter-based stream: SplitMix64 outputs from a key.
-struct Stream(u64);
-
-impl Stream {
-    fn new(seed: u64, index: u64, attempt: u64) -> Self {
-        Stream(splitmix64(
-            seed ^ splitmix64(index ^ splitmix64(attempt ^ 0x6761_696e_6365_7274)),
-        ))
-    }
-    fn next_u64(&mut self) -> u64 {
-        let r = splitmix64(self.0);
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        r
-    }
-    /// Uniform in [a, b).
-    fn uniform(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * ((self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64))
-    }
+/// Trajectory `index`'s stream (attempt `attempt`) of the audit `seed`.
+fn stream(seed: u64, index: u64, attempt: u64) -> SplitMixStream {
+    SplitMixStream::new(splitmix64(
+        seed ^ splitmix64(index ^ splitmix64(attempt ^ 0x6761_696e_6365_7274)),
+    ))
 }
 
 /// The generator for one chain and task.
@@ -120,7 +108,7 @@ impl<'a> Generator<'a> {
         }
     }
 
-    fn random_q(&self, s: &mut Stream) -> Vec<f64> {
+    fn random_q(&self, s: &mut SplitMixStream) -> Vec<f64> {
         (0..self.lo.len())
             .map(|k| {
                 let m = LIMIT_MARGIN * (self.hi[k] - self.lo[k]);
@@ -129,7 +117,7 @@ impl<'a> Generator<'a> {
             .collect()
     }
 
-    fn neighbour(&self, q0: &[f64], s: &mut Stream) -> Vec<f64> {
+    fn neighbour(&self, q0: &[f64], s: &mut SplitMixStream) -> Vec<f64> {
         q0.iter()
             .enumerate()
             .map(|(k, &q)| {
@@ -164,7 +152,7 @@ impl<'a> Generator<'a> {
     }
 
     /// A Cartesian spec for this attempt, or `None` when the draw is degenerate.
-    fn primitive(&self, kind: GeneratedKind, s: &mut Stream) -> Option<TrajectoryDto> {
+    fn primitive(&self, kind: GeneratedKind, s: &mut SplitMixStream) -> Option<TrajectoryDto> {
         let q0 = self.random_q(s);
         let p0 = tip_position(self.chain, &q0);
         let speed = s.uniform(0.05, 0.25);
@@ -229,7 +217,7 @@ impl<'a> Generator<'a> {
     }
 
     /// The rest-to-rest joint segment of a stream: q0 → q1 in T = max(0.5 s, max|Δq| / v).
-    fn joint_segment(&self, s: &mut Stream) -> BuiltTrajectory {
+    fn joint_segment(&self, s: &mut SplitMixStream) -> BuiltTrajectory {
         let q0 = self.random_q(s);
         let q1 = self.neighbour(&q0, s);
         let v = s.uniform(0.3, 1.0);
@@ -254,7 +242,7 @@ impl<'a> Generator<'a> {
 
     /// Trajectory number `index`.
     pub fn generate(&self, index: u64) -> Generated {
-        let mut s0 = Stream::new(self.seed, index, 0);
+        let mut s0 = stream(self.seed, index, 0);
         let u = s0.uniform(0.0, 3.0);
         let drawn = if u < 1.0 {
             GeneratedKind::Line
@@ -265,7 +253,7 @@ impl<'a> Generator<'a> {
         };
         if drawn != GeneratedKind::Joint {
             for attempt in 1..=MAX_ATTEMPTS {
-                let mut s = Stream::new(self.seed, index, attempt);
+                let mut s = stream(self.seed, index, attempt);
                 let Some(spec) = self.primitive(drawn, &mut s) else {
                     continue;
                 };

@@ -246,7 +246,8 @@ pub fn run(study: &Study, gf: &GainFile, opts: &CheckOptions) -> Result<CheckRep
     };
     // The simulation runs the study's main trajectory (the first) with the proposed gains.
     let closed_loop = if opts.validate {
-        let (sweep, _) = crate::validation::closed_loop::sweep_h0(&scenario, &certs[0], &[h0], false)?;
+        let (sweep, _) =
+            crate::validation::closed_loop::sweep_h0(&scenario, &certs[0], &[h0], false, crate::sim::Start::Impact)?;
         Some(closed_loop_check(&sweep.runs[0]))
     } else {
         None

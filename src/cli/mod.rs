@@ -113,6 +113,23 @@ pub struct SimulateArgs {
     /// Print the table as Markdown (with the study's `reference` outcomes beside it).
     #[arg(long)]
     pub markdown: bool,
+    /// How each run (and `--boundary`'s bisection) meets the wall: `impact` from the commanded
+    /// start, or `sliding` in steady sliding at H0, pushed 10 % into the wall, from the instant
+    /// the impact run's verdict starts judging (or `--sliding-at-s`).
+    #[arg(long, value_enum, default_value_t = StartArg::Impact)]
+    pub start: StartArg,
+    /// With `--start sliding`: the start instant (s, inside the commanded trajectory).
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub sliding_at_s: Option<f64>,
+}
+
+/// How a simulation starts, on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum StartArg {
+    /// From the commanded start: the approach and the impact at H0.
+    Impact,
+    /// In steady sliding at H0.
+    Sliding,
 }
 
 /// `gaincert scan`.

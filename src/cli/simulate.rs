@@ -2,15 +2,15 @@
 //! ([`crate::validation::run_files`]), and (for several H0) the table against the study's
 //! reference outcomes.
 
-use super::{Outcome, SimulateArgs};
+use super::{Outcome, SimulateArgs, StartArg};
 use crate::input::InputError;
 use crate::output;
 use crate::report::summary::sweep_table;
-use crate::sim::RunVerdict;
+use crate::sim::{RunVerdict, SimSetup, Start};
 use crate::study::Study;
 use crate::validation::RunRole;
 use crate::validation::certificate::certify_scenario;
-use crate::validation::closed_loop::sweep_h0;
+use crate::validation::closed_loop::{sim_setup, sweep_h0};
 use crate::validation::run_files::{self, run_dir, write_run};
 use std::path::PathBuf;
 
@@ -27,8 +27,9 @@ pub(super) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
     }
     let study = Study::load(&a.study)?;
     let scenario = study.scenario();
+    let start = start(&a, &sim_setup(&scenario)?)?;
     let (_, cert) = certify_scenario(&scenario);
-    let (sweep, runs) = sweep_h0(&scenario, &cert, &a.h0, a.boundary)?;
+    let (sweep, runs) = sweep_h0(&scenario, &cert, &a.h0, a.boundary, start)?;
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&study.name));
     let mut summaries = Vec::new();
     for (s, r) in sweep
@@ -54,4 +55,30 @@ pub(super) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
         .iter()
         .any(|r| r.role != RunRole::Baseline && r.verdict == RunVerdict::Unstable);
     Ok(if unstable { Outcome::Fail } else { Outcome::Pass })
+}
+
+/// The runs' start from `--start` and `--sliding-at-s`.
+fn start(a: &SimulateArgs, setup: &SimSetup) -> Result<Start, InputError> {
+    let cmd = setup.commanded();
+    match (a.start, a.sliding_at_s) {
+        (StartArg::Impact, None) => Ok(Start::Impact),
+        (StartArg::Impact, Some(_)) => Err(InputError::new(
+            "--sliding-at-s",
+            None,
+            "needs --start sliding (an impact run starts at the commanded start)",
+        )),
+        (StartArg::Sliding, None) => Ok(Start::sliding_after_impact(setup)),
+        (StartArg::Sliding, Some(t)) if t.is_finite() && t >= cmd.t_start_s() && t <= cmd.t_end_s() => {
+            Ok(Start::Sliding { at_s: t })
+        }
+        (StartArg::Sliding, Some(t)) => Err(InputError::new(
+            "--sliding-at-s",
+            None,
+            format!(
+                "expected an instant inside the commanded trajectory [{}, {}] s, got {t}",
+                cmd.t_start_s(),
+                cmd.t_end_s()
+            ),
+        )),
+    }
 }

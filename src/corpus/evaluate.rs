@@ -12,8 +12,8 @@
 //! [`crate::sim::monodromy::stability_boundary`].
 
 use crate::input::InputError;
-use crate::sim::monodromy::{BoundaryOptions, bisect, commanded_contact_intervals_s};
-use crate::sim::{RunVerdict, SimSetup, Start, simulate_with};
+use crate::sim::monodromy::{BoundaryOptions, bisect};
+use crate::sim::{RunVerdict, Start, simulate_with};
 use crate::study::Study;
 use crate::validation::RunRole;
 use crate::validation::certificate::certify_scenario;
@@ -52,6 +52,11 @@ pub struct StudyResult {
     pub sliding_at_certified: Option<EndVerdicts>,
     /// Impact-start verdicts at the sampled-certified H0.
     pub impact_at_certified: Option<EndVerdicts>,
+    /// V / c of the impact run's state at the sliding start's instant (after the impact
+    /// transient) relative to the sliding state, at the sampled-certified H0, at [k_lo, k_hi]:
+    /// above 1 the state is outside the certified region, which the certificate does not cover
+    /// (`None` where the sliding state was not found).
+    pub impact_region_ratio_at_certified: Option<[Option<f64>; 2]>,
     /// Sliding-start verdicts at [`ABOVE_PREDICTED`] × the predicted boundary.
     pub sliding_above_predicted: Option<EndVerdicts>,
     /// Sliding-start verdicts at eq. (19)'s largest certified H0.
@@ -70,6 +75,18 @@ impl StudyResult {
     /// scope unless its post-impact state is in the certified region).
     pub fn impact_unstable_at_certified(&self) -> bool {
         self.impact_at_certified.is_some_and(any_unstable)
+    }
+
+    /// An impact run at the sampled-certified H0 is unstable although its post-impact state is
+    /// not shown outside the certified region (inside it, or not computed): the certificate did
+    /// not flag it.
+    pub fn impact_unstable_unflagged(&self) -> bool {
+        let (Some(v), Some(r)) = (self.impact_at_certified, self.impact_region_ratio_at_certified) else {
+            return false;
+        };
+        v.iter()
+            .zip(r)
+            .any(|(v, r)| *v == RunVerdict::Unstable && !r.is_some_and(|r| r > 1.0))
     }
 
     /// Unstable at H0 = 0 yet certified (must never happen).
@@ -114,9 +131,7 @@ pub fn evaluate(path: &Path) -> Result<StudyResult, InputError> {
         sampled_section_of(&setup, study.stiffness_range_n_per_m, &[(0.0, RunRole::Proposed)]).map_err(fail)?;
     let k = setup.environment().stiffness_n_per_m;
     let ends = study.stiffness_range_n_per_m.unwrap_or([k, k]);
-    let sliding = Start::Sliding {
-        at_s: sliding_start_s(&setup),
-    };
+    let sliding = Start::sliding_after_impact(&setup);
     let verdicts = |h0: f64, start: Start| ends.map(|k| simulate_with(&setup, k, h0, start).verdict());
     let boundary = |start: Start| -> Result<[Option<f64>; 2], InputError> {
         let mut out = [None; 2];
@@ -153,18 +168,9 @@ pub fn evaluate(path: &Path) -> Result<StudyResult, InputError> {
         at_zero: verdicts(0.0, Start::Impact),
         sliding_at_certified: certified.map(|h| verdicts(h, sliding)),
         impact_at_certified: certified.map(|h| verdicts(h, Start::Impact)),
+        impact_region_ratio_at_certified: section.post_impact.as_ref().map(|p| p.region_ratio),
         sliding_above_predicted: predicted.map(|h| verdicts(ABOVE_PREDICTED * h, sliding)),
         sliding_at_eq19: verdicts(eq19, sliding),
         impact_at_eq19: verdicts(eq19, Start::Impact),
     })
-}
-
-/// The sliding start's instant: the first commanded contact plus the verdict's impact window
-/// (where the impact run's verdict starts judging).
-pub fn sliding_start_s(setup: &SimSetup) -> f64 {
-    let o = setup.options();
-    let first = commanded_contact_intervals_s(setup)
-        .first()
-        .map_or(setup.commanded().t_start_s(), |iv| iv[0]);
-    first + o.verdict.transient_s(setup.compensator().tau_h_s)
 }

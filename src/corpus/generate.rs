@@ -7,7 +7,7 @@
 //! whatever the thread count or the number of studies asked for. Every value is drawn, none is
 //! chosen per study after seeing a result: the corpus is not tuned to the certificate.
 
-use crate::analysis::scan::splitmix64;
+use crate::analysis::scan::{SplitMixStream, splitmix64};
 use serde_json::{Value, json};
 use std::f64::consts::PI;
 
@@ -19,6 +19,10 @@ pub const PERIOD_RANGE_S: [f64; 2] = [5e-4, 1e-2];
 pub const STIFFNESS_RANGE_N_PER_M: [f64; 2] = [5e3, 2e5];
 /// Friction coefficient range, uniform.
 pub const FRICTION_RANGE: [f64; 2] = [0.0, 0.5];
+/// Every joint's travel (rad): one turn either way, as on a direct-drive arm without cable
+/// stops, so that the IK's continuous solution along the arc (which may pass θ = ±π on the base
+/// joint of a folded 3R arm) is never cut by a limit the corpus did not mean to test.
+pub const JOINT_LIMIT_RAD: f64 = 2.0 * PI;
 
 /// One generated study: its three files' contents and a one-line description.
 #[derive(Debug, Clone, PartialEq)]
@@ -56,23 +60,9 @@ pub struct StudySummary {
     pub delay: bool,
 }
 
-struct Stream(u64);
-
-impl Stream {
-    fn new(seed: u64, index: u64) -> Self {
-        Stream(splitmix64(seed ^ splitmix64(index ^ 0x636f_7270_7573_0001)))
-    }
-    fn uniform(&mut self, a: f64, b: f64) -> f64 {
-        let r = splitmix64(self.0);
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        a + (b - a) * ((r >> 11) as f64 * (1.0 / (1u64 << 53) as f64))
-    }
-    fn log_uniform(&mut self, [a, b]: [f64; 2]) -> f64 {
-        (self.uniform(a.ln(), b.ln())).exp()
-    }
-    fn chance(&mut self, p: f64) -> bool {
-        self.uniform(0.0, 1.0) < p
-    }
+/// Study `index`'s stream of the corpus `seed`.
+fn stream(seed: u64, index: u64) -> SplitMixStream {
+    SplitMixStream::new(splitmix64(seed ^ splitmix64(index ^ 0x636f_7270_7573_0001)))
 }
 
 /// Rounds to 4 significant digits so that the files read as chosen numbers.
@@ -86,7 +76,7 @@ fn sig4(x: f64) -> f64 {
 
 /// Study `index` of the corpus `seed`.
 pub fn generate(seed: u64, index: u64) -> GeneratedStudy {
-    let mut s = Stream::new(seed, index);
+    let mut s = stream(seed, index);
     let three = s.chance(0.35);
     let lengths: Vec<f64> = if three {
         (0..3).map(|_| sig4(s.uniform(0.15, 0.35))).collect()
@@ -212,7 +202,7 @@ fn robot_json(names: &[String], lengths: &[f64], masses: &[f64], armatures: &[f6
                 "type": "revolute",
                 "origin": { "xyz_m": [origin_x, 0.0, 0.0], "rpy_rad": [0.0, 0.0, 0.0] },
                 "axis": [0.0, 0.0, 1.0],
-                "limits": { "lower_rad": -3.1, "upper_rad": 3.1 },
+                "limits": { "lower_rad": -JOINT_LIMIT_RAD, "upper_rad": JOINT_LIMIT_RAD },
                 "armature_kg_m2": armatures[i],
                 "link": {
                     "name": format!("link{}", i + 1),

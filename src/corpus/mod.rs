@@ -81,6 +81,8 @@ pub struct Summary {
     pub sliding_inconclusive_at_certified: usize,
     /// Impact-start runs unstable at a sampled-certified H0 (outside the local scope).
     pub impact_unstable_at_certified: usize,
+    /// Of those, the runs whose post-impact state is not outside the certified region.
+    pub impact_unstable_unflagged: usize,
     /// Studies unstable at H0 = 0.
     pub unstable_at_zero: usize,
     /// Of those, certified nevertheless (must be 0).
@@ -116,6 +118,7 @@ impl Summary {
                     .is_some_and(|v| v.contains(&crate::sim::RunVerdict::Inconclusive))
             }),
             impact_unstable_at_certified: count(&StudyResult::impact_unstable_at_certified),
+            impact_unstable_unflagged: count(&StudyResult::impact_unstable_unflagged),
             unstable_at_zero: count(&|r| evaluate::any_unstable(r.at_zero)),
             certified_though_unstable_at_zero: count(&StudyResult::certified_though_unstable_at_zero),
             median_tightness: median(ok.iter().filter_map(|r| r.tightness()).collect()),
@@ -129,7 +132,10 @@ impl Summary {
     /// The gate of the corpus: no refutation, no certificate for a loop unstable at H0 = 0,
     /// every study evaluated.
     pub fn passes(&self) -> bool {
-        self.refutations == 0 && self.certified_though_unstable_at_zero == 0 && self.errors == 0
+        self.refutations == 0
+            && self.impact_unstable_unflagged == 0
+            && self.certified_though_unstable_at_zero == 0
+            && self.errors == 0
     }
 
     /// The acceptance table (Markdown).
@@ -165,6 +171,10 @@ impl Summary {
             format!(
                 "| impact start unstable at the certified H0 | {} | {} |",
                 self.impact_unstable_at_certified, self.eq19_refutations_impact
+            ),
+            format!(
+                "| … of which not flagged (post-impact state not outside the certified region) | {} | – |",
+                self.impact_unstable_unflagged
             ),
             format!(
                 "| unstable at H0 = 0, yet certified | {} of {} | – |",

@@ -369,6 +369,17 @@ pub(crate) struct LoopState {
     pub held_prev: Held,
 }
 
+impl LoopState {
+    /// Every component zero.
+    pub(crate) fn zero() -> Self {
+        Self {
+            x: [0.0; MAX_STATE],
+            xh: [0.0; MAX_TASK],
+            held_prev: Held::zero(),
+        }
+    }
+}
+
 /// Workspace of the loop.
 #[derive(Debug, Clone)]
 pub(crate) struct LoopWs {

@@ -215,6 +215,31 @@ pub struct LyapunovSolution {
     /// P_j in point j's coordinates (row-major), path order.
     #[serde(skip)]
     pub p: Vec<DMatrix<f64>>,
+    /// T_j, map coordinates → point j's, path order.
+    #[serde(skip)]
+    pub coordinates: Vec<DMatrix<f64>>,
+    /// Each point's cell [lo, hi] (s).
+    #[serde(skip)]
+    pub cells_s: Vec<[f64; 2]>,
+}
+
+impl LyapunovSolution {
+    /// V(δz) / c for a deviation δz from the sliding state at the sample `t_s` (map
+    /// coordinates, see [`super::monodromy`]): V in the coordinates of the point whose cell holds
+    /// `t_s` (the nearest cell's point outside them), c = `region_level`. At most 1: inside the
+    /// certified region, where the linearised loop keeps the contact.
+    pub fn region_ratio(&self, t_s: f64, dz: &[f64]) -> Option<f64> {
+        let distance = |c: &[f64; 2]| (c[0] - t_s).max(t_s - c[1]).max(0.0);
+        let j = (0..self.cells_s.len())
+            .min_by(|&a, &b| distance(&self.cells_s[a]).total_cmp(&distance(&self.cells_s[b])))?;
+        let t = &self.coordinates[j];
+        if dz.len() != t.ncols() || self.region_level.is_nan() || self.region_level <= 0.0 {
+            return None;
+        }
+        let y = t * nalgebra::DVector::from_column_slice(dz);
+        let v = (y.transpose() * &self.p[j] * &y)[(0, 0)];
+        Some(v / self.region_level)
+    }
 }
 
 /// The result at one H0.
@@ -758,6 +783,8 @@ impl Level<'_> {
                 solver_iterations: iterations,
                 solve_time_s: time,
                 p,
+                coordinates: self.points.t.clone(),
+                cells_s: self.points.cells.clone(),
             });
         }
         Err(last)
@@ -1203,6 +1230,40 @@ mod tests {
             lv.solve(&LyapunovOptions::default(), 0.0),
             Err(NotCertified::FrozenUnstable { .. })
         ));
+    }
+
+    /// The region's level c = min f_n² / (gᵀ P_j⁻¹ g) against Cauchy–Schwarz: a deviation δz
+    /// that changes the linearised force by δf = g·δz has V(δz)/c ≥ (δf / f_n)², with equality
+    /// along P_j⁻¹ g at the point attaining the minimum; and the ratio scales as |δz|².
+    #[test]
+    fn region_ratio_is_the_force_bound() {
+        let maps: Vec<DMatrix<f64>> = (0..5)
+            .map(|f| DMatrix::from_row_slice(2, 2, &[0.8, 0.3 + 0.05 * f as f64, -0.2, 0.7]))
+            .collect();
+        let (points, cells) = synthetic(maps);
+        let lv = Level {
+            points,
+            fine: &cells,
+            check: &cells,
+        };
+        let s = lv.solve(&LyapunovOptions::default(), 0.0).unwrap();
+        let g = nalgebra::DVector::from_element(2, 1.0);
+        let mut tightest = f64::INFINITY;
+        for (j, p) in s.p.iter().enumerate() {
+            let dz = p.clone().try_inverse().unwrap() * &g;
+            let df = g.dot(&dz);
+            let r = s.region_ratio(s.grid.freeze_times_s[j], dz.as_slice()).unwrap();
+            assert!(r >= df * df * (1.0 - 1e-9), "point {j}: {r} < {}", df * df);
+            tightest = tightest.min(r / (df * df));
+            let r2 = s
+                .region_ratio(s.grid.freeze_times_s[j], (&dz * 2.0).as_slice())
+                .unwrap();
+            assert!((r2 - 4.0 * r).abs() <= 1e-9 * r2);
+        }
+        assert!(
+            (tightest - 1.0).abs() < 1e-9,
+            "equality at the minimising point: {tightest}"
+        );
     }
 
     /// UMN at H0 = 0: certified (γ < 1, every P_j verified, contraction below γ); at

@@ -30,14 +30,19 @@
 //! The spectral radius ρ(A) comes from faer's dense eigenvalue solver; ρ < 1 is local asymptotic
 //! stability of the sampled loop at that state.
 //!
+//! **Steady sliding of the loop as implemented.** The simulations that start in sliding and the
+//! comparison of the impact transient with the certified region need the state of the real loop
+//! (the command moving, the wall still) on its steady sliding motion: the state whose next two
+//! periods drift uniformly, found by Newton from the frozen fixed point with the commanded joint
+//! velocity added back (`steady_sliding`).
+//!
 //! **Boundary.** [`stability_boundary`] brackets the smallest H0 at which (a) the simulation
 //! verdict is unstable and (b) ρ > 1, by doubling from an initial upper value then bisecting
 //! (assumes a single crossing; reports the bracket), and gives the conservatism ratio certified
 //! H0 / boundary H0.
 
-use super::controller::{Held, MAX_TASK};
-use super::integrate::{ClosedLoop, LoopState, LoopWs, MAX_STATE};
-use super::{Environment, RunVerdict, SimError, SimSetup};
+use super::integrate::{ClosedLoop, LoopState, LoopWs};
+use super::{Environment, RunVerdict, SimError, SimSetup, Start};
 use crate::model::MAX_JOINTS;
 use crate::trajectory::CommandedPath;
 use faer::Mat;
@@ -180,11 +185,7 @@ impl Layout {
     }
     fn unpack(&self, z: &[f64]) -> LoopState {
         let n = self.n;
-        let mut st = LoopState {
-            x: [0.0; MAX_STATE],
-            xh: [0.0; MAX_TASK],
-            held_prev: Held::zero(),
-        };
+        let mut st = LoopState::zero();
         let mut o = 0;
         for i in 0..2 * n + self.ms {
             st.x[i] = z[o];
@@ -231,81 +232,112 @@ impl FrozenMap<'_> {
     }
 
     fn jacobian(&self, z: &[f64], step: f64) -> Vec<f64> {
-        let d = self.layout.dim();
-        let cols: Vec<Vec<f64>> = (0..d)
-            .into_par_iter()
-            .map(|j| {
-                let mut ws = LoopWs::new();
-                let eps = step * (1.0 + z[j].abs());
-                let (mut zp, mut zm) = (z.to_vec(), z.to_vec());
-                zp[j] += eps;
-                zm[j] -= eps;
-                let (mut fp, mut fm) = (vec![0.0; d], vec![0.0; d]);
-                self.apply(&mut ws, &zp, &mut fp);
-                self.apply(&mut ws, &zm, &mut fm);
-                (0..d).map(|i| (fp[i] - fm[i]) / (2.0 * eps)).collect()
-            })
-            .collect();
-        let mut a = vec![0.0; d * d];
-        for (j, c) in cols.iter().enumerate() {
-            for i in 0..d {
-                a[i * d + j] = c[i];
-            }
-        }
-        a
-    }
-
-    fn residual(&self, ws: &mut LoopWs, z: &[f64]) -> (Vec<f64>, f64) {
-        let mut phi = vec![0.0; z.len()];
-        self.apply(ws, z, &mut phi);
-        let r: Vec<f64> = phi.iter().zip(z).map(|(p, x)| p - x).collect();
-        let scaled = r
-            .iter()
-            .zip(z)
-            .map(|(r, x)| r.abs() / (1.0 + x.abs()))
-            .fold(0.0, f64::max);
-        (r, if scaled.is_nan() { f64::INFINITY } else { scaled })
+        fd_jacobian(&|ws, z, out| self.apply(ws, z, out), z, step)
     }
 
     /// Newton's method for Φ(z) = z; returns the final scaled residual.
     fn newton(&self, z: &mut [f64], opts: &MonodromyOptions) -> Result<f64, SimError> {
-        let d = z.len();
-        let mut ws = LoopWs::new();
-        let (mut r, mut res) = self.residual(&mut ws, z);
-        for _ in 0..opts.max_newton_iterations {
-            if res <= opts.newton_tolerance {
-                return Ok(res);
+        let g = |ws: &mut LoopWs, z: &[f64], out: &mut [f64]| {
+            self.apply(ws, z, out);
+            for (o, x) in out.iter_mut().zip(z) {
+                *o -= x;
             }
-            let a = self.jacobian(z, opts.fd_step);
-            let lhs = Mat::<f64>::from_fn(d, d, |i, j| a[i * d + j] - if i == j { 1.0 } else { 0.0 });
-            let rhs = Mat::<f64>::from_fn(d, 1, |i, _| -r[i]);
-            let delta = lhs.partial_piv_lu().solve(&rhs);
-            let mut accepted = false;
-            let mut lambda = 1.0;
-            // Damped step: halve until the residual drops (the map is smooth while in contact).
-            for _ in 0..20 {
-                let trial: Vec<f64> = (0..d).map(|i| z[i] + lambda * delta[(i, 0)]).collect();
-                let (r2, res2) = self.residual(&mut ws, &trial);
-                if res2 < res {
-                    z.copy_from_slice(&trial);
-                    r = r2;
-                    res = res2;
-                    accepted = true;
-                    break;
-                }
-                lambda *= 0.5;
+        };
+        let jac = |z: &[f64]| {
+            let mut a = self.jacobian(z, opts.fd_step);
+            let d = z.len();
+            for i in 0..d {
+                a[i * d + i] -= 1.0;
             }
-            if !accepted {
+            a
+        };
+        newton(&g, &jac, z, opts).map_err(|res| {
+            SimError::Monodromy(format!(
+                "Newton did not find the frozen fixed point (residual {res:.3e})"
+            ))
+        })
+    }
+}
+
+/// A map of loop states (a workspace, the state, the image).
+type StateMap<'f> = dyn Fn(&mut LoopWs, &[f64], &mut [f64]) + Sync + 'f;
+
+/// ∂f/∂z by central differences with per-component steps `step` (1 + |z_j|), columns in
+/// parallel (row-major, dim × dim).
+fn fd_jacobian(f: &StateMap, z: &[f64], step: f64) -> Vec<f64> {
+    let d = z.len();
+    let cols: Vec<Vec<f64>> = (0..d)
+        .into_par_iter()
+        .map(|j| {
+            let mut ws = LoopWs::new();
+            let eps = step * (1.0 + z[j].abs());
+            let (mut zp, mut zm) = (z.to_vec(), z.to_vec());
+            zp[j] += eps;
+            zm[j] -= eps;
+            let (mut fp, mut fm) = (vec![0.0; d], vec![0.0; d]);
+            f(&mut ws, &zp, &mut fp);
+            f(&mut ws, &zm, &mut fm);
+            (0..d).map(|i| (fp[i] - fm[i]) / (2.0 * eps)).collect()
+        })
+        .collect();
+    let mut a = vec![0.0; d * d];
+    for (j, c) in cols.iter().enumerate() {
+        for i in 0..d {
+            a[i * d + j] = c[i];
+        }
+    }
+    a
+}
+
+/// g(z) and its scaled size max_i |g_i| / (1 + |z_i|) (∞ when not finite).
+fn residual(g: &StateMap, ws: &mut LoopWs, z: &[f64]) -> (Vec<f64>, f64) {
+    let mut r = vec![0.0; z.len()];
+    g(ws, z, &mut r);
+    let scaled = r
+        .iter()
+        .zip(z)
+        .map(|(r, x)| r.abs() / (1.0 + x.abs()))
+        .fold(0.0, f64::max);
+    (r, if scaled.is_nan() { f64::INFINITY } else { scaled })
+}
+
+/// Damped Newton's method for g(z) = 0 from `z` with the Jacobian `jac` (row-major); the final
+/// scaled residual, or it as the error when above 10³ × the tolerance.
+fn newton(g: &StateMap, jac: &dyn Fn(&[f64]) -> Vec<f64>, z: &mut [f64], opts: &MonodromyOptions) -> Result<f64, f64> {
+    let d = z.len();
+    let mut ws = LoopWs::new();
+    let (mut r, mut res) = residual(g, &mut ws, z);
+    for _ in 0..opts.max_newton_iterations {
+        if res <= opts.newton_tolerance {
+            return Ok(res);
+        }
+        let a = jac(z);
+        let lhs = Mat::<f64>::from_fn(d, d, |i, j| a[i * d + j]);
+        let rhs = Mat::<f64>::from_fn(d, 1, |i, _| -r[i]);
+        let delta = lhs.partial_piv_lu().solve(&rhs);
+        let mut accepted = false;
+        let mut lambda = 1.0;
+        // Damped step: halve until the residual drops (the map is smooth while in contact).
+        for _ in 0..20 {
+            let trial: Vec<f64> = (0..d).map(|i| z[i] + lambda * delta[(i, 0)]).collect();
+            let (r2, res2) = residual(g, &mut ws, &trial);
+            if res2 < res {
+                z.copy_from_slice(&trial);
+                r = r2;
+                res = res2;
+                accepted = true;
                 break;
             }
+            lambda *= 0.5;
         }
-        if res <= opts.newton_tolerance * 1e3 {
-            Ok(res)
-        } else {
-            Err(SimError::Monodromy(format!(
-                "Newton did not find the frozen fixed point (residual {res:.3e})"
-            )))
+        if !accepted {
+            break;
         }
+    }
+    if res <= opts.newton_tolerance * 1e3 {
+        Ok(res)
+    } else {
+        Err(res)
     }
 }
 
@@ -383,11 +415,56 @@ pub fn default_freeze_time_s(setup: &SimSetup) -> Option<f64> {
 /// The frozen loop's ingredients shared by every H0.
 pub(super) struct FrozenBase {
     env: Environment,
+    /// The wall as given (the frozen loop's `env` slides its surface).
+    still_env: Environment,
     /// The frozen command θ_d(t*).
     pub q_frozen: [f64; MAX_JOINTS],
     /// The freeze instant t* (s, a controller sample).
     pub t_freeze: f64,
     z0: Vec<f64>,
+}
+
+/// The loop `lp` run from the commanded start (as [`super::simulate`] does) to sample `k`.
+fn run_to(setup: &SimSetup, lp: &ClosedLoop, k: usize) -> LoopState {
+    let cmd = setup.commanded();
+    let t0 = cmd.t_start_s();
+    let period = setup.options().controller_period_s;
+    let mut ws = LoopWs::new();
+    let mut st = setup.initial_state();
+    let out0 = lp.control(&mut ws, cmd, t0, &mut st.clone());
+    st.held_prev = out0.held;
+    for i in 0..k {
+        lp.period(&mut ws, cmd, t0 + i as f64 * period, &mut st);
+    }
+    st
+}
+
+/// The deviation δz (map coordinates) of the impact run at H0 = `h0_m_per_n` on the wall `env`
+/// from the steady sliding state ([`steady_sliding`]) at the controller sample nearest `t_s`,
+/// with that sample's instant: where the run's state is relative to the certificate's region
+/// once the impact is over.
+pub fn impact_deviation(
+    setup: &SimSetup,
+    env: &Environment,
+    h0_m_per_n: f64,
+    t_s: f64,
+) -> Result<(f64, Vec<f64>), SimError> {
+    let opts = MonodromyOptions {
+        freeze_time_s: Some(t_s),
+        ..MonodromyOptions::default()
+    };
+    let base = frozen_base(setup, env, &opts)?;
+    let (moving, nominal, fallback) = steady_sliding(setup, &base, h0_m_per_n, &opts)?;
+    if let Some(why) = fallback {
+        return Err(SimError::Monodromy(format!("at t = {} s: {why}", base.t_freeze)));
+    }
+    let k = ((base.t_freeze - setup.commanded().t_start_s()) / moving.period_s).round() as usize;
+    let mut z = vec![0.0; nominal.len()];
+    moving.layout.pack(&run_to(setup, &moving.lp, k), &mut z);
+    for (z, n) in z.iter_mut().zip(&nominal) {
+        *z -= n;
+    }
+    Ok((base.t_freeze, z))
 }
 
 /// The frozen fixed point at H0 = 0 on the wall `env` (the setup's wall, or one of another
@@ -414,19 +491,14 @@ pub(super) fn frozen_base(
     let k_star = ((t_req - t0) / period).round() as usize;
     let t_star = t0 + k_star as f64 * period;
 
-    // Run the H0 = 0 loop to t*.
     let lp0 = setup.closed_loop(env, 0.0);
     let mut ws = LoopWs::new();
-    let mut st = setup.initial_state();
-    let out0 = lp0.control(&mut ws, cmd, t0, &mut st.clone());
-    st.held_prev = out0.held;
-    for k in 0..k_star {
-        lp0.period(&mut ws, cmd, t0 + k as f64 * period, &mut st);
-    }
+    let mut st = run_to(setup, &lp0, k_star);
 
     // Freeze the command; the wall surface carries the commanded sliding velocity.
     let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
     cmd.eval(t_star, &mut q[..n], &mut qd[..n], &mut qdd[..n]);
+    let still_env = *env;
     let mut env = *env;
     if opts.sliding {
         let model = setup.model();
@@ -454,6 +526,7 @@ pub(super) fn frozen_base(
     map0.newton(&mut z0, opts)?;
     Ok(FrozenBase {
         env,
+        still_env,
         q_frozen: q,
         t_freeze: t_star,
         z0,
@@ -589,11 +662,7 @@ pub fn free_motion_radius(setup: &SimSetup, t_s: f64, opts: &MonodromyOptions) -
         cmd: Frozen { q, n, t },
         layout,
     };
-    let mut st = LoopState {
-        x: [0.0; MAX_STATE],
-        xh: [0.0; MAX_TASK],
-        held_prev: Held::zero(),
-    };
+    let mut st = LoopState::zero();
     st.x[..n].copy_from_slice(&q[..n]);
     let mut z = vec![0.0; layout.dim()];
     layout.pack(&st, &mut z);
@@ -602,34 +671,156 @@ pub fn free_motion_radius(setup: &SimSetup, t_s: f64, opts: &MonodromyOptions) -
     Ok((t, spectral_radius_of(&a, layout.dim())?.0))
 }
 
-/// The loop state of steady sliding at H0 = `h0_m_per_n` on the wall `env` at the controller
-/// sample nearest `t_s`, with that sample's index: the frozen fixed point (the state the
-/// sampled-data certificate linearises about) with the commanded joint velocity added back,
-/// since the frozen map keeps the robot still and slides the wall instead.
+/// The loop as implemented (the command as given, the wall still) for one H0, from the
+/// controller sample t_k.
+struct Moving<'s> {
+    lp: ClosedLoop<'s>,
+    cmd: &'s dyn CommandedPath,
+    layout: Layout,
+    t_k: f64,
+    period_s: f64,
+}
+
+impl Moving<'_> {
+    /// One period from the sample at `t`.
+    fn apply(&self, ws: &mut LoopWs, t: f64, z: &[f64], out: &mut [f64]) {
+        let mut st = self.layout.unpack(z);
+        self.lp.period(ws, self.cmd, t, &mut st);
+        self.layout.pack(&st, out);
+    }
+
+    /// The second difference over the next two periods, Φ_{k+1}(Φ_k(z)) − 2 Φ_k(z) + z.
+    fn drift_change(&self, ws: &mut LoopWs, z: &[f64], out: &mut [f64]) {
+        let mut z1 = vec![0.0; z.len()];
+        self.apply(ws, self.t_k, z, &mut z1);
+        self.apply(ws, self.t_k + self.period_s, &z1, out);
+        for ((o, z1), z) in out.iter_mut().zip(&z1).zip(z) {
+            *o += z - 2.0 * z1;
+        }
+    }
+}
+
+/// The steady sliding state of the loop as implemented at H0 = `h0` at the base's sample t_k,
+/// with the loop there; when Newton does not converge, the frozen start below, with why.
+///
+/// With the command moving and the wall still the loop has no fixed point, but along a slowly
+/// varying commanded contact its steady motion drifts uniformly over a few periods. The state is
+/// therefore the z whose next two periods drift uniformly, Φ_{k+1}(Φ_k(z)) − 2 Φ_k(z) + z = 0,
+/// by Newton from the frozen fixed point with the commanded joint velocity added back. That
+/// start alone is not steady sliding where the commanded penetration changes: it moves the tip
+/// into the wall at the commanded normal speed, which the compliant loop absorbs, and it omits
+/// the damping and inertial torques of the motion; on a large H0 (a small force) the transient
+/// it starts lifts the tip off the wall.
+fn steady_sliding<'s>(
+    setup: &'s SimSetup,
+    base: &FrozenBase,
+    h0: f64,
+    opts: &MonodromyOptions,
+) -> Result<(Moving<'s>, Vec<f64>, Option<String>), SimError> {
+    let (map, mut start, _) = fixed_point(setup, base, h0, opts)?;
+    let n = setup.chain().dof();
+    let cmd = setup.commanded();
+    let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+    cmd.eval(base.t_freeze, &mut q[..n], &mut qd[..n], &mut qdd[..n]);
+    for i in 0..n {
+        start[n + i] += qd[i];
+    }
+    let period_s = setup.options().controller_period_s;
+    let moving = Moving {
+        lp: setup.closed_loop(&base.still_env, h0),
+        cmd,
+        layout: map.layout,
+        t_k: base.t_freeze,
+        period_s,
+    };
+    if base.t_freeze + 2.0 * period_s > cmd.t_end_s() {
+        let why = format!(
+            "t = {} s is less than two controller periods before the end of the command",
+            base.t_freeze
+        );
+        return Ok((moving, start, Some(why)));
+    }
+    let g = |ws: &mut LoopWs, z: &[f64], out: &mut [f64]| moving.drift_change(ws, z, out);
+    let mut z = start.clone();
+    match newton(&g, &|z| fd_jacobian(&g, z, opts.fd_step), &mut z, opts) {
+        Ok(_) => Ok((moving, z, None)),
+        Err(res) => {
+            let why = format!("Newton did not find the steady sliding state (residual {res:.3e})");
+            Ok((moving, start, Some(why)))
+        }
+    }
+}
+
+/// Where a sliding start begins: the controller sample, the loop state, and why it is only the
+/// frozen fixed point with the commanded velocity when the steady sliding state was not found.
+pub(crate) struct SlidingStart {
+    pub sample: usize,
+    pub state: LoopState,
+    pub fallback: Option<String>,
+}
+
+/// The loop state on the steady sliding motion at H0 = `h0_m_per_n` on the wall `env` at the
+/// controller sample nearest `t_s` ([`steady_sliding`]), the tip then pushed into the wall by
+/// [`crate::settings::SLIDING_START_PUSH_FRACTION`] of its compression (the smallest joint
+/// displacement that does it, to first order) so that the run has a deviation to grow or decay.
 pub(crate) fn sliding_state(
     setup: &SimSetup,
     env: &Environment,
     t_s: f64,
     h0_m_per_n: f64,
-) -> Result<(usize, LoopState), SimError> {
+) -> Result<SlidingStart, SimError> {
     let opts = MonodromyOptions {
         freeze_time_s: Some(t_s),
         ..MonodromyOptions::default()
     };
     let base = frozen_base(setup, env, &opts)?;
-    let (map, z, _) = fixed_point(setup, &base, h0_m_per_n, &opts)?;
-    let mut st = map.layout.unpack(&z);
+    let (moving, z, fallback) = steady_sliding(setup, &base, h0_m_per_n, &opts)?;
+    let mut state = moving.layout.unpack(&z);
     let n = setup.chain().dof();
-    let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
-    setup
-        .commanded()
-        .eval(base.t_freeze, &mut q[..n], &mut qd[..n], &mut qdd[..n]);
-    for i in 0..n {
-        st.x[n + i] += qd[i];
+    let mut ws = LoopWs::new();
+    let f_n = moving.lp.plant.contact_at(&mut ws.plant, &state.x).normal_n;
+    let push_m = crate::settings::SLIDING_START_PUSH_FRACTION * f_n.max(0.0) / env.stiffness_n_per_m;
+    let grad = penetration_gradient(setup, env, &state.x[..n]);
+    let g2: f64 = grad[..n].iter().map(|g| g * g).sum();
+    if g2 > 0.0 {
+        for i in 0..n {
+            state.x[i] += push_m * grad[i] / g2;
+        }
     }
-    let period = setup.options().controller_period_s;
-    let k = ((base.t_freeze - setup.commanded().t_start_s()) / period).round() as usize;
-    Ok((k, st))
+    let sample = ((base.t_freeze - setup.commanded().t_start_s()) / moving.period_s).round() as usize;
+    Ok(SlidingStart {
+        sample,
+        state,
+        fallback: fallback.map(|why| {
+            format!(
+                "sliding start at t = {} s: {why}; started from the frozen fixed point with the commanded velocity",
+                base.t_freeze
+            )
+        }),
+    })
+}
+
+/// ∂(penetration)/∂θ at the configuration `q` (m per joint unit), central differences.
+fn penetration_gradient(setup: &SimSetup, env: &Environment, q: &[f64]) -> [f64; MAX_JOINTS] {
+    let model = setup.model();
+    let mut fr = super::dynamics::Frames::new();
+    let mut pen = |q: &[f64]| {
+        model.update_frames(q, &mut fr);
+        env.penetration_m(&fr.tip_m())
+    };
+    let mut grad = [0.0; MAX_JOINTS];
+    let mut qq = [0.0; MAX_JOINTS];
+    qq[..q.len()].copy_from_slice(q);
+    for i in 0..q.len() {
+        let h = 1e-6 * (1.0 + q[i].abs());
+        qq[i] = q[i] + h;
+        let p = pen(&qq[..q.len()]);
+        qq[i] = q[i] - h;
+        let m = pen(&qq[..q.len()]);
+        qq[i] = q[i];
+        grad[i] = (p - m) / (2.0 * h);
+    }
+    grad
 }
 
 pub(super) fn monodromy_from_base(
@@ -690,6 +881,8 @@ pub struct BoundaryOptions {
     pub freeze_points: usize,
     /// The monodromy analysis.
     pub monodromy: MonodromyOptions,
+    /// How the simulations of the bisection start (default [`Start::Impact`]).
+    pub start: Start,
 }
 
 impl BoundaryOptions {
@@ -701,6 +894,7 @@ impl BoundaryOptions {
             max_doublings: 12,
             freeze_points: 5,
             monodromy: MonodromyOptions::default(),
+            start: Start::Impact,
         }
     }
 }
@@ -812,7 +1006,8 @@ pub fn stability_boundary(
         return Err(SimError::InvalidH0(opts.initial_upper_m_per_n));
     }
     let simulation = bisect(opts.initial_upper_m_per_n, opts, |h0| {
-        Ok(super::simulate(setup, h0).verdict() == RunVerdict::Unstable)
+        let k = setup.environment().stiffness_n_per_m;
+        Ok(super::simulate_with(setup, k, h0, opts.start).verdict() == RunVerdict::Unstable)
     })?;
     let times: Vec<Option<f64>> = match opts.monodromy.freeze_time_s {
         Some(t) => vec![Some(t)],

@@ -178,13 +178,35 @@ pub enum Start {
     /// From the commanded start: the approach, the impact and its transient at H0.
     Impact,
     /// In steady sliding at H0 from the controller sample nearest `at_s` (inside a commanded
-    /// contact): the frozen sliding fixed point the sampled-data certificate linearises about,
-    /// with the commanded velocity (see `monodromy::sliding_state`). The verdict then leaves
-    /// out only the shortest transient, [`crate::settings::VERDICT_MIN_IMPACT_TRANSIENT_S`].
+    /// contact): the state of the loop as implemented whose next two periods drift uniformly,
+    /// found by Newton from the frozen sliding fixed point the sampled-data certificate
+    /// linearises about (see `monodromy::sliding_state`; when Newton fails, that frozen start
+    /// with the commanded velocity, and a warning says so). The verdict then leaves out only the
+    /// shortest transient, [`crate::settings::VERDICT_MIN_IMPACT_TRANSIENT_S`].
     Sliding {
         /// The start instant (s).
         at_s: f64,
     },
+}
+
+impl Start {
+    /// The sliding start at the instant the impact run's verdict starts judging: the first
+    /// commanded contact plus the verdict's impact transient (the commanded start when the path
+    /// never penetrates the wall).
+    pub fn sliding_after_impact(setup: &SimSetup) -> Self {
+        let o = setup.options();
+        let first = super::monodromy::commanded_contact_intervals_s(setup)
+            .first()
+            .map_or(setup.commanded().t_start_s(), |iv| iv[0]);
+        Start::Sliding {
+            at_s: first + o.verdict.transient_s(setup.compensator().tau_h_s),
+        }
+    }
+
+    /// True for [`Start::Impact`].
+    pub fn is_impact(&self) -> bool {
+        matches!(self, Start::Impact)
+    }
 }
 
 /// [`simulate`] on the setup's wall with stiffness `stiffness_n_per_m`, started as `start` says.
@@ -206,10 +228,15 @@ fn simulate_in(setup: &SimSetup, env: &Environment, h0: f64, start: Start) -> Si
         report,
         warnings,
     };
+    // A run that never started: an empty series judged with the fault, if any.
+    let not_run = |fault: Option<&str>| {
+        let series = TimeSeries::with_capacity(setup.chain().dof(), setup.task().dim(), 0);
+        let report = verdict::classify(&series.force_record(None, 0.0, 0.0, fault), &o.verdict, transient);
+        (series, report)
+    };
     if let Err(e) = SimError::check_h0(h0) {
         let msg = e.to_string();
-        let series = TimeSeries::with_capacity(setup.chain().dof(), setup.task().dim(), 0);
-        let report = verdict::classify(&series.force_record(None, 0.0, 0.0, Some(&msg)), &o.verdict, transient);
+        let (series, report) = not_run(Some(&msg));
         return run(series, report, vec![msg]);
     }
     let est = step_estimate(setup, env);
@@ -217,13 +244,17 @@ fn simulate_in(setup: &SimSetup, env: &Environment, h0: f64, start: Start) -> Si
     let (from, transient) = match start {
         Start::Impact => (None, transient),
         Start::Sliding { at_s } => match super::monodromy::sliding_state(setup, env, at_s, h0) {
-            Ok(from) => (Some(from), crate::settings::VERDICT_MIN_IMPACT_TRANSIENT_S),
+            Ok(from) => {
+                warnings.extend(from.fallback);
+                (
+                    Some((from.sample, from.state)),
+                    crate::settings::VERDICT_MIN_IMPACT_TRANSIENT_S,
+                )
+            }
             Err(e) => {
                 // No steady sliding to start from: nothing to judge.
-                let msg = format!("no steady sliding state at t = {at_s} s: {e}");
-                let series = TimeSeries::with_capacity(setup.chain().dof(), setup.task().dim(), 0);
-                let report = verdict::classify(&series.force_record(None, 0.0, 0.0, None), &o.verdict, transient);
-                warnings.push(msg);
+                let (series, report) = not_run(None);
+                warnings.push(format!("no steady sliding state at t = {at_s} s: {e}"));
                 return run(series, report, warnings);
             }
         },

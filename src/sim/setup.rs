@@ -1,9 +1,9 @@
 //! [`SimSetup`]: the validated parts of a simulation (chain, gains, task space, commanded path,
 //! wall, compensator, options) and the closed loop they form for one H0.
 
-use super::controller::{Controller, Held, MAX_TASK};
+use super::controller::{Controller, MAX_TASK};
 use super::dynamics::{Frames, RigidBodyModel};
-use super::integrate::{ClosedLoop, LoopState, MAX_STATE, Plant};
+use super::integrate::{ClosedLoop, LoopState, Plant};
 use super::options::SimOptions;
 use super::step_estimate::PathInertia;
 use super::{Environment, SimError};
@@ -117,11 +117,7 @@ impl<'a> SimSetup<'a> {
     /// hold at zero.
     pub(crate) fn initial_state(&self) -> LoopState {
         let n = self.chain.dof();
-        let mut st = LoopState {
-            x: [0.0; MAX_STATE],
-            xh: [0.0; MAX_TASK],
-            held_prev: Held::zero(),
-        };
+        let mut st = LoopState::zero();
         let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
         self.commanded
             .eval(self.commanded.t_start_s(), &mut q[..n], &mut qd[..n], &mut qdd[..n]);

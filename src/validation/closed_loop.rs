@@ -12,7 +12,7 @@ use super::certificate::Certificate;
 use crate::analysis::metrics::metrics_at;
 use crate::input::InputError;
 use crate::sim::monodromy::{BoundaryOptions, StabilityBoundary, stability_boundary};
-use crate::sim::{Metrics, RunVerdict, SimRun, SimSetup, force_reduction, simulate};
+use crate::sim::{Metrics, RunVerdict, SimRun, SimSetup, Start, force_reduction, simulate_with};
 use crate::study::Scenario;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -80,6 +80,9 @@ pub struct RunSummary {
     pub actual_path: ActualPath,
     /// Warnings of the run (integration step etc.).
     pub warnings: Vec<String>,
+    /// How the run started (shown only for a sliding start).
+    #[serde(skip_serializing_if = "Start::is_impact")]
+    pub start: Start,
 }
 
 /// The `validation` section of a certificate.
@@ -127,8 +130,13 @@ fn run_jobs(
     setup: &SimSetup,
     jobs: &[(f64, RunRole)],
     certified_below: f64,
+    start: Start,
 ) -> (Vec<RunSummary>, Vec<SimRun>) {
-    let runs: Vec<SimRun> = jobs.par_iter().map(|&(h, _)| simulate(setup, h)).collect();
+    let k = setup.environment().stiffness_n_per_m;
+    let runs: Vec<SimRun> = jobs
+        .par_iter()
+        .map(|&(h, _)| simulate_with(setup, k, h, start))
+        .collect();
     let base = runs.iter().zip(jobs).find(|(_, (h, _))| *h == 0.0).map(|(r, _)| r);
     let summaries = runs
         .iter()
@@ -143,6 +151,7 @@ fn run_jobs(
             force_reduction: base.and_then(|b| force_reduction(b, r)),
             actual_path: actual_path(scenario, r),
             warnings: r.warnings.clone(),
+            start,
         })
         .collect();
     (summaries, runs)
@@ -159,15 +168,20 @@ pub struct H0Sweep {
     pub boundary: Option<StabilityBoundary>,
     /// Why the requested boundary is missing.
     pub boundary_error: Option<String>,
+    /// How the runs started (shown only for a sliding start).
+    #[serde(skip_serializing_if = "Start::is_impact")]
+    pub start: Start,
 }
 
 /// Simulates `h0s_m_per_n` (each ≥ 0, finite) in parallel with an H0 = 0 baseline for the force
-/// reductions, and the stability boundary if `with_boundary`.
+/// reductions, and the stability boundary if `with_boundary`, every run (and the boundary's
+/// bisection) started as `start` says.
 pub fn sweep_h0(
     scenario: &Scenario,
     cert: &Certificate,
     h0s_m_per_n: &[f64],
     with_boundary: bool,
+    start: Start,
 ) -> Result<(H0Sweep, Vec<SimRun>), InputError> {
     let setup = sim_setup(scenario)?;
     let lb = cert.h0.max_certified;
@@ -175,10 +189,14 @@ pub fn sweep_h0(
     if !jobs.iter().any(|(h, _)| *h == 0.0) {
         jobs.push((0.0, RunRole::Baseline));
     }
-    let (summaries, runs) = run_jobs(scenario, &setup, &jobs, lb);
+    let (summaries, runs) = run_jobs(scenario, &setup, &jobs, lb, start);
     let (boundary, boundary_error) = if with_boundary {
         let upper = h0s_m_per_n.iter().copied().fold(lb, f64::max).max(1e-6);
-        match stability_boundary(&setup, lb, &BoundaryOptions::with_upper(upper)) {
+        let opts = BoundaryOptions {
+            start,
+            ..BoundaryOptions::with_upper(upper)
+        };
+        match stability_boundary(&setup, lb, &opts) {
             Ok(b) => (Some(b), None),
             Err(e) => (None, Some(e.to_string())),
         }
@@ -191,6 +209,7 @@ pub fn sweep_h0(
             max_certified_h0_m_per_n: lb,
             boundary,
             boundary_error,
+            start,
         },
         runs,
     ))
@@ -208,7 +227,7 @@ pub fn validate(scenario: &Scenario, cert: &Certificate) -> Result<(Validation, 
     if !jobs.iter().any(|(h, _)| *h == 0.0) {
         jobs.push((0.0, RunRole::Baseline));
     }
-    let (summaries, runs) = run_jobs(scenario, &setup, &jobs, lb);
+    let (summaries, runs) = run_jobs(scenario, &setup, &jobs, lb, Start::Impact);
     let counterexamples: Vec<f64> = summaries
         .iter()
         .filter(|s| s.certified && s.verdict == RunVerdict::Unstable)

@@ -15,7 +15,7 @@ pub fn run_dir(out: &Path, h0_m_per_n: f64) -> PathBuf {
 
 /// The `summary.json` of one run (schema `gaincert.simulation.v1`).
 pub fn run_summary_json(study: &Study, s: &RunSummary, run: &SimRun) -> serde_json::Value {
-    serde_json::json!({
+    let mut v = serde_json::json!({
         "schema": "gaincert.simulation.v1",
         "tool_version": env!("CARGO_PKG_VERSION"),
         "inputs_sha256": study.inputs.combined_sha256(),
@@ -31,7 +31,12 @@ pub fn run_summary_json(study: &Study, s: &RunSummary, run: &SimRun) -> serde_js
         "environment": run.environment,
         "options": run.options,
         "warnings": run.warnings,
-    })
+    });
+    // Impact runs keep the document they always had.
+    if !s.start.is_impact() {
+        v["start"] = serde_json::json!(s.start);
+    }
+    v
 }
 
 /// The `--json` document of a sweep of several H0 (schema `gaincert.simulation-sweep.v1`).

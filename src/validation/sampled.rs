@@ -12,12 +12,13 @@ use super::RunRole;
 use super::closed_loop::sim_setup;
 use crate::input::InputError;
 use crate::settings;
-use crate::sim::lyapunov::{CertifiedBoundary, LyapunovOptions, NotCertified, SampledAnalysis};
+use crate::sim::lyapunov::{CertifiedBoundary, LyapunovOptions, LyapunovSolution, NotCertified, SampledAnalysis};
 use crate::sim::monodromy::{
-    BoundaryOptions, Bracket, MonodromyOptions, commanded_contact_intervals_s, steady_contact_intervals_s,
+    BoundaryOptions, Bracket, MonodromyOptions, commanded_contact_intervals_s, impact_deviation,
+    steady_contact_intervals_s,
 };
 use crate::sim::path_map::{PathAnalysis, PathGrid, PathRadii};
-use crate::sim::{SimError, SimSetup};
+use crate::sim::{SimError, SimSetup, Start};
 use crate::study::Scenario;
 use serde::Serialize;
 use std::time::Instant;
@@ -116,12 +117,50 @@ pub struct SampledSection {
     pub requested: Vec<SampledVerdict>,
     /// The largest sampled-certified H0 (bisection on feasibility, up to the predicted boundary).
     pub max_certified: Option<CertifiedBoundary>,
+    /// The impact run at that H0 once its transient is over, against the certified region.
+    pub post_impact: Option<PostImpact>,
     /// The options.
     pub options: LyapunovOptions,
     /// Wall-clock time of the section (s): printed, not written, so that certificates and
     /// check outputs are the same bytes on every run and thread count.
     #[serde(skip)]
     pub time_s: f64,
+}
+
+/// Where the impact run at the largest sampled-certified H0 stands once its transient is over:
+/// the level V(δz)/c of its deviation from the steady sliding state at that sample
+/// ([`crate::sim::monodromy::impact_deviation`], [`crate::sim::lyapunov::LyapunovSolution::region_ratio`]).
+/// At most 1: inside the certified region (the certificate covers the run from there on);
+/// above 1 the run starts outside it, and the certificate does not claim its stability.
+#[derive(Debug, Clone, Serialize)]
+pub struct PostImpact {
+    /// The H0 (m/N).
+    pub h0_m_per_n: f64,
+    /// The sample instant (s): the first commanded contact plus the verdict's impact transient.
+    pub at_s: f64,
+    /// V(δz)/c at the two ends of the stiffness range; `None` where the steady sliding state
+    /// was not found.
+    pub region_ratio: [Option<f64>; 2],
+}
+
+impl PostImpact {
+    /// Computed for the largest certified H0 and its certificate.
+    fn of(setup: &SimSetup, range: [f64; 2], h0: f64, solution: &LyapunovSolution) -> Option<Self> {
+        let Start::Sliding { at_s } = Start::sliding_after_impact(setup) else {
+            return None;
+        };
+        let region_ratio = range.map(|k| {
+            let mut env = *setup.environment();
+            env.stiffness_n_per_m = k;
+            let (t, dz) = impact_deviation(setup, &env, h0, at_s).ok()?;
+            solution.region_ratio(t, &dz)
+        });
+        Some(Self {
+            h0_m_per_n: h0,
+            at_s,
+            region_ratio,
+        })
+    }
 }
 
 /// The free-motion check of a trajectory without commanded contact: ρ of the one-period map at
@@ -215,6 +254,7 @@ pub fn sampled_section_of(
         predicted_boundary: None,
         requested: Vec::new(),
         max_certified: None,
+        post_impact: None,
         options: opts,
         time_s: 0.0,
     };
@@ -274,6 +314,10 @@ pub fn sampled_section_of(
         .bracket
         .stable_h0_m_per_n
         .map(|hi| analysis.certified_boundary(hi, known));
+    section.post_impact = section.max_certified.as_ref().and_then(|m| {
+        let (h, sol) = (m.certified_h0_m_per_n?, m.at_certified.as_ref()?);
+        PostImpact::of(setup, range, h, sol)
+    });
     section.grid = Some(analysis.grid().clone());
     section.predicted_boundary = Some(predicted.bracket);
     section.time_s = t0.elapsed().as_secs_f64();
