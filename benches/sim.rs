@@ -1,6 +1,9 @@
 //! Closed-loop simulation speed: one UMN run (1.408 s simulated, 207 controller periods of 68
 //! RK4 steps = 14 076 steps, general n-link dynamics) single-threaded, and a 100-point H0 × k_e
-//! sweep on the rayon pool (RAYON_NUM_THREADS to choose the cores).
+//! sweep on the rayon pool (RAYON_NUM_THREADS to choose the cores); and the sampled-data
+//! section of the UMN study (`certify`'s: ρ along the path for the four H0 values, the
+//! predicted boundary, the Lyapunov certificates and the bisection to the largest certified H0,
+//! the region checks).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use gaincert::kinematics::TaskSpace;
@@ -81,6 +84,11 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10);
     g.bench_function("umn_sweep_100", |b| {
         b.iter(|| black_box(sweep(&setup, &h0s, &kes).unwrap()))
+    });
+    let study = gaincert::study::Study::load(&root.join("specs/umn/study.json")).unwrap();
+    let scenario = study.scenario();
+    g.bench_function("umn_sampled_section", |b| {
+        b.iter(|| black_box(gaincert::validation::sampled::sampled_section(&scenario).unwrap()))
     });
     g.finish();
 }

@@ -74,6 +74,11 @@ pub const SAMPLED_INITIAL_UPPER_M_PER_N: f64 = 1e-4;
 pub const SAMPLED_STIFFNESS_NODES: usize = 3;
 /// Bound κ on the condition number of each Lyapunov matrix (I ⪯ P_j ⪯ κ I).
 pub const SAMPLED_MAX_CONDITION: f64 = 1e6;
+/// The sampled-data program's decrease margin t is maximised up to this (in units of the
+/// normalisation P_j ⪰ I, i.e. a margin as large as the smallest eigenvalue P_j may have): any
+/// positive margin that the independent check verifies certifies, and an uncapped maximisation
+/// spends most of its interior-point iterations pushing P_j towards the condition bound.
+pub const SAMPLED_MARGIN_CAP: f64 = 1.0;
 /// The dwell product γ^{2 N_min} μ of the sampled-data certificate (< 1: V shrinks over a cell).
 pub const SAMPLED_DWELL_PRODUCT: f64 = 0.99;
 /// Grid refinements after a failed midpoint check.

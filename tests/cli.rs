@@ -157,6 +157,25 @@ fn umn_default_is_judged_by_the_sampled_certificate() {
     let a = &s["max_certified"]["at_certified"];
     assert!(a["achieved_contraction"].as_f64().unwrap() < a["gamma"].as_f64().unwrap());
     assert!(a["gamma"].as_f64().unwrap() < 1.0);
+    // Both starts are compared with the region at the largest certified H0, and the text says
+    // where each stands.
+    for start in ["post_impact", "sliding_start"] {
+        assert_eq!(s[start]["h0_m_per_n"].as_f64(), Some(max), "{start}");
+        let r = s[start]["region_ratio"][0].as_f64().unwrap();
+        assert!(r.is_finite() && r > 0.0, "{start}: V/c {r}");
+    }
+    let o = bin()
+        .args(["certify", c.path("study.json").to_str().unwrap(), "--out"])
+        .arg(c.path("text"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    for line in [
+        "the impact run after its transient: V/c ",
+        "the sliding start (pushed 10 % of its compression): V/c ",
+    ] {
+        assert!(text.contains(line), "{line:?} missing from\n{text}");
+    }
     // Thread count: identical apart from wall-clock times.
     fn strip(v: &mut Value) {
         match v {

@@ -68,6 +68,18 @@ fn ci_corpus_holds_the_acceptance_and_is_the_readme_table() {
         );
     }
     assert_eq!(doc["summary"]["refutations"], 0);
+
+    // Study i depends on the seed and i only: --only re-runs two of them, in the order given,
+    // to the same rows.
+    let again = dir.path().join("only");
+    let o = run(&["corpus", "--only", "3,0", "--out", again.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", show(&o));
+    let doc2: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(again.join("corpus.json")).unwrap()).unwrap();
+    assert_eq!(
+        doc2["rows"].as_array().unwrap(),
+        &vec![rows[3].clone(), rows[0].clone()]
+    );
 }
 
 #[test]
@@ -78,5 +90,9 @@ fn corpus_refuses_a_count_out_of_range() {
         assert_eq!(o.status.code(), Some(2), "{}", show(&o));
         assert!(String::from_utf8_lossy(&o.stderr).contains("--count"), "{}", show(&o));
     }
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing written");
+    let o = run(&["corpus", "--only", "2,10000", "--out", dir.path().to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--only"), "{}", show(&o));
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing written");
 }

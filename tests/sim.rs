@@ -790,7 +790,7 @@ fn sliding_start_begins_on_the_sliding_equilibrium() {
     let setup = umn_setup(&chain, &gains, &arc, umn_options());
     let at_s = 74.0 * 0.0068; // a controller sample, 0.27 s after the impact
     for h0 in [0.0, 5e-5] {
-        let run = simulate_with(&setup, 80_000.0, h0, Start::Sliding { at_s });
+        let run = simulate_with(&setup, 80_000.0, h0, Start::sliding_at(at_s));
         let s = &run.series;
         let t0 = s.t_s[0];
         assert!((t0 - at_s).abs() < 1e-9, "starts at {t0}");
@@ -805,7 +805,7 @@ fn sliding_start_begins_on_the_sliding_equilibrium() {
         );
     }
     let impact = simulate_with(&setup, 80_000.0, 0.0, Start::Impact);
-    let sliding = simulate_with(&setup, 80_000.0, 0.0, Start::Sliding { at_s });
+    let sliding = simulate_with(&setup, 80_000.0, 0.0, Start::sliding_at(at_s));
     // At a sample late in the steady contact (t = 1.0064 s), the same force.
     let at = |r: &gaincert::sim::SimRun| {
         let k = r
@@ -818,7 +818,7 @@ fn sliding_start_begins_on_the_sliding_equilibrium() {
     };
     let (fi, fs) = (at(&impact), at(&sliding));
     assert!(fi > 10.0 && (fi - fs).abs() < 1e-3 * fi, "{fi} vs {fs}");
-    let unstable = simulate_with(&setup, 80_000.0, 3e-4, Start::Sliding { at_s });
+    let unstable = simulate_with(&setup, 80_000.0, 3e-4, Start::sliding_at(at_s));
     assert_eq!(unstable.verdict(), RunVerdict::Unstable, "{:?}", unstable.report);
 }
 

@@ -177,7 +177,10 @@ fn sliding_start_from_the_command_line() {
     assert_eq!(o.status.code(), Some(1), "unstable is a failed run: {}", stderr(&o));
     let summary: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(summary["verdict"], "unstable");
-    assert_eq!(summary["start"], json!({"kind": "sliding", "at_s": 0.68}));
+    assert_eq!(
+        summary["start"],
+        json!({"kind": "sliding", "at_s": 0.68, "push_fraction": 0.1})
+    );
     let csv = std::fs::read_to_string(c.out().join("sim_h0_0.0003").join("timeseries.csv")).unwrap();
     let t0: f64 = csv.lines().nth(1).unwrap().split(',').next().unwrap().parse().unwrap();
     assert!((t0 - 0.68).abs() < 0.0068 / 2.0 + 1e-9, "first sample at {t0}");

@@ -19,6 +19,10 @@ pub struct CorpusArgs {
     /// The generator's seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Only these studies of the corpus (0-based indices, comma-separated; study i is the same
+    /// whatever --count), e.g. to re-run one a full corpus refuted; replaces --count.
+    #[arg(long, value_name = "I,J,…", value_delimiter = ',')]
+    pub only: Vec<u64>,
     /// Output folder: studies/ (the generated study files), corpus.json (every row and the
     /// summary), corpus.md (the acceptance table, also printed).
     #[arg(long, value_name = "DIR")]
@@ -34,7 +38,20 @@ pub(super) fn run(a: CorpusArgs) -> anyhow::Result<Outcome> {
         )
         .into());
     }
-    let rows = corpus::run(a.seed, a.count, &a.out)?;
+    if let Some(i) = a.only.iter().find(|&&i| i >= MAX_STUDIES as u64) {
+        return Err(InputError::new(
+            "--only",
+            None,
+            format!("expected study indices 0 to {}, got {i}", MAX_STUDIES - 1),
+        )
+        .into());
+    }
+    let indices: Vec<u64> = if a.only.is_empty() {
+        (0..a.count as u64).collect()
+    } else {
+        a.only.clone()
+    };
+    let rows = corpus::run(a.seed, &indices, &a.out)?;
     let summary = Summary::of(&rows);
     corpus::write(&a.out, a.seed, &rows, &summary)?;
     for r in &rows {

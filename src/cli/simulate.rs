@@ -69,7 +69,7 @@ fn start(a: &SimulateArgs, setup: &SimSetup) -> Result<Start, InputError> {
         )),
         (StartArg::Sliding, None) => Ok(Start::sliding_after_impact(setup)),
         (StartArg::Sliding, Some(t)) if t.is_finite() && t >= cmd.t_start_s() && t <= cmd.t_end_s() => {
-            Ok(Start::Sliding { at_s: t })
+            Ok(Start::sliding_at(t))
         }
         (StartArg::Sliding, Some(t)) => Err(InputError::new(
             "--sliding-at-s",

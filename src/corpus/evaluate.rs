@@ -12,6 +12,7 @@
 //! [`crate::sim::monodromy::stability_boundary`].
 
 use crate::input::InputError;
+use crate::settings;
 use crate::sim::monodromy::{BoundaryOptions, bisect};
 use crate::sim::{RunVerdict, Start, simulate_with};
 use crate::study::Study;
@@ -26,6 +27,10 @@ use std::path::Path;
 pub const SIMULATED_RELATIVE_TOLERANCE: f64 = 0.01;
 /// The factor on the predicted boundary at which the simulation should be unstable.
 pub const ABOVE_PREDICTED: f64 = 1.1;
+/// At the sampled-certified H0 the sliding start's push is scaled down, where needed, so that
+/// the start lies at V/c ≤ this: half the certified region's radius in the P-norm. The
+/// certificate claims its region only; a start outside it tests nothing it says.
+pub const SLIDING_START_LEVEL: f64 = 0.25;
 
 /// Verdicts of one H0 at the two ends of the stiffness range, [lo, hi].
 pub type EndVerdicts = [RunVerdict; 2];
@@ -48,8 +53,17 @@ pub struct StudyResult {
     pub simulated_impact_m_per_n: [Option<f64>; 2],
     /// Verdicts at H0 = 0 (both starts coincide there).
     pub at_zero: EndVerdicts,
-    /// Sliding-start verdicts at the sampled-certified H0.
+    /// Sliding-start verdicts at the sampled-certified H0, from the start pushed by
+    /// `sliding_push_at_certified`.
     pub sliding_at_certified: Option<EndVerdicts>,
+    /// V / c of the sliding start with the default push
+    /// ([`crate::settings::SLIDING_START_PUSH_FRACTION`]) at the sampled-certified H0, at
+    /// [k_lo, k_hi] (`None` where the steady sliding state was not found).
+    pub sliding_region_ratio_at_certified: Option<[Option<f64>; 2]>,
+    /// The push fraction of each end's sliding run at the sampled-certified H0: the default,
+    /// scaled so that the start lies at V/c = [`SLIDING_START_LEVEL`] where the default's is
+    /// above it.
+    pub sliding_push_at_certified: Option<[f64; 2]>,
     /// Impact-start verdicts at the sampled-certified H0.
     pub impact_at_certified: Option<EndVerdicts>,
     /// V / c of the impact run's state at the sliding start's instant (after the impact
@@ -107,6 +121,17 @@ impl StudyResult {
     }
 }
 
+/// The push fraction that puts a sliding start whose default push has the level `ratio` at
+/// [`SLIDING_START_LEVEL`] (V grows as the push squared); the default where it is already
+/// inside, or where the level is unknown.
+fn push_inside_region(ratio: Option<f64>) -> f64 {
+    let default = settings::SLIDING_START_PUSH_FRACTION;
+    match ratio {
+        Some(r) if r > SLIDING_START_LEVEL => default * (SLIDING_START_LEVEL / r).sqrt(),
+        _ => default,
+    }
+}
+
 /// Whether either end's verdict is unstable.
 pub fn any_unstable(v: EndVerdicts) -> bool {
     v.contains(&RunVerdict::Unstable)
@@ -132,7 +157,9 @@ pub fn evaluate(path: &Path) -> Result<StudyResult, InputError> {
     let k = setup.environment().stiffness_n_per_m;
     let ends = study.stiffness_range_n_per_m.unwrap_or([k, k]);
     let sliding = Start::sliding_after_impact(&setup);
-    let verdicts = |h0: f64, start: Start| ends.map(|k| simulate_with(&setup, k, h0, start).verdict());
+    let verdicts_from =
+        |h0: f64, starts: [Start; 2]| [0, 1].map(|e| simulate_with(&setup, ends[e], h0, starts[e]).verdict());
+    let verdicts = |h0: f64, start: Start| verdicts_from(h0, [start; 2]);
     let boundary = |start: Start| -> Result<[Option<f64>; 2], InputError> {
         let mut out = [None; 2];
         for (o, &k) in out.iter_mut().zip(&ends) {
@@ -158,6 +185,8 @@ pub fn evaluate(path: &Path) -> Result<StudyResult, InputError> {
         .map(|r| r.describe())
         .or_else(|| section.note.clone());
     let eq19 = cert.h0.max_certified;
+    let sliding_ratio = section.sliding_start.as_ref().map(|p| p.region_ratio);
+    let pushes = sliding_ratio.map(|r| r.map(push_inside_region));
     Ok(StudyResult {
         eq19_h0_m_per_n: eq19,
         sampled_h0_m_per_n: certified,
@@ -166,7 +195,12 @@ pub fn evaluate(path: &Path) -> Result<StudyResult, InputError> {
         simulated_sliding_m_per_n: boundary(sliding)?,
         simulated_impact_m_per_n: boundary(Start::Impact)?,
         at_zero: verdicts(0.0, Start::Impact),
-        sliding_at_certified: certified.map(|h| verdicts(h, sliding)),
+        sliding_at_certified: certified.map(|h| {
+            let push = pushes.unwrap_or([settings::SLIDING_START_PUSH_FRACTION; 2]);
+            verdicts_from(h, push.map(|f| sliding.with_push(f)))
+        }),
+        sliding_region_ratio_at_certified: sliding_ratio,
+        sliding_push_at_certified: certified.and(pushes),
         impact_at_certified: certified.map(|h| verdicts(h, Start::Impact)),
         impact_region_ratio_at_certified: section.post_impact.as_ref().map(|p| p.region_ratio),
         sliding_above_predicted: predicted.map(|h| verdicts(ABOVE_PREDICTED * h, sliding)),

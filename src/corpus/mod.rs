@@ -42,11 +42,12 @@ pub struct Row {
     pub result: Result<StudyResult, String>,
 }
 
-/// The corpus `seed`, studies `0..count`, written under `dir/studies/` and evaluated in parallel
-/// (rows in index order, the same for any thread count).
-pub fn run(seed: u64, count: usize, dir: &Path) -> Result<Vec<Row>, CorpusError> {
-    let studies: Vec<(GeneratedStudy, PathBuf)> = (0..count as u64)
-        .map(|i| {
+/// The corpus `seed`'s studies `indices`, written under `dir/studies/` and evaluated in
+/// parallel (rows in the order given, the same for any thread count).
+pub fn run(seed: u64, indices: &[u64], dir: &Path) -> Result<Vec<Row>, CorpusError> {
+    let studies: Vec<(GeneratedStudy, PathBuf)> = indices
+        .iter()
+        .map(|&i| {
             let g = generate::generate(seed, i);
             let folder = dir.join("studies").join(&g.name);
             write_json(&folder.join("robot.json"), &g.robot)?;
@@ -79,6 +80,11 @@ pub struct Summary {
     /// Sliding-start runs at a sampled-certified H0 that could not judge (no steady sliding
     /// state found, or no steady window): not counted as refutations, reported.
     pub sliding_inconclusive_at_certified: usize,
+    /// Certified studies whose sliding start at the certified H0 was pushed less than the
+    /// default to lie inside the certified region.
+    pub sliding_push_scaled: usize,
+    /// The median push fraction of the sliding runs at the certified H0.
+    pub median_sliding_push: Option<f64>,
     /// Impact-start runs unstable at a sampled-certified H0 (outside the local scope).
     pub impact_unstable_at_certified: usize,
     /// Of those, the runs whose post-impact state is not outside the certified region.
@@ -117,6 +123,16 @@ impl Summary {
                 r.sliding_at_certified
                     .is_some_and(|v| v.contains(&crate::sim::RunVerdict::Inconclusive))
             }),
+            sliding_push_scaled: count(&|r| {
+                r.sliding_push_at_certified
+                    .is_some_and(|p| p.iter().any(|&p| p < crate::settings::SLIDING_START_PUSH_FRACTION))
+            }),
+            median_sliding_push: median(
+                ok.iter()
+                    .filter_map(|r| r.sliding_push_at_certified)
+                    .flat_map(|p| p.into_iter())
+                    .collect(),
+            ),
             impact_unstable_at_certified: count(&StudyResult::impact_unstable_at_certified),
             impact_unstable_unflagged: count(&StudyResult::impact_unstable_unflagged),
             unstable_at_zero: count(&|r| evaluate::any_unstable(r.at_zero)),
@@ -167,6 +183,14 @@ impl Summary {
             format!(
                 "| sliding start inconclusive at the certified H0 | {} | – |",
                 self.sliding_inconclusive_at_certified
+            ),
+            format!(
+                "| sliding start pushed less than {:.0} % to lie at V/c ≤ {} (median push) | {} ({}) | – |",
+                100.0 * crate::settings::SLIDING_START_PUSH_FRACTION,
+                evaluate::SLIDING_START_LEVEL,
+                self.sliding_push_scaled,
+                self.median_sliding_push
+                    .map_or("–".to_owned(), |m| format!("{:.1} %", 100.0 * m))
             ),
             format!(
                 "| impact start unstable at the certified H0 | {} | {} |",

@@ -296,6 +296,27 @@ pub fn sweep_table(sweep: &H0Sweep, reference: Option<&Reference>, markdown: boo
 }
 
 /// The sampled-data certificate's lines.
+/// V/c at the two ends of the stiffness range (one value without a range), each with whether
+/// the state is inside the certified region.
+fn region_words(ratio: [Option<f64>; 2], range_n_per_m: [f64; 2]) -> String {
+    let one = |r: Option<f64>| match r {
+        Some(r) if r <= 1.0 => format!("{r:.3e} (inside the certified region)"),
+        Some(r) => format!("{r:.3e} (outside the certified region: not covered)"),
+        None => "not computed (no steady sliding state)".to_owned(),
+    };
+    if range_n_per_m[0] == range_n_per_m[1] {
+        one(ratio[0])
+    } else {
+        format!(
+            "{} at k_e = {} N/m, {} at {} N/m",
+            one(ratio[0]),
+            range_n_per_m[0],
+            one(ratio[1]),
+            range_n_per_m[1]
+        )
+    }
+}
+
 fn sampled_text(s: &mut String, sd: &crate::validation::sampled::SampledSection) {
     let _ = writeln!(s);
     let _ = writeln!(
@@ -332,6 +353,23 @@ fn sampled_text(s: &mut String, sd: &crate::validation::sampled::SampledSection)
             _ => {
                 let _ = writeln!(s, "  no H0 is certified for the sampled loop");
             }
+        }
+    }
+    let push = format!(
+        "the sliding start (pushed {:.0} % of its compression)",
+        100.0 * crate::settings::SLIDING_START_PUSH_FRACTION
+    );
+    for (what, check) in [
+        ("the impact run after its transient", &sd.post_impact),
+        (push.as_str(), &sd.sliding_start),
+    ] {
+        if let Some(c) = check {
+            let _ = writeln!(
+                s,
+                "    at t = {:.4} s, {what}: V/c {}",
+                c.at_s,
+                region_words(c.region_ratio, sd.stiffness_range_n_per_m)
+            );
         }
     }
     if let Some(b) = sd.predicted_boundary {

@@ -385,6 +385,9 @@ impl LoopState {
 pub(crate) struct LoopWs {
     pub plant: PlantWs,
     pub ctrl: CtrlWs,
+    /// When set, each period's integration appends f_n at the start of every step (N): the
+    /// force between samples, which the samples alone do not show.
+    pub normal_trace: Option<Vec<f64>>,
 }
 
 impl LoopWs {
@@ -392,6 +395,7 @@ impl LoopWs {
         Self {
             plant: PlantWs::new(),
             ctrl: CtrlWs::new(),
+            normal_trace: None,
         }
     }
 }
@@ -528,6 +532,9 @@ impl ClosedLoop<'_> {
         for s in 0..self.substeps {
             let held = if s < self.delay_steps { &st.held_prev } else { &out.held };
             let info = rk4_step_n::<N, L>(&self.plant, &mut ws.plant, &mut x, held, self.h);
+            if let Some(trace) = &mut ws.normal_trace {
+                trace.push(info.normal_n);
+            }
             let touching = info.normal_n > 0.0;
             if touching && log.first_contact_s.is_none() {
                 log.first_contact_s = Some(t_k + s as f64 * self.h);

@@ -59,6 +59,7 @@ use crate::linalg::conic::{
 use crate::model::MAX_JOINTS;
 use clarabel::algebra::CscMatrix;
 use nalgebra::DMatrix;
+use rayon::prelude::*;
 use serde::Serialize;
 use std::f64::consts::SQRT_2;
 
@@ -71,6 +72,9 @@ pub struct LyapunovOptions {
     pub stiffness_nodes: usize,
     /// κ: the condition-number bound I ⪯ P_j ⪯ κ I.
     pub max_condition: f64,
+    /// The program maximises the decrease margin t only up to this (in units of the
+    /// normalisation P_j ⪰ I).
+    pub margin_cap: f64,
     /// γ^{2 N_min} μ.
     pub dwell_product: f64,
     /// Grid refinements after a failed midpoint check.
@@ -90,6 +94,7 @@ impl Default for LyapunovOptions {
             path_points: s::SAMPLED_PATH_POINTS,
             stiffness_nodes: s::SAMPLED_STIFFNESS_NODES,
             max_condition: s::SAMPLED_MAX_CONDITION,
+            margin_cap: s::SAMPLED_MARGIN_CAP,
             dwell_product: s::SAMPLED_DWELL_PRODUCT,
             max_refinements: s::SAMPLED_MAX_REFINEMENTS,
             relative_tolerance: s::SAMPLED_RELATIVE_TOLERANCE,
@@ -101,6 +106,16 @@ impl Default for LyapunovOptions {
 
 /// Fractions of the way from the grid's largest ρ to 1 at which γ is tried, in order.
 const GAMMA_FRACTIONS: [f64; 5] = [0.5, 0.8, 0.25, 0.93, 0.1];
+/// Programs (γ values) solved side by side: a fixed batch, so that the programs solved, and
+/// every number reported, are the same for any thread count.
+const GAMMA_BATCH: usize = 2;
+
+/// One γ's program: its outcome and cost.
+struct GammaTry {
+    result: Attempt,
+    iterations: u32,
+    solve_time_s: f64,
+}
 
 /// Why an H0 is not certified.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -179,6 +194,9 @@ pub struct LyapunovSolution {
     pub h0_m_per_n: f64,
     /// Decrease rate γ per period.
     pub gamma: f64,
+    /// Its index in the fractions tried (the next H0 of a bisection tries it first).
+    #[serde(skip)]
+    pub gamma_index: usize,
     /// μ_j of each switch j → j + 1 (path order).
     pub switching_factors: Vec<f64>,
     /// N_j: controller periods of each point's cell.
@@ -201,13 +219,14 @@ pub struct LyapunovSolution {
     pub refinements: usize,
     /// Midpoint checks made (all passed).
     pub midpoint_checks: usize,
-    /// Certified region: V(δz̃) ≤ this keeps the linearised normal force positive.
+    /// Certified region: V(δz̃) ≤ this keeps the linearised normal force positive at every
+    /// integration step of the period, between the samples too.
     pub region_level: f64,
-    /// Smallest normal force at the grid's fixed points (N).
+    /// Smallest normal force over the periods from the grid's fixed points (N, every step).
     pub min_normal_force_n: f64,
-    /// The solver's status, iterations and time summed over the programs tried.
+    /// The solver's status.
     pub solver_status: SolveStatus,
-    /// Interior-point iterations (all programs).
+    /// Interior-point iterations (all programs solved for this H0 and grid).
     pub solver_iterations: u32,
     /// Solver time (s, all programs).
     #[serde(skip)]
@@ -324,6 +343,11 @@ impl<'s, 'a> SampledAnalysis<'s, 'a> {
 
     /// The Lyapunov certificate at `h0_m_per_n`, refining the grid where the midpoint check fails.
     pub fn certify(&self, h0_m_per_n: f64) -> Attempt {
+        self.certify_from(h0_m_per_n, 0)
+    }
+
+    /// [`Self::certify`] trying the γ of index `first_gamma` first.
+    fn certify_from(&self, h0_m_per_n: f64, first_gamma: usize) -> Attempt {
         // Level ℓ's points take their maps from level ℓ + 1 (which contains their instants) and
         // are checked on level ℓ + 2.
         let mut last = None;
@@ -335,7 +359,7 @@ impl<'s, 'a> SampledAnalysis<'s, 'a> {
                 fine: &fine,
                 check: &check,
             };
-            match lv.solve(&self.opts, h0_m_per_n) {
+            match lv.solve(&self.opts, h0_m_per_n, first_gamma) {
                 Ok(mut sol) => {
                     sol.refinements = level;
                     return Ok(sol);
@@ -390,7 +414,7 @@ impl<'s, 'a> SampledAnalysis<'s, 'a> {
         }
         let (mut lo, mut hi) = (lo0, upper_m_per_n);
         evaluations += 1;
-        let mut reason = match self.certify(hi) {
+        let mut reason = match self.certify_from(hi, best.gamma_index) {
             Ok(s) => {
                 return CertifiedBoundary {
                     certified_h0_m_per_n: Some(hi),
@@ -405,7 +429,7 @@ impl<'s, 'a> SampledAnalysis<'s, 'a> {
         while hi - lo > self.opts.relative_tolerance * hi {
             let mid = 0.5 * (lo + hi);
             evaluations += 1;
-            match self.certify(mid) {
+            match self.certify_from(mid, best.gamma_index) {
                 Ok(s) => {
                     lo = mid;
                     best = s;
@@ -464,8 +488,9 @@ struct Cells {
     ks: Vec<f64>,
     /// A(s_f, k_l), index f · K + l.
     a: Vec<DMatrix<f64>>,
-    /// f_n and ∂f_n/∂z (joint coordinates), same index.
-    force: Vec<(f64, Vec<f64>)>,
+    /// f_n at each integration step of the period and ∂f_n/∂z (joint coordinates, steps ×
+    /// dim, row-major), same index.
+    force: Vec<(Vec<f64>, Vec<f64>)>,
     /// θ_d at each instant.
     q: Vec<[f64; MAX_JOINTS]>,
     /// Spectral radius of each map, same index.
@@ -490,7 +515,7 @@ impl Cells {
             let (rho, _) = spectral_radius_of(&m.a, d).map_err(|e| failed(e.to_string()))?;
             rhos.push(rho);
             a.push(DMatrix::from_row_slice(d, d, &m.a));
-            force.push((m.normal_force_n, m.normal_force_gradient.clone()));
+            force.push((m.step_forces_n.clone(), m.step_force_gradients.clone()));
         }
         let q = (0..grid.freeze_times_s.len())
             .map(|f| cells[f * kn].q_frozen.expect("a cell with a map has a frozen command"))
@@ -704,9 +729,11 @@ struct Level<'c> {
 }
 
 impl Level<'_> {
-    /// Tries each γ; the first solution that passes the independent check and the midpoint
-    /// check.
-    fn solve(&self, opts: &LyapunovOptions, h0: f64) -> Attempt {
+    /// Tries each γ of [`GAMMA_FRACTIONS`], `first` (an index into it) first and then the rest in
+    /// order, [`GAMMA_BATCH`] programs at a time in parallel: the first solution in that order
+    /// that passes the independent check and the midpoint check. Whether some γ passes does not
+    /// depend on the order; the order only saves programs where a neighbouring H0 passed.
+    fn solve(&self, opts: &LyapunovOptions, h0: f64, first: usize) -> Attempt {
         let max_rho = self.fine.max_rho.max(self.check.max_rho);
         if max_rho >= 1.0 {
             return Err(NotCertified::FrozenUnstable {
@@ -715,79 +742,128 @@ impl Level<'_> {
         }
         let constraints = self.points.owned_maps(self.fine, None);
         let checks = self.points.owned_maps(self.check, Some(self.fine));
+        let order: Vec<usize> = std::iter::once(first)
+            .chain((0..GAMMA_FRACTIONS.len()).filter(|&i| i != first))
+            .collect();
         let mut last = NotCertified::Infeasible {
             status: SolveStatus::Unsolved,
             margin: 0.0,
         };
         let (mut iterations, mut time) = (0, 0.0);
-        for f in GAMMA_FRACTIONS {
-            let gamma = max_rho + (1.0 - max_rho) * f;
-            let switches = self.points.switches(gamma, opts.dwell_product);
-            let prog = self.program(&constraints, gamma, &switches, opts);
-            let raw = match prog.solve(opts) {
-                Ok(r) => r,
-                Err(_) => {
-                    last = NotCertified::Infeasible {
-                        status: SolveStatus::NumericalError,
-                        margin: f64::NAN,
-                    };
-                    continue;
+        for batch in order.chunks(GAMMA_BATCH) {
+            let tries: Vec<GammaTry> = batch
+                .par_iter()
+                .map(|&i| self.try_gamma(opts, h0, max_rho, i, &constraints, &checks))
+                .collect();
+            for t in tries {
+                iterations += t.iterations;
+                time += t.solve_time_s;
+                match t.result {
+                    Ok(mut sol) => {
+                        sol.solver_iterations = iterations;
+                        sol.solve_time_s = time;
+                        return Ok(sol);
+                    }
+                    Err(e) => last = e,
                 }
-            };
-            iterations += raw.iterations;
-            time += raw.solve_time_s;
-            let margin = raw.x.last().copied().unwrap_or(f64::NAN) / opts.max_condition;
-            if !raw.status.is_solved() || margin.is_nan() || margin <= 0.0 {
-                last = NotCertified::Infeasible {
-                    status: raw.status,
-                    margin,
-                };
-                continue;
             }
-            let p = prog.matrices(&raw.x);
-            let (verified_margin, achieved) = match self.verify(&p, &constraints, gamma, &switches) {
-                Ok(v) => v,
-                Err(what) => {
-                    last = NotCertified::VerificationFailed { what };
-                    continue;
-                }
-            };
-            let failed = checks
-                .iter()
-                .filter(|(j, a)| !p_norm(&p[*j], a).is_some_and(|c| c < gamma))
-                .count();
-            if failed > 0 {
-                last = NotCertified::MidpointCheckFailed { refinements: 0, failed };
-                continue;
-            }
-            return Ok(LyapunovSolution {
-                h0_m_per_n: h0,
-                gamma,
-                switching_factors: switches.iter().map(|s| s.1).collect(),
-                cell_periods: self.points.cell_periods.clone(),
-                dwell_product: opts.dwell_product,
-                feasibility_margin: margin,
-                verified_margin,
-                achieved_contraction: achieved,
-                max_condition_of_p: p.iter().map(condition).fold(0.0, f64::max),
-                max_spectral_radius: max_rho,
-                grid: PathGrid {
-                    freeze_times_s: self.points.times.clone(),
-                    stiffnesses_n_per_m: self.fine.ks.clone(),
-                },
-                refinements: 0,
-                midpoint_checks: checks.len(),
-                region_level: self.region_level(&p),
-                min_normal_force_n: self.fine.force.iter().map(|f| f.0).fold(f64::INFINITY, f64::min),
-                solver_status: raw.status,
-                solver_iterations: iterations,
-                solve_time_s: time,
-                p,
-                coordinates: self.points.t.clone(),
-                cells_s: self.points.cells.clone(),
-            });
         }
         Err(last)
+    }
+
+    /// One program at γ = ρ_max + (1 − ρ_max) · `GAMMA_FRACTIONS[index]`, its check and the
+    /// midpoint check.
+    fn try_gamma(
+        &self,
+        opts: &LyapunovOptions,
+        h0: f64,
+        max_rho: f64,
+        index: usize,
+        constraints: &[(usize, DMatrix<f64>)],
+        checks: &[(usize, DMatrix<f64>)],
+    ) -> GammaTry {
+        let gamma = max_rho + (1.0 - max_rho) * GAMMA_FRACTIONS[index];
+        let switches = self.points.switches(gamma, opts.dwell_product);
+        let prog = self.program(constraints, gamma, &switches, opts);
+        let failed = |result| GammaTry {
+            result: Err(result),
+            iterations: 0,
+            solve_time_s: 0.0,
+        };
+        let raw = match prog.solve(opts) {
+            Ok(r) => r,
+            Err(_) => {
+                return failed(NotCertified::Infeasible {
+                    status: SolveStatus::NumericalError,
+                    margin: f64::NAN,
+                });
+            }
+        };
+        let mut out = GammaTry {
+            result: Err(NotCertified::Infeasible {
+                status: raw.status,
+                margin: f64::NAN,
+            }),
+            iterations: raw.iterations,
+            solve_time_s: raw.solve_time_s,
+        };
+        let margin = raw.x.last().copied().unwrap_or(f64::NAN) / opts.max_condition;
+        if !raw.status.is_solved() || margin.is_nan() || margin <= 0.0 {
+            out.result = Err(NotCertified::Infeasible {
+                status: raw.status,
+                margin,
+            });
+            return out;
+        }
+        let p = prog.matrices(&raw.x);
+        let (verified_margin, achieved) = match self.verify(&p, constraints, gamma, &switches) {
+            Ok(v) => v,
+            Err(what) => {
+                out.result = Err(NotCertified::VerificationFailed { what });
+                return out;
+            }
+        };
+        let failed = checks
+            .iter()
+            .filter(|(j, a)| !p_norm(&p[*j], a).is_some_and(|c| c < gamma))
+            .count();
+        if failed > 0 {
+            out.result = Err(NotCertified::MidpointCheckFailed { refinements: 0, failed });
+            return out;
+        }
+        out.result = Ok(LyapunovSolution {
+            h0_m_per_n: h0,
+            gamma,
+            gamma_index: index,
+            switching_factors: switches.iter().map(|s| s.1).collect(),
+            cell_periods: self.points.cell_periods.clone(),
+            dwell_product: opts.dwell_product,
+            feasibility_margin: margin,
+            verified_margin,
+            achieved_contraction: achieved,
+            max_condition_of_p: p.iter().map(condition).fold(0.0, f64::max),
+            max_spectral_radius: max_rho,
+            grid: PathGrid {
+                freeze_times_s: self.points.times.clone(),
+                stiffnesses_n_per_m: self.fine.ks.clone(),
+            },
+            refinements: 0,
+            midpoint_checks: checks.len(),
+            region_level: self.region_level(&p),
+            min_normal_force_n: self
+                .fine
+                .force
+                .iter()
+                .flat_map(|f| f.0.iter().copied())
+                .fold(f64::INFINITY, f64::min),
+            solver_status: raw.status,
+            solver_iterations: 0,
+            solve_time_s: 0.0,
+            p,
+            coordinates: self.points.t.clone(),
+            cells_s: self.points.cells.clone(),
+        });
+        out
     }
 
     /// The semidefinite program for fixed γ and μ: maximise t.
@@ -833,6 +909,12 @@ impl Level<'_> {
             );
             bld.lmi(d, &rows, false);
         }
+        // t ≤ cap: any verified positive margin certifies; the largest one is not needed, and
+        // maximising without a cap drives P_j to the condition bound in many slow iterations.
+        bld.nonnegative(&[Row {
+            terms: vec![(t_var, -1.0)],
+            constant: opts.margin_cap,
+        }]);
         let n_vars = t_var + 1;
         let mut q = vec![0.0; n_vars];
         q[t_var] = -1.0;
@@ -888,21 +970,27 @@ impl Level<'_> {
         Ok((margin, achieved))
     }
 
-    /// c = min over cells of f_n² / (g̃ᵀ P_j⁻¹ g̃), g̃ = T_j⁻ᵀ ∂f_n/∂z.
+    /// c = min over cells and the integration steps of their periods of f_n² / (g̃ᵀ P_j⁻¹ g̃),
+    /// g̃ = T_j⁻ᵀ ∂f_n/∂z: inside V ≤ c the linearised force stays positive between the samples
+    /// too.
     fn region_level(&self, p: &[DMatrix<f64>]) -> f64 {
         let kn = self.fine.ks.len();
+        let Some(pinv) = p.iter().map(|pj| pj.clone().try_inverse()).collect::<Option<Vec<_>>>() else {
+            return 0.0;
+        };
         let mut c = f64::INFINITY;
         for (f, &tf) in self.fine.times.iter().enumerate() {
             for j in self.points.owners(tf) {
-                let Some(pinv) = p[j].clone().try_inverse() else {
-                    return 0.0;
-                };
+                let tinv_t = self.points.t_inv[j].transpose();
                 for l in 0..kn {
-                    let (fnv, g) = &self.fine.force[f * kn + l];
-                    let gt = self.points.t_inv[j].transpose() * nalgebra::DVector::from_column_slice(g);
-                    let den = (gt.transpose() * &pinv * &gt)[(0, 0)];
-                    if den > 0.0 {
-                        c = c.min(fnv * fnv / den);
+                    let (forces, grads) = &self.fine.force[f * kn + l];
+                    let d = grads.len() / forces.len();
+                    for (fnv, g) in forces.iter().zip(grads.chunks_exact(d)) {
+                        let gt = &tinv_t * nalgebra::DVector::from_column_slice(g);
+                        let den = (gt.transpose() * &pinv[j] * &gt)[(0, 0)];
+                        if den > 0.0 {
+                            c = c.min(fnv * fnv / den);
+                        }
                     }
                 }
             }
@@ -1167,7 +1255,7 @@ mod tests {
         let cells = Cells {
             times: (0..m).map(|f| f as f64).collect(),
             ks: vec![1.0],
-            force: vec![(1.0, vec![1.0; d]); m],
+            force: vec![(vec![1.0], vec![1.0; d]); m],
             q: vec![[0.0; MAX_JOINTS]; m],
             a,
             max_rho: rho.iter().copied().fold(0.0, f64::max),
@@ -1207,7 +1295,7 @@ mod tests {
             fine: &cells,
             check: &cells,
         };
-        let s = lv.solve(&LyapunovOptions::default(), 0.0).unwrap();
+        let s = lv.solve(&LyapunovOptions::default(), 0.0, 0).unwrap();
         assert!(s.achieved_contraction < s.gamma && s.gamma < 1.0);
         assert!(
             s.switching_factors
@@ -1227,7 +1315,7 @@ mod tests {
             check: &cells,
         };
         assert!(matches!(
-            lv.solve(&LyapunovOptions::default(), 0.0),
+            lv.solve(&LyapunovOptions::default(), 0.0, 0),
             Err(NotCertified::FrozenUnstable { .. })
         ));
     }
@@ -1246,7 +1334,7 @@ mod tests {
             fine: &cells,
             check: &cells,
         };
-        let s = lv.solve(&LyapunovOptions::default(), 0.0).unwrap();
+        let s = lv.solve(&LyapunovOptions::default(), 0.0, 0).unwrap();
         let g = nalgebra::DVector::from_element(2, 1.0);
         let mut tightest = f64::INFINITY;
         for (j, p) in s.p.iter().enumerate() {
@@ -1264,6 +1352,36 @@ mod tests {
             (tightest - 1.0).abs() < 1e-9,
             "equality at the minimising point: {tightest}"
         );
+    }
+
+    /// The level bounds the force at every integration step, not only at the sample: the P_j do
+    /// not depend on the forces, so a step inside the period whose force is 0.3 of the sample's
+    /// with the same gradient divides c by 0.3⁻² exactly; a step with a larger force changes
+    /// nothing.
+    #[test]
+    fn region_level_bounds_the_force_between_samples() {
+        let maps: Vec<DMatrix<f64>> = (0..5)
+            .map(|f| DMatrix::from_row_slice(2, 2, &[0.8, 0.3 + 0.05 * f as f64, -0.2, 0.7]))
+            .collect();
+        let level_with = |forces: Vec<f64>| {
+            let (points, mut cells) = synthetic(maps.clone());
+            let g: Vec<f64> = forces.iter().flat_map(|_| [1.0, 1.0]).collect();
+            for f in &mut cells.force {
+                *f = (forces.clone(), g.clone());
+            }
+            let lv = Level {
+                points,
+                fine: &cells,
+                check: &cells,
+            };
+            lv.solve(&LyapunovOptions::default(), 0.0, 0).unwrap().region_level
+        };
+        let sample_only = level_with(vec![1.0]);
+        let dip = level_with(vec![1.0, 0.6, 0.3, 0.8]);
+        let above = level_with(vec![1.0, 2.0]);
+        assert!(sample_only > 0.0 && sample_only.is_finite());
+        assert!((dip / sample_only - 0.09).abs() < 1e-12, "{dip} / {sample_only}");
+        assert_eq!(above, sample_only);
     }
 
     /// UMN at H0 = 0: certified (γ < 1, every P_j verified, contraction below γ); at

@@ -231,8 +231,21 @@ impl FrozenMap<'_> {
         self.layout.pack(&st, out);
     }
 
+    /// Φ(z) followed by f_n at the start of each of the period's integration steps (the first
+    /// is the sample's): `out` has dim + substeps values.
+    fn apply_traced(&self, ws: &mut LoopWs, z: &[f64], out: &mut [f64]) {
+        let d = self.layout.dim();
+        let mut trace = ws.normal_trace.take().unwrap_or_default();
+        trace.clear();
+        ws.normal_trace = Some(trace);
+        self.apply(ws, z, &mut out[..d]);
+        if let Some(trace) = ws.normal_trace.take() {
+            out[d..].copy_from_slice(&trace);
+        }
+    }
+
     fn jacobian(&self, z: &[f64], step: f64) -> Vec<f64> {
-        fd_jacobian(&|ws, z, out| self.apply(ws, z, out), z, step)
+        fd_jacobian(&|ws, z, out| self.apply(ws, z, out), z, z.len(), step)
     }
 
     /// Newton's method for Φ(z) = z; returns the final scaled residual.
@@ -263,8 +276,8 @@ impl FrozenMap<'_> {
 type StateMap<'f> = dyn Fn(&mut LoopWs, &[f64], &mut [f64]) + Sync + 'f;
 
 /// ∂f/∂z by central differences with per-component steps `step` (1 + |z_j|), columns in
-/// parallel (row-major, dim × dim).
-fn fd_jacobian(f: &StateMap, z: &[f64], step: f64) -> Vec<f64> {
+/// parallel (row-major, `rows` × dim: f maps the state to `rows` values).
+fn fd_jacobian(f: &StateMap, z: &[f64], rows: usize, step: f64) -> Vec<f64> {
     let d = z.len();
     let cols: Vec<Vec<f64>> = (0..d)
         .into_par_iter()
@@ -274,15 +287,15 @@ fn fd_jacobian(f: &StateMap, z: &[f64], step: f64) -> Vec<f64> {
             let (mut zp, mut zm) = (z.to_vec(), z.to_vec());
             zp[j] += eps;
             zm[j] -= eps;
-            let (mut fp, mut fm) = (vec![0.0; d], vec![0.0; d]);
+            let (mut fp, mut fm) = (vec![0.0; rows], vec![0.0; rows]);
             f(&mut ws, &zp, &mut fp);
             f(&mut ws, &zm, &mut fm);
-            (0..d).map(|i| (fp[i] - fm[i]) / (2.0 * eps)).collect()
+            (0..rows).map(|i| (fp[i] - fm[i]) / (2.0 * eps)).collect()
         })
         .collect();
-    let mut a = vec![0.0; d * d];
+    let mut a = vec![0.0; rows * d];
     for (j, c) in cols.iter().enumerate() {
-        for i in 0..d {
+        for i in 0..rows {
             a[i * d + j] = c[i];
         }
     }
@@ -449,22 +462,19 @@ pub fn impact_deviation(
     h0_m_per_n: f64,
     t_s: f64,
 ) -> Result<(f64, Vec<f64>), SimError> {
-    let opts = MonodromyOptions {
-        freeze_time_s: Some(t_s),
-        ..MonodromyOptions::default()
-    };
-    let base = frozen_base(setup, env, &opts)?;
-    let (moving, nominal, fallback) = steady_sliding(setup, &base, h0_m_per_n, &opts)?;
-    if let Some(why) = fallback {
-        return Err(SimError::Monodromy(format!("at t = {} s: {why}", base.t_freeze)));
+    let steady = steady_sliding_at(setup, env, h0_m_per_n, t_s)?;
+    if let Some(why) = steady.fallback {
+        return Err(SimError::Monodromy(format!("at t = {} s: {why}", steady.t_s)));
     }
-    let k = ((base.t_freeze - setup.commanded().t_start_s()) / moving.period_s).round() as usize;
-    let mut z = vec![0.0; nominal.len()];
-    moving.layout.pack(&run_to(setup, &moving.lp, k), &mut z);
-    for (z, n) in z.iter_mut().zip(&nominal) {
+    let mut z = vec![0.0; steady.z.len()];
+    steady
+        .moving
+        .layout
+        .pack(&run_to(setup, &steady.moving.lp, steady.sample), &mut z);
+    for (z, n) in z.iter_mut().zip(&steady.z) {
         *z -= n;
     }
-    Ok((base.t_freeze, z))
+    Ok((steady.t_s, z))
 }
 
 /// The frozen fixed point at H0 = 0 on the wall `env` (the setup's wall, or one of another
@@ -567,12 +577,17 @@ pub(super) struct Linearised {
     pub a: Vec<f64>,
     /// Normal contact force at z* (N).
     pub normal_force_n: f64,
-    /// ∂f_n/∂z at z* (N per state unit), central differences.
-    pub normal_force_gradient: Vec<f64>,
+    /// f_n at the start of each integration step of the period from z* (N; the first is
+    /// `normal_force_n`): the force between the samples, which a hold of milliseconds can swing far below
+    /// its sampled value.
+    pub step_forces_n: Vec<f64>,
+    /// ∂(step_forces_n)/∂z at z* (row-major, steps × dim), central differences.
+    pub step_force_gradients: Vec<f64>,
 }
 
 /// The fixed point for `h0` (Newton from the H0 = 0 one, the compensator started at its
-/// equilibrium) and A = ∂Φ/∂z there with step `fd_step`.
+/// equilibrium) and A = ∂Φ/∂z there with step `fd_step`, with the normal force at every
+/// integration step of the period and its gradient (the same differences).
 pub(super) fn linearise(
     setup: &SimSetup,
     base: &FrozenBase,
@@ -580,31 +595,33 @@ pub(super) fn linearise(
     opts: &MonodromyOptions,
 ) -> Result<Linearised, SimError> {
     let (map, z, residual) = fixed_point(setup, base, h0, opts)?;
-    let a = map.jacobian(&z, opts.fd_step);
-    let mut ws = LoopWs::new();
-    let mut normal = |z: &[f64]| map.lp.plant.contact_at(&mut ws.plant, &map.layout.unpack(z).x).normal_n;
-    let fn_ = normal(&z);
-    if fn_ <= 0.0 {
+    let d = z.len();
+    let rows = d + map.lp.substeps;
+    let traced = |ws: &mut LoopWs, z: &[f64], out: &mut [f64]| map.apply_traced(ws, z, out);
+    let mut nominal = vec![0.0; rows];
+    traced(&mut LoopWs::new(), &z, &mut nominal);
+    let step_forces_n = nominal.split_off(d);
+    let (s_min, f_min) = step_forces_n
+        .iter()
+        .copied()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .expect("at least one step per period");
+    if f_min <= 0.0 {
         return Err(SimError::Monodromy(format!(
-            "no contact at the frozen fixed point (t* = {} s)",
+            "no contact at the frozen fixed point (t* = {} s) at integration step {s_min} of the period",
             base.t_freeze
         )));
     }
-    let normal_force_gradient = (0..z.len())
-        .map(|i| {
-            let eps = opts.fd_step * (1.0 + z[i].abs());
-            let (mut zp, mut zm) = (z.clone(), z.clone());
-            zp[i] += eps;
-            zm[i] -= eps;
-            (normal(&zp) - normal(&zm)) / (2.0 * eps)
-        })
-        .collect();
+    let mut a = fd_jacobian(&traced, &z, rows, opts.fd_step);
+    let step_force_gradients = a.split_off(d * d);
     Ok(Linearised {
         z,
         residual,
         a,
-        normal_force_n: fn_,
-        normal_force_gradient,
+        normal_force_n: step_forces_n[0],
+        step_forces_n,
+        step_force_gradients,
     })
 }
 
@@ -742,7 +759,7 @@ fn steady_sliding<'s>(
     }
     let g = |ws: &mut LoopWs, z: &[f64], out: &mut [f64]| moving.drift_change(ws, z, out);
     let mut z = start.clone();
-    match newton(&g, &|z| fd_jacobian(&g, z, opts.fd_step), &mut z, opts) {
+    match newton(&g, &|z| fd_jacobian(&g, z, z.len(), opts.fd_step), &mut z, opts) {
         Ok(_) => Ok((moving, z, None)),
         Err(res) => {
             let why = format!("Newton did not find the steady sliding state (residual {res:.3e})");
@@ -751,74 +768,114 @@ fn steady_sliding<'s>(
     }
 }
 
-/// Where a sliding start begins: the controller sample, the loop state, and why it is only the
-/// frozen fixed point with the commanded velocity when the steady sliding state was not found.
-pub(crate) struct SlidingStart {
-    pub sample: usize,
-    pub state: LoopState,
-    pub fallback: Option<String>,
+/// The steady sliding state at one controller sample ([`steady_sliding_at`]).
+struct SteadyAt<'s> {
+    /// The sample's index from the commanded start and its instant (s).
+    sample: usize,
+    t_s: f64,
+    moving: Moving<'s>,
+    /// The state (map coordinates).
+    z: Vec<f64>,
+    /// Why `z` is only the frozen fixed point with the commanded velocity.
+    fallback: Option<String>,
 }
 
-/// The loop state on the steady sliding motion at H0 = `h0_m_per_n` on the wall `env` at the
-/// controller sample nearest `t_s` ([`steady_sliding`]), the tip then pushed into the wall by
-/// [`crate::settings::SLIDING_START_PUSH_FRACTION`] of its compression (the smallest joint
-/// displacement that does it, to first order) so that the run has a deviation to grow or decay.
-pub(crate) fn sliding_state(
-    setup: &SimSetup,
-    env: &Environment,
-    t_s: f64,
-    h0_m_per_n: f64,
-) -> Result<SlidingStart, SimError> {
+/// [`steady_sliding`] at H0 = `h0` on the wall `env` at the controller sample nearest `t_s`.
+fn steady_sliding_at<'s>(setup: &'s SimSetup, env: &Environment, h0: f64, t_s: f64) -> Result<SteadyAt<'s>, SimError> {
     let opts = MonodromyOptions {
         freeze_time_s: Some(t_s),
         ..MonodromyOptions::default()
     };
     let base = frozen_base(setup, env, &opts)?;
-    let (moving, z, fallback) = steady_sliding(setup, &base, h0_m_per_n, &opts)?;
-    let mut state = moving.layout.unpack(&z);
+    let (moving, z, fallback) = steady_sliding(setup, &base, h0, &opts)?;
+    Ok(SteadyAt {
+        sample: ((base.t_freeze - setup.commanded().t_start_s()) / moving.period_s).round() as usize,
+        t_s: base.t_freeze,
+        moving,
+        z,
+        fallback,
+    })
+}
+
+/// Where a sliding start begins: the controller sample, the loop state, its deviation from the
+/// steady sliding state, and why it is only the frozen fixed point with the commanded velocity
+/// when the steady sliding state was not found.
+pub(crate) struct SlidingStart {
+    pub sample: usize,
+    /// The sample's instant (s).
+    pub t_s: f64,
+    pub state: LoopState,
+    /// The push, state − steady state (map coordinates, see [`impact_deviation`]).
+    pub deviation: Vec<f64>,
+    pub fallback: Option<String>,
+}
+
+/// The loop state on the steady sliding motion at H0 = `h0_m_per_n` on the wall `env` at the
+/// controller sample nearest `t_s` ([`steady_sliding`]), the tip then pushed into the wall by
+/// `push_fraction` of its compression (the smallest joint displacement that does it, to first
+/// order) so that the run has a deviation to grow or decay.
+pub(crate) fn sliding_state(
+    setup: &SimSetup,
+    env: &Environment,
+    t_s: f64,
+    h0_m_per_n: f64,
+    push_fraction: f64,
+) -> Result<SlidingStart, SimError> {
+    let steady = steady_sliding_at(setup, env, h0_m_per_n, t_s)?;
+    let layout = steady.moving.layout;
+    let mut state = layout.unpack(&steady.z);
     let n = setup.chain().dof();
     let mut ws = LoopWs::new();
-    let f_n = moving.lp.plant.contact_at(&mut ws.plant, &state.x).normal_n;
-    let push_m = crate::settings::SLIDING_START_PUSH_FRACTION * f_n.max(0.0) / env.stiffness_n_per_m;
+    let f_n = steady.moving.lp.plant.contact_at(&mut ws.plant, &state.x).normal_n;
+    let push_m = push_fraction * f_n.max(0.0) / env.stiffness_n_per_m;
     let grad = penetration_gradient(setup, env, &state.x[..n]);
     let g2: f64 = grad[..n].iter().map(|g| g * g).sum();
+    let mut deviation = vec![0.0; steady.z.len()];
     if g2 > 0.0 {
         for i in 0..n {
-            state.x[i] += push_m * grad[i] / g2;
+            deviation[i] = push_m * grad[i] / g2;
+            state.x[i] += deviation[i];
         }
     }
-    let sample = ((base.t_freeze - setup.commanded().t_start_s()) / moving.period_s).round() as usize;
     Ok(SlidingStart {
-        sample,
+        sample: steady.sample,
+        t_s: steady.t_s,
         state,
-        fallback: fallback.map(|why| {
+        deviation,
+        fallback: steady.fallback.map(|why| {
             format!(
                 "sliding start at t = {} s: {why}; started from the frozen fixed point with the commanded velocity",
-                base.t_freeze
+                steady.t_s
             )
         }),
     })
 }
 
-/// ∂(penetration)/∂θ at the configuration `q` (m per joint unit), central differences.
+/// The deviation δz (map coordinates) of the sliding start at H0 = `h0_m_per_n` on the wall
+/// `env` pushed by `push_fraction` ([`sliding_state`]) from the steady sliding state, with the
+/// sample's instant: where the start is relative to the certificate's region.
+pub fn sliding_deviation(
+    setup: &SimSetup,
+    env: &Environment,
+    h0_m_per_n: f64,
+    t_s: f64,
+    push_fraction: f64,
+) -> Result<(f64, Vec<f64>), SimError> {
+    let start = sliding_state(setup, env, t_s, h0_m_per_n, push_fraction)?;
+    if let Some(why) = start.fallback {
+        return Err(SimError::Monodromy(why));
+    }
+    Ok((start.t_s, start.deviation))
+}
+
+/// ∂(penetration)/∂θ at the configuration `q` (m per joint unit): −n · ∂(tip)/∂θ_i.
 fn penetration_gradient(setup: &SimSetup, env: &Environment, q: &[f64]) -> [f64; MAX_JOINTS] {
-    let model = setup.model();
     let mut fr = super::dynamics::Frames::new();
-    let mut pen = |q: &[f64]| {
-        model.update_frames(q, &mut fr);
-        env.penetration_m(&fr.tip_m())
-    };
+    setup.model().update_frames(q, &mut fr);
+    let tip = fr.tip_m();
     let mut grad = [0.0; MAX_JOINTS];
-    let mut qq = [0.0; MAX_JOINTS];
-    qq[..q.len()].copy_from_slice(q);
-    for i in 0..q.len() {
-        let h = 1e-6 * (1.0 + q[i].abs());
-        qq[i] = q[i] + h;
-        let p = pen(&qq[..q.len()]);
-        qq[i] = q[i] - h;
-        let m = pen(&qq[..q.len()]);
-        qq[i] = q[i];
-        grad[i] = (p - m) / (2.0 * h);
+    for (i, g) in grad.iter_mut().enumerate().take(q.len()) {
+        *g = -env.normal_world.dot(&fr.point_jacobian_column(i, &tip));
     }
     grad
 }
@@ -1163,6 +1220,50 @@ pub(super) mod tests {
                 assert_eq!(ia.normal_n.to_bits(), ib.normal_n.to_bits(), "period {k}");
             }
             assert!(touched, "the run reaches the wall");
+        });
+    }
+
+    /// The force between the samples: the traced period's first force is the contact force at z*
+    /// (`Plant::contact_at`, another code path), and the step forces' gradient predicts the force
+    /// at every integration step of a perturbed period to first order (the error is second order
+    /// in the perturbation, far below the change itself).
+    #[test]
+    fn step_forces_are_linearised_between_the_samples() {
+        with_umn_setup(|setup| {
+            let opts = MonodromyOptions::default();
+            let base = frozen_base(setup, setup.environment(), &opts).unwrap();
+            let h0 = 5e-5;
+            let lin = linearise(setup, &base, h0, &opts).unwrap();
+            let map = frozen_map(setup, &base, h0);
+            let (d, steps) = (lin.z.len(), lin.step_forces_n.len());
+            assert_eq!(steps, map.lp.substeps);
+            let mut ws = LoopWs::new();
+            let f0 = map
+                .lp
+                .plant
+                .contact_at(&mut ws.plant, &map.layout.unpack(&lin.z).x)
+                .normal_n;
+            assert!(
+                (lin.step_forces_n[0] - f0).abs() <= 1e-12 * f0,
+                "{} vs {f0}",
+                lin.step_forces_n[0]
+            );
+            let delta: Vec<f64> = (0..d)
+                .map(|i| 1e-6 * (1.0 + lin.z[i].abs()) * (i as f64 * 1.3).cos())
+                .collect();
+            let zp: Vec<f64> = lin.z.iter().zip(&delta).map(|(a, b)| a + b).collect();
+            let mut out = vec![0.0; d + steps];
+            map.apply_traced(&mut ws, &zp, &mut out);
+            let change: Vec<f64> = (0..steps).map(|k| out[d + k] - lin.step_forces_n[k]).collect();
+            let largest = change.iter().fold(0.0_f64, |m, c| m.max(c.abs()));
+            assert!(largest > 1e-4, "the perturbation moves the force: {largest} N");
+            for (k, c) in change.iter().enumerate() {
+                let predicted: f64 = (0..d).map(|j| lin.step_force_gradients[k * d + j] * delta[j]).sum();
+                assert!(
+                    (c - predicted).abs() <= 1e-3 * largest,
+                    "step {k}: change {c} N, predicted {predicted} N"
+                );
+            }
         });
     }
 

@@ -186,6 +186,9 @@ pub enum Start {
     Sliding {
         /// The start instant (s).
         at_s: f64,
+        /// The tip starts pushed into the wall by this fraction of its steady compression
+        /// (default [`crate::settings::SLIDING_START_PUSH_FRACTION`]).
+        push_fraction: f64,
     },
 }
 
@@ -198,8 +201,22 @@ impl Start {
         let first = super::monodromy::commanded_contact_intervals_s(setup)
             .first()
             .map_or(setup.commanded().t_start_s(), |iv| iv[0]);
+        Self::sliding_at(first + o.verdict.transient_s(setup.compensator().tau_h_s))
+    }
+
+    /// The sliding start at `at_s` with the default push.
+    pub fn sliding_at(at_s: f64) -> Self {
         Start::Sliding {
-            at_s: first + o.verdict.transient_s(setup.compensator().tau_h_s),
+            at_s,
+            push_fraction: crate::settings::SLIDING_START_PUSH_FRACTION,
+        }
+    }
+
+    /// The same start with the push `push_fraction` (an impact start is unchanged).
+    pub fn with_push(self, push_fraction: f64) -> Self {
+        match self {
+            Start::Sliding { at_s, .. } => Start::Sliding { at_s, push_fraction },
+            Start::Impact => Start::Impact,
         }
     }
 
@@ -243,21 +260,23 @@ fn simulate_in(setup: &SimSetup, env: &Environment, h0: f64, start: Start) -> Si
     let mut warnings = step_warnings(o, &est);
     let (from, transient) = match start {
         Start::Impact => (None, transient),
-        Start::Sliding { at_s } => match super::monodromy::sliding_state(setup, env, at_s, h0) {
-            Ok(from) => {
-                warnings.extend(from.fallback);
-                (
-                    Some((from.sample, from.state)),
-                    crate::settings::VERDICT_MIN_IMPACT_TRANSIENT_S,
-                )
+        Start::Sliding { at_s, push_fraction } => {
+            match super::monodromy::sliding_state(setup, env, at_s, h0, push_fraction) {
+                Ok(from) => {
+                    warnings.extend(from.fallback);
+                    (
+                        Some((from.sample, from.state)),
+                        crate::settings::VERDICT_MIN_IMPACT_TRANSIENT_S,
+                    )
+                }
+                Err(e) => {
+                    // No steady sliding to start from: nothing to judge.
+                    let (series, report) = not_run(None);
+                    warnings.push(format!("no steady sliding state at t = {at_s} s: {e}"));
+                    return run(series, report, warnings);
+                }
             }
-            Err(e) => {
-                // No steady sliding to start from: nothing to judge.
-                let (series, report) = not_run(None);
-                warnings.push(format!("no steady sliding state at t = {at_s} s: {e}"));
-                return run(series, report, warnings);
-            }
-        },
+        }
     };
     let trace = Trace::record(setup, env, h0, from);
     warnings.extend(friction_step_warning(o, trace.log.max_friction_viscosity, &est));

@@ -14,11 +14,11 @@ use crate::input::InputError;
 use crate::settings;
 use crate::sim::lyapunov::{CertifiedBoundary, LyapunovOptions, LyapunovSolution, NotCertified, SampledAnalysis};
 use crate::sim::monodromy::{
-    BoundaryOptions, Bracket, MonodromyOptions, commanded_contact_intervals_s, impact_deviation,
+    BoundaryOptions, Bracket, MonodromyOptions, commanded_contact_intervals_s, impact_deviation, sliding_deviation,
     steady_contact_intervals_s,
 };
 use crate::sim::path_map::{PathAnalysis, PathGrid, PathRadii};
-use crate::sim::{SimError, SimSetup, Start};
+use crate::sim::{Environment, SimError, SimSetup, Start};
 use crate::study::Scenario;
 use serde::Serialize;
 use std::time::Instant;
@@ -118,7 +118,10 @@ pub struct SampledSection {
     /// The largest sampled-certified H0 (bisection on feasibility, up to the predicted boundary).
     pub max_certified: Option<CertifiedBoundary>,
     /// The impact run at that H0 once its transient is over, against the certified region.
-    pub post_impact: Option<PostImpact>,
+    pub post_impact: Option<RegionCheck>,
+    /// The sliding start at that H0 and the same sample (pushed by
+    /// [`crate::settings::SLIDING_START_PUSH_FRACTION`] of the compression), against the region.
+    pub sliding_start: Option<RegionCheck>,
     /// The options.
     pub options: LyapunovOptions,
     /// Wall-clock time of the section (s): printed, not written, so that certificates and
@@ -127,13 +130,13 @@ pub struct SampledSection {
     pub time_s: f64,
 }
 
-/// Where the impact run at the largest sampled-certified H0 stands once its transient is over:
-/// the level V(δz)/c of its deviation from the steady sliding state at that sample
-/// ([`crate::sim::monodromy::impact_deviation`], [`crate::sim::lyapunov::LyapunovSolution::region_ratio`]).
-/// At most 1: inside the certified region (the certificate covers the run from there on);
-/// above 1 the run starts outside it, and the certificate does not claim its stability.
+/// Where a run at the largest sampled-certified H0 stands against the certified region at the
+/// sample after the impact transient: the level V(δz)/c of its deviation from the steady
+/// sliding state there ([`crate::sim::lyapunov::LyapunovSolution::region_ratio`]). At most 1:
+/// inside the certified region (the certificate covers the run from there on); above 1 the run
+/// starts outside it, and the certificate does not claim its stability.
 #[derive(Debug, Clone, Serialize)]
-pub struct PostImpact {
+pub struct RegionCheck {
     /// The H0 (m/N).
     pub h0_m_per_n: f64,
     /// The sample instant (s): the first commanded contact plus the verdict's impact transient.
@@ -143,23 +146,33 @@ pub struct PostImpact {
     pub region_ratio: [Option<f64>; 2],
 }
 
-impl PostImpact {
-    /// Computed for the largest certified H0 and its certificate.
-    fn of(setup: &SimSetup, range: [f64; 2], h0: f64, solution: &LyapunovSolution) -> Option<Self> {
-        let Start::Sliding { at_s } = Start::sliding_after_impact(setup) else {
+/// A deviation from the steady sliding state and its sample instant (s).
+type DeviationResult = Result<(f64, Vec<f64>), SimError>;
+
+impl RegionCheck {
+    /// The impact run ([`impact_deviation`]) and the sliding start with the default push
+    /// ([`sliding_deviation`]) at the largest certified H0, against its certificate.
+    fn of(setup: &SimSetup, range: [f64; 2], h0: f64, solution: &LyapunovSolution) -> Option<[Self; 2]> {
+        let Start::Sliding { at_s, push_fraction } = Start::sliding_after_impact(setup) else {
             return None;
         };
-        let region_ratio = range.map(|k| {
-            let mut env = *setup.environment();
-            env.stiffness_n_per_m = k;
-            let (t, dz) = impact_deviation(setup, &env, h0, at_s).ok()?;
-            solution.region_ratio(t, &dz)
-        });
-        Some(Self {
+        let ratio = |deviation: &dyn Fn(&Environment) -> DeviationResult| {
+            range.map(|k| {
+                let mut env = *setup.environment();
+                env.stiffness_n_per_m = k;
+                let (t, dz) = deviation(&env).ok()?;
+                solution.region_ratio(t, &dz)
+            })
+        };
+        let check = |region_ratio| Self {
             h0_m_per_n: h0,
             at_s,
             region_ratio,
-        })
+        };
+        Some([
+            check(ratio(&|env| impact_deviation(setup, env, h0, at_s))),
+            check(ratio(&|env| sliding_deviation(setup, env, h0, at_s, push_fraction))),
+        ])
     }
 }
 
@@ -255,6 +268,7 @@ pub fn sampled_section_of(
         requested: Vec::new(),
         max_certified: None,
         post_impact: None,
+        sliding_start: None,
         options: opts,
         time_s: 0.0,
     };
@@ -314,10 +328,13 @@ pub fn sampled_section_of(
         .bracket
         .stable_h0_m_per_n
         .map(|hi| analysis.certified_boundary(hi, known));
-    section.post_impact = section.max_certified.as_ref().and_then(|m| {
+    if let Some([impact, sliding]) = section.max_certified.as_ref().and_then(|m| {
         let (h, sol) = (m.certified_h0_m_per_n?, m.at_certified.as_ref()?);
-        PostImpact::of(setup, range, h, sol)
-    });
+        RegionCheck::of(setup, range, h, sol)
+    }) {
+        section.post_impact = Some(impact);
+        section.sliding_start = Some(sliding);
+    }
     section.grid = Some(analysis.grid().clone());
     section.predicted_boundary = Some(predicted.bracket);
     section.time_s = t0.elapsed().as_secs_f64();
