@@ -295,7 +295,6 @@ pub fn sweep_table(sweep: &H0Sweep, reference: Option<&Reference>, markdown: boo
     s
 }
 
-/// The sampled-data certificate's lines.
 /// V/c at the two ends of the stiffness range (one value without a range), each with whether
 /// the state is inside the certified region.
 fn region_words(ratio: [Option<f64>; 2], range_n_per_m: [f64; 2]) -> String {
@@ -317,6 +316,7 @@ fn region_words(ratio: [Option<f64>; 2], range_n_per_m: [f64; 2]) -> String {
     }
 }
 
+/// The sampled-data certificate's lines.
 fn sampled_text(s: &mut String, sd: &crate::validation::sampled::SampledSection) {
     let _ = writeln!(s);
     let _ = writeln!(

@@ -771,8 +771,7 @@ impl Level<'_> {
         Err(last)
     }
 
-    /// One program at γ = ρ_max + (1 − ρ_max) · `GAMMA_FRACTIONS[index]`, its check and the
-    /// midpoint check.
+    /// One program at γ = ρ_max + (1 − ρ_max) · `GAMMA_FRACTIONS[index]`, with its cost.
     fn try_gamma(
         &self,
         opts: &LyapunovOptions,
@@ -785,85 +784,78 @@ impl Level<'_> {
         let gamma = max_rho + (1.0 - max_rho) * GAMMA_FRACTIONS[index];
         let switches = self.points.switches(gamma, opts.dwell_product);
         let prog = self.program(constraints, gamma, &switches, opts);
-        let failed = |result| GammaTry {
-            result: Err(result),
-            iterations: 0,
-            solve_time_s: 0.0,
-        };
         let raw = match prog.solve(opts) {
-            Ok(r) => r,
+            Ok(raw) => raw,
             Err(_) => {
-                return failed(NotCertified::Infeasible {
-                    status: SolveStatus::NumericalError,
-                    margin: f64::NAN,
+                return GammaTry {
+                    result: Err(NotCertified::Infeasible {
+                        status: SolveStatus::NumericalError,
+                        margin: f64::NAN,
+                    }),
+                    iterations: 0,
+                    solve_time_s: 0.0,
+                };
+            }
+        };
+        // A certificate when the margin is positive and the solution passes the independent
+        // check and the midpoint check.
+        let judge = || -> Attempt {
+            let margin = raw.x.last().copied().unwrap_or(f64::NAN) / opts.max_condition;
+            if !raw.status.is_solved() || margin.is_nan() || margin <= 0.0 {
+                return Err(NotCertified::Infeasible {
+                    status: raw.status,
+                    margin,
                 });
             }
+            let p = prog.matrices(&raw.x);
+            let (verified_margin, achieved) = self
+                .verify(&p, constraints, gamma, &switches)
+                .map_err(|what| NotCertified::VerificationFailed { what })?;
+            let failed = checks
+                .iter()
+                .filter(|(j, a)| !p_norm(&p[*j], a).is_some_and(|c| c < gamma))
+                .count();
+            if failed > 0 {
+                return Err(NotCertified::MidpointCheckFailed { refinements: 0, failed });
+            }
+            Ok(LyapunovSolution {
+                h0_m_per_n: h0,
+                gamma,
+                gamma_index: index,
+                switching_factors: switches.iter().map(|s| s.1).collect(),
+                cell_periods: self.points.cell_periods.clone(),
+                dwell_product: opts.dwell_product,
+                feasibility_margin: margin,
+                verified_margin,
+                achieved_contraction: achieved,
+                max_condition_of_p: p.iter().map(condition).fold(0.0, f64::max),
+                max_spectral_radius: max_rho,
+                grid: PathGrid {
+                    freeze_times_s: self.points.times.clone(),
+                    stiffnesses_n_per_m: self.fine.ks.clone(),
+                },
+                refinements: 0,
+                midpoint_checks: checks.len(),
+                region_level: self.region_level(&p),
+                min_normal_force_n: self
+                    .fine
+                    .force
+                    .iter()
+                    .flat_map(|f| f.0.iter().copied())
+                    .fold(f64::INFINITY, f64::min),
+                solver_status: raw.status,
+                solver_iterations: 0,
+                solve_time_s: 0.0,
+                p,
+                coordinates: self.points.t.clone(),
+                cells_s: self.points.cells.clone(),
+            })
         };
-        let mut out = GammaTry {
-            result: Err(NotCertified::Infeasible {
-                status: raw.status,
-                margin: f64::NAN,
-            }),
+        GammaTry {
+            result: judge(),
             iterations: raw.iterations,
             solve_time_s: raw.solve_time_s,
-        };
-        let margin = raw.x.last().copied().unwrap_or(f64::NAN) / opts.max_condition;
-        if !raw.status.is_solved() || margin.is_nan() || margin <= 0.0 {
-            out.result = Err(NotCertified::Infeasible {
-                status: raw.status,
-                margin,
-            });
-            return out;
         }
-        let p = prog.matrices(&raw.x);
-        let (verified_margin, achieved) = match self.verify(&p, constraints, gamma, &switches) {
-            Ok(v) => v,
-            Err(what) => {
-                out.result = Err(NotCertified::VerificationFailed { what });
-                return out;
-            }
-        };
-        let failed = checks
-            .iter()
-            .filter(|(j, a)| !p_norm(&p[*j], a).is_some_and(|c| c < gamma))
-            .count();
-        if failed > 0 {
-            out.result = Err(NotCertified::MidpointCheckFailed { refinements: 0, failed });
-            return out;
-        }
-        out.result = Ok(LyapunovSolution {
-            h0_m_per_n: h0,
-            gamma,
-            gamma_index: index,
-            switching_factors: switches.iter().map(|s| s.1).collect(),
-            cell_periods: self.points.cell_periods.clone(),
-            dwell_product: opts.dwell_product,
-            feasibility_margin: margin,
-            verified_margin,
-            achieved_contraction: achieved,
-            max_condition_of_p: p.iter().map(condition).fold(0.0, f64::max),
-            max_spectral_radius: max_rho,
-            grid: PathGrid {
-                freeze_times_s: self.points.times.clone(),
-                stiffnesses_n_per_m: self.fine.ks.clone(),
-            },
-            refinements: 0,
-            midpoint_checks: checks.len(),
-            region_level: self.region_level(&p),
-            min_normal_force_n: self
-                .fine
-                .force
-                .iter()
-                .flat_map(|f| f.0.iter().copied())
-                .fold(f64::INFINITY, f64::min),
-            solver_status: raw.status,
-            solver_iterations: 0,
-            solve_time_s: 0.0,
-            p,
-            coordinates: self.points.t.clone(),
-            cells_s: self.points.cells.clone(),
-        });
-        out
     }
 
     /// The semidefinite program for fixed γ and μ: maximise t.

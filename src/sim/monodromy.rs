@@ -233,15 +233,13 @@ impl FrozenMap<'_> {
 
     /// Φ(z) followed by f_n at the start of each of the period's integration steps (the first
     /// is the sample's): `out` has dim + substeps values.
+    /// The trace is switched off again afterwards (`ws` serves untraced periods too).
     fn apply_traced(&self, ws: &mut LoopWs, z: &[f64], out: &mut [f64]) {
         let d = self.layout.dim();
-        let mut trace = ws.normal_trace.take().unwrap_or_default();
-        trace.clear();
-        ws.normal_trace = Some(trace);
+        ws.normal_trace = Some(Vec::with_capacity(self.lp.substeps));
         self.apply(ws, z, &mut out[..d]);
-        if let Some(trace) = ws.normal_trace.take() {
-            out[d..].copy_from_slice(&trace);
-        }
+        let trace = ws.normal_trace.take().unwrap_or_default();
+        out[d..].copy_from_slice(&trace);
     }
 
     fn jacobian(&self, z: &[f64], step: f64) -> Vec<f64> {
@@ -575,14 +573,19 @@ pub(super) struct Linearised {
     pub residual: f64,
     /// A = ∂Φ/∂z at z* (row-major, dim × dim).
     pub a: Vec<f64>,
-    /// Normal contact force at z* (N).
-    pub normal_force_n: f64,
-    /// f_n at the start of each integration step of the period from z* (N; the first is
-    /// `normal_force_n`): the force between the samples, which a hold of milliseconds can swing far below
-    /// its sampled value.
+    /// f_n at the start of each integration step of the period from z* (N; the first is the
+    /// sample's, [`Self::normal_force_n`]): the force between the samples, which a hold of
+    /// milliseconds can swing far below its sampled value.
     pub step_forces_n: Vec<f64>,
     /// ∂(step_forces_n)/∂z at z* (row-major, steps × dim), central differences.
     pub step_force_gradients: Vec<f64>,
+}
+
+impl Linearised {
+    /// Normal contact force at z* (N).
+    pub fn normal_force_n(&self) -> f64 {
+        self.step_forces_n[0]
+    }
 }
 
 /// The fixed point for `h0` (Newton from the H0 = 0 one, the compensator started at its
@@ -619,7 +622,6 @@ pub(super) fn linearise(
         z,
         residual,
         a,
-        normal_force_n: step_forces_n[0],
         step_forces_n,
         step_force_gradients,
     })
@@ -890,6 +892,7 @@ pub(super) fn monodromy_from_base(
     let map = frozen_map(setup, base, h0);
     let d = map.layout.dim();
     let a2 = map.jacobian(&lin.z, opts.fd_check_step);
+    let normal_force_n = lin.normal_force_n();
     let (rho, ev) = spectral_radius_of(&lin.a, d)?;
     let (rho2, _) = spectral_radius_of(&a2, d)?;
     let num: f64 = lin
@@ -906,7 +909,7 @@ pub(super) fn monodromy_from_base(
         state_labels: map.layout.labels(),
         fixed_point: lin.z,
         fixed_point_residual: lin.residual,
-        normal_force_n: lin.normal_force_n,
+        normal_force_n,
         matrix: lin.a,
         eigenvalues: ev,
         spectral_radius: rho,

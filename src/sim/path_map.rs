@@ -208,7 +208,7 @@ impl<'s, 'a> PathAnalysis<'s, 'a> {
                 let r = c.map.and_then(|m| {
                     let d = m.z.len();
                     spectral_radius_of(&m.a, d)
-                        .map(|(rho, _)| (rho, m.normal_force_n))
+                        .map(|(rho, _)| (rho, m.normal_force_n()))
                         .map_err(|e| e.to_string())
                 });
                 PathCell {
