@@ -13,6 +13,6 @@ for study in specs/umn/study.json specs/umn/variants/*.json; do
   echo "#### \`$study\`"
   echo
   # Exit 1 means some run is unstable: expected here, the table says which.
-  "$bin" simulate "$study" --h0 0 0.0003 0.0005 0.0015 --boundary --markdown --out "$out" || [ $? -eq 1 ]
+  "$bin" simulate "$study" --h0 0 0.0003 0.0005 0.0015 --boundary --markdown --criterion sampled --out "$out" || [ $? -eq 1 ]
   echo
 done

@@ -72,6 +72,13 @@ pub const SAMPLED_PATH_POINTS: usize = 9;
 pub const SAMPLED_INITIAL_UPPER_M_PER_N: f64 = 1e-4;
 /// Stiffness nodes (geometric, both ends) of the sampled-data certificate over a stiffness range.
 pub const SAMPLED_STIFFNESS_NODES: usize = 3;
+/// Wall stiffnesses of the report's ρ_max(k_e) panel (geometric, both ends).
+pub const REPORT_STIFFNESS_NODES: usize = 17;
+/// The panel spans the certificate's k_e range widened by this factor each way.
+pub const REPORT_STIFFNESS_SPAN: f64 = 4.0;
+/// Friction nodes of the sampled-data certificate's coarsest grid over a friction range (even,
+/// both ends; the refinements add the midpoints).
+pub const SAMPLED_FRICTION_NODES: usize = 2;
 /// Bound κ on the condition number of each Lyapunov matrix (I ⪯ P_j ⪯ κ I).
 pub const SAMPLED_MAX_CONDITION: f64 = 1e6;
 /// The sampled-data program's decrease margin t is maximised up to this (in units of the

@@ -215,6 +215,25 @@ fn bad_stiffness_ranges_are_refused() {
 }
 
 #[test]
+fn bad_friction_ranges_are_refused() {
+    // The UMN wall has μ = 0.4: a range must be finite, 0 ≤ lo ≤ 0.4 ≤ hi ≤ 2.
+    for range in [
+        json!([-0.1, 0.5]),
+        json!([0.5, 0.3]),
+        json!([0.1, 2.5]),
+        json!([0.5, 0.6]),
+        json!([0.1, "x"]),
+        json!([0.1]),
+    ] {
+        let c = Case::new();
+        c.edit("study.json", |v| {
+            v["environment"]["friction_coefficient_range"] = range.clone()
+        });
+        bad(&c.certify(&[]), &["study.json", "friction_coefficient_range"]);
+    }
+}
+
+#[test]
 fn output_is_identical_for_one_and_two_threads() {
     let c = Case::new();
     let a = bin()
@@ -681,4 +700,50 @@ fn closed_stdout_pipe_is_not_a_panic() {
     let e = stderr(&o);
     assert!(!e.contains("panicked"), "{e}");
     assert_eq!(o.status.signal(), Some(13), "expected SIGPIPE, got {:?}: {e}", o.status);
+}
+
+/// `certify --validate` judges the runs by the certificate's criterion: under `sampled` (the
+/// UMN default) eq. (19)'s certified H0 = 0.0003, which the simulation refutes, is listed among
+/// eq. (19)'s refutations but is no counterexample to the gate's certificate (it is not
+/// sampled-certified), and the largest sampled-certified H0 gets its own run, which the impact
+/// simulation finds stable; under `eq19` the refutations are the counterexamples.
+#[test]
+fn validation_judges_the_runs_by_the_criterion() {
+    let c = Case::new();
+    let json = |o: &Output| -> Value { serde_json::from_slice(&o.stdout).unwrap() };
+    let sampled = json(&c.certify(&["--validate", "--json"]));
+    let v = &sampled["validation"];
+    assert_eq!(v["criterion"], "sampled");
+    let eq19_bad: Vec<f64> = (v["eq19_counterexamples_m_per_n"].as_array().unwrap().iter())
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert!(eq19_bad.contains(&0.0003), "{eq19_bad:?}");
+    assert_eq!(v["counterexamples_m_per_n"], json!([]));
+    assert_eq!(v["consistent"], true);
+    let best = sampled["sampled"]["max_certified"]["certified_h0_m_per_n"]
+        .as_f64()
+        .unwrap();
+    let run = (v["runs"].as_array().unwrap().iter())
+        .find(|r| r["role"] == "max_sampled_certified")
+        .expect("a run at the largest sampled-certified H0");
+    assert_eq!(run["h0_m_per_n"].as_f64().unwrap(), best);
+    assert_eq!(run["sampled_certified"], true);
+    assert_eq!(run["verdict"], "stable");
+    for r in v["runs"].as_array().unwrap() {
+        let h = r["h0_m_per_n"].as_f64().unwrap();
+        assert_eq!(r["sampled_certified"], h <= best, "{h}");
+    }
+
+    let eq19 = json(&c.certify(&["--validate", "--json", "--criterion", "eq19"]));
+    let v = &eq19["validation"];
+    assert_eq!(v["criterion"], "eq19");
+    assert_eq!(v["counterexamples_m_per_n"], v["eq19_counterexamples_m_per_n"]);
+    assert_eq!(v["consistent"], false);
+    assert!(
+        v["runs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|r| r.get("sampled_certified").is_none())
+    );
 }

@@ -88,6 +88,7 @@ fn umn() -> &'static Umn {
                 actual_path: None,
                 boundary,
                 spectral_radius,
+                rho_against_stiffness: Vec::new(),
                 notes: vec![
                     "Simulated with the paper's options (T = 6.8 ms, 70 Hz sensor filter, RK4 h = 0.1 ms).".into(),
                 ],
@@ -701,6 +702,9 @@ fn headless_chromium_renders_every_figure_without_console_errors() {
         let mut args = vec!["report", study, "--out", out.to_str().unwrap()];
         if let Some(p) = paper {
             args.extend(["--paper", p]);
+        } else {
+            // The Panda's sampled-data section takes minutes; the layout is what is checked here.
+            args.extend(["--criterion", "eq19"]);
         }
         let o = gaincert(&args);
         assert!(o.status.success(), "{}", text(&o.stderr));
@@ -745,6 +749,7 @@ fn numbers_from_the_certificates_validation_section_are_quoted_from_it() {
             h0_m_per_n: r.h0_m_per_n,
             role: req.role,
             certified: r.h0_m_per_n < lb,
+            sampled_certified: None,
             verdict: r.verdict(),
             explanation: r.report.explanation.clone(),
             metrics: *r.metrics(),
@@ -763,6 +768,8 @@ fn numbers_from_the_certificates_validation_section_are_quoted_from_it() {
     cert.validation = Some(Validation {
         consistent: counterexamples.is_empty(),
         runs: summaries,
+        criterion: gaincert::validation::sampled::Criterion::Eq19,
+        eq19_counterexamples_m_per_n: counterexamples.clone(),
         counterexamples_m_per_n: counterexamples,
         boundary: u.validation.boundary.clone(),
         boundary_error: None,
@@ -917,12 +924,11 @@ fn cli_report_regenerates_the_umn_reproduction_with_validation() {
     );
     let (html, md, json) = check_cli_report(&out, 6);
 
-    // certificate.json is the certificate `certify --validate` computes for the same study.
+    // certificate.json is the certificate `certify --validate` computes for the same study (by
+    // the same default criterion: the sampled-data certificate, computed by the report itself).
     let c = gaincert(&[
         "certify",
         "specs/umn/study.json",
-        "--criterion",
-        "eq19",
         "--validate",
         "--json",
         "--out",
@@ -933,6 +939,11 @@ fn cli_report_regenerates_the_umn_reproduction_with_validation() {
         std::fs::read_to_string(out.join("certificate.json")).unwrap(),
         "the report's certificate.json differs from `certify --validate --json`"
     );
+
+    assert_eq!(json["verdict"]["criterion"], "sampled");
+    assert!(json.pointer("/sampled/max_certified/certified_h0_m_per_n").is_some());
+    // Figure 4's last panel: ρ_max against the wall stiffness.
+    assert!(html.contains("max ρ along path") && html.contains("wall stiffness k_e (N/m)"));
 
     // The key numbers, including the validation section, are quoted from certificate.json.
     let seen = check_numbers(&html, &json);
@@ -1018,7 +1029,15 @@ fn cli_report_regenerates_the_umn_reproduction_with_validation() {
 fn cli_report_of_the_panda_validates_the_seven_joint_arm() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("panda");
-    let o = gaincert(&["report", "specs/panda/study.json", "--out", out.to_str().unwrap()]);
+    // eq19: the Panda's sampled-data section takes minutes (the UMN report tests cover it).
+    let o = gaincert(&[
+        "report",
+        "specs/panda/study.json",
+        "--criterion",
+        "eq19",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}{}", text(&o.stdout), text(&o.stderr));
     let study = Study::load(&repo("specs/panda/study.json")).unwrap();
     let (html, _, json) = check_cli_report(&out, if study.environment.is_some() { 6 } else { 5 });

@@ -226,11 +226,14 @@ fn readme_reproduction_tables_are_the_binarys_output() {
             "0.0015",
             "--boundary",
             "--markdown",
+            "--criterion",
+            "sampled",
             "--out",
             out.path().to_str().unwrap(),
         ]);
         assert!(matches!(o.status.code(), Some(0 | 1)), "{}", stderr(&o));
         let table = String::from_utf8(o.stdout).unwrap();
+        assert!(table.contains("| sampled |"), "{table}");
         let block = format!("#### `{}`\n\n{}", s.display(), table);
         assert!(
             readme.contains(&block),

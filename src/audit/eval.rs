@@ -151,12 +151,8 @@ impl<'a> Auditor<'a> {
             opts,
         )
         .map_err(|e| format!("cannot set up the sampled loop: {e}"))?;
-        sampled_section_of(
-            &setup,
-            self.study.stiffness_range_n_per_m,
-            &[(self.h0_m_per_n, RunRole::Proposed)],
-        )
-        .map_err(|e| format!("sampled-data certificate: {e}"))
+        sampled_section_of(&setup, &self.study.wall_ranges, &[(self.h0_m_per_n, RunRole::Proposed)])
+            .map_err(|e| format!("sampled-data certificate: {e}"))
     }
 }
 

@@ -121,6 +121,11 @@ pub struct SimulateArgs {
     /// With `--start sliding`: the start instant (s, inside the commanded trajectory).
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub sliding_at_s: Option<f64>,
+    /// Which certificate the runs are marked with: `eq19` (default) or, computing the
+    /// sampled-data certificate for these H0 as `certify` does, `sampled` or `both` (the tables
+    /// then get a `sampled` column).
+    #[arg(long, value_enum)]
+    pub criterion: Option<crate::validation::sampled::Criterion>,
 }
 
 /// How a simulation starts, on the command line.

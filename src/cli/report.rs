@@ -12,7 +12,7 @@ use anyhow::Context;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
-/// `gaincert report STUDY.json [--out DIR] [--h0 H ...] [--paper NAME] [--no-validate]`.
+/// `gaincert report STUDY.json [--out DIR] [--h0 H ...] [--paper NAME] [--no-validate] [--criterion C]`.
 #[derive(Debug, clap::Args)]
 pub struct ReportArgs {
     /// The study file.
@@ -32,6 +32,10 @@ pub struct ReportArgs {
     /// `simulation` sections (the report then says validation was not run).
     #[arg(long)]
     pub no_validate: bool,
+    /// The certificate's criterion, as for `certify`: `sampled` (default for studies with
+    /// `environment` and `simulation`), `eq19` (default otherwise) or `both`.
+    #[arg(long, value_enum)]
+    pub criterion: Option<crate::validation::sampled::Criterion>,
 }
 
 /// Published results the report can compare with.
@@ -75,7 +79,14 @@ fn print_written(g: &GeneratedReport) {
             "validation: COUNTEREXAMPLE — certified H0 {:?} m/N simulated unstable (shown in the report)",
             v.counterexamples_m_per_n
         ),
-        (Some(_), _) => println!("validation: every certified H0 simulated stable"),
+        (Some(v), _) if v.eq19_counterexamples_m_per_n.is_empty() => {
+            println!("validation: every certified H0 simulated stable")
+        }
+        (Some(v), _) => println!(
+            "validation: every H0 certified by the {} criterion simulated stable; eq. (19) certifies H0 {:?} m/N, which simulated unstable (shown in the report)",
+            v.criterion.name(),
+            v.eq19_counterexamples_m_per_n
+        ),
         (None, Some(why)) => println!("validation not run: {why}"),
         (None, None) => println!("validation not run"),
     }
@@ -109,6 +120,7 @@ pub(super) fn run(a: ReportArgs) -> anyhow::Result<Outcome> {
         }),
         command: Some(command_line()),
         progress: progress_wanted(),
+        criterion: a.criterion,
         ..Default::default()
     };
     let g = generate_report(&scenario, &opts, &out).with_context(|| format!("report into {}", out.display()))?;

@@ -12,6 +12,7 @@ use crate::validation::RunRole;
 use crate::validation::certificate::certify_scenario;
 use crate::validation::closed_loop::{sim_setup, sweep_h0};
 use crate::validation::run_files::{self, run_dir, write_run};
+use crate::validation::sampled::{Criterion, apply_criterion};
 use std::path::PathBuf;
 
 pub(super) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
@@ -28,7 +29,11 @@ pub(super) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
     let study = Study::load(&a.study)?;
     let scenario = study.scenario();
     let start = start(&a, &sim_setup(&scenario)?)?;
-    let (_, cert) = certify_scenario(&scenario);
+    let (_, mut cert) = certify_scenario(&scenario);
+    if let Some(c) = a.criterion.filter(Criterion::needs_sampled) {
+        // The sampled-data verdicts of exactly the simulated H0.
+        apply_criterion(&mut cert, &study.scenario().with_h0_list(&a.h0)?, c)?;
+    }
     let (sweep, runs) = sweep_h0(&scenario, &cert, &a.h0, a.boundary, start)?;
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&study.name));
     let mut summaries = Vec::new();

@@ -152,10 +152,8 @@ pub fn evaluate(path: &Path) -> Result<StudyResult, InputError> {
     let (_, cert) = certify_scenario(&scenario);
     let setup = sim_setup(&scenario)?;
     let fail = |e: crate::sim::SimError| InputError::new(path, None, format!("corpus evaluation: {e}"));
-    let section =
-        sampled_section_of(&setup, study.stiffness_range_n_per_m, &[(0.0, RunRole::Proposed)]).map_err(fail)?;
-    let k = setup.environment().stiffness_n_per_m;
-    let ends = study.stiffness_range_n_per_m.unwrap_or([k, k]);
+    let section = sampled_section_of(&setup, &study.wall_ranges, &[(0.0, RunRole::Proposed)]).map_err(fail)?;
+    let ends = study.wall_ranges.stiffness_or(setup.environment());
     let sliding = Start::sliding_after_impact(&setup);
     let verdicts_from =
         |h0: f64, starts: [Start; 2]| [0, 1].map(|e| simulate_with(&setup, ends[e], h0, starts[e]).verdict());

@@ -285,7 +285,7 @@ mod tests {
                 std::fs::write(folder.join(f), serde_json::to_string(v).unwrap()).unwrap();
             }
             let study = Study::load(&folder.join("study.json")).unwrap_or_else(|e| panic!("{}: {e}", g.name));
-            assert_eq!(study.stiffness_range_n_per_m.is_some(), hi > lo);
+            assert_eq!(study.wall_ranges.stiffness_n_per_m.is_some(), hi > lo);
             if s.arm == "3R" {
                 seen_3r = true;
                 let t = &g.study["trajectory"];

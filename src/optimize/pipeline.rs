@@ -619,7 +619,7 @@ impl Pipeline<'_> {
         let setup = sim_setup(scenario)?;
         let h0 = self.opts.h0_req_m_per_n;
         let (run, base_run) = rayon::join(|| simulate(&setup, h0), || simulate(&setup, 0.0));
-        let sampled = sampled_section_of(&setup, study.stiffness_range_n_per_m, &[(h0, RunRole::Proposed)])
+        let sampled = sampled_section_of(&setup, &study.wall_ranges, &[(h0, RunRole::Proposed)])
             .map_err(|e| InputError::new(&study.path, None, format!("sampled-data certificate: {e}")))?;
         Ok(ValidationOutcome::Run(SimCheck {
             h0_m_per_n: h0,

@@ -8,13 +8,18 @@
 //! depend only on the inputs (parallel work is collected in input order), and nothing records
 //! the time or the machine, so regenerating a committed report gives the same bytes.
 
-use super::document::{PaperComparison, ReportError, ReportFiles, ReportInput, SpectralPoint, ValidationData};
+use super::document::{
+    PaperComparison, ReportError, ReportFiles, ReportInput, SpectralPoint, StiffnessCurve, ValidationData,
+};
 use crate::analysis::certify::PathCertificate;
+use crate::settings;
 use crate::sim::monodromy::{MonodromyOptions, monodromy};
+use crate::sim::path_map::{PathAnalysis, PathGrid};
 use crate::sim::{SimRun, SimSetup, simulate};
 use crate::study::Scenario;
 use crate::validation::certificate::{Certificate, certify_scenario};
 use crate::validation::closed_loop::{sim_setup, validate};
+use crate::validation::sampled::{Criterion, apply_criterion};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::path::Path;
@@ -45,6 +50,10 @@ pub struct ReportOptions {
     /// Number of evenly spaced H0 values at which the spectral radius is sampled for figure 4
     /// (besides the requested H0 and points around the boundary); 0 means the default, 12.
     pub spectral_grid_points: usize,
+    /// The certificate's criterion ([`generate_report`] only); `None`: the study's default
+    /// ([`Criterion::default_for`]: the sampled-data certificate for a study with `environment`
+    /// and `simulation`).
+    pub criterion: Option<Criterion>,
 }
 
 /// What [`generate_report`] did.
@@ -81,8 +90,10 @@ pub fn generate_report(
     out_dir: &Path,
 ) -> Result<GeneratedReport, ReportError> {
     let pb = bar(opts.progress, 1);
-    pb.set_message("certifying the trajectory");
-    let (pc, cert) = certify_scenario(scenario);
+    pb.set_message("certifying the trajectory (and the sampled loop)");
+    let (pc, mut cert) = certify_scenario(scenario);
+    let criterion = opts.criterion.unwrap_or_else(|| Criterion::default_for(scenario));
+    apply_criterion(&mut cert, scenario, criterion)?;
     pb.finish_and_clear();
     report_certificate(scenario, &pc, cert, None, opts, out_dir)
 }
@@ -151,6 +162,61 @@ fn spectral_radii(
         )]
     };
     (points, notes)
+}
+
+/// ρ_max against k_e for each requested H0: the sampled-data grid's instants and friction nodes
+/// at [`settings::REPORT_STIFFNESS_NODES`] geometric stiffnesses spanning the certificate's range
+/// widened [`settings::REPORT_STIFFNESS_SPAN`]-fold each way; returns the curves and a note for
+/// the H0 values that could not be analysed.
+fn rho_against_stiffness(setup: &SimSetup, cert: &Certificate) -> (Vec<StiffnessCurve>, Vec<String>) {
+    let Some((sd, grid)) = cert.sampled.as_ref().and_then(|sd| Some((sd, sd.grid.as_ref()?))) else {
+        return (Vec::new(), Vec::new());
+    };
+    let [lo, hi] = sd.stiffness_range_n_per_m;
+    let (k0, k1) = (
+        lo / settings::REPORT_STIFFNESS_SPAN,
+        hi * settings::REPORT_STIFFNESS_SPAN,
+    );
+    let n = settings::REPORT_STIFFNESS_NODES;
+    let ks: Vec<f64> = (0..n).map(|i| k0 * (k1 / k0).powf(i as f64 / (n - 1) as f64)).collect();
+    let sweep = PathGrid {
+        freeze_times_s: grid.freeze_times_s.clone(),
+        stiffnesses_n_per_m: ks.clone(),
+        friction_coefficients: grid.friction_coefficients.clone(),
+    };
+    let analysis = PathAnalysis::new(setup, sweep, &MonodromyOptions::default());
+    let mut curves = Vec::new();
+    let mut failed = Vec::new();
+    for r in &cert.h0.requested {
+        match analysis.radii(r.h0_m_per_n) {
+            Ok(radii) => {
+                let points = ks
+                    .iter()
+                    .filter_map(|&k| {
+                        let at_k = radii.cells.iter().filter(|c| c.stiffness_n_per_m == k);
+                        // A failed cell leaves its stiffness out rather than drawing ρ = ∞.
+                        at_k.map(|c| c.spectral_radius.filter(|r| r.is_finite()))
+                            .try_fold(0.0, |m: f64, r| r.map(|r| m.max(r)))
+                            .map(|m| (k, m))
+                    })
+                    .collect();
+                curves.push(StiffnessCurve {
+                    h0_m_per_n: r.h0_m_per_n,
+                    points,
+                });
+            }
+            Err(e) => failed.push(format!("{:.4e} m/N ({e})", r.h0_m_per_n)),
+        }
+    }
+    let notes = if failed.is_empty() {
+        Vec::new()
+    } else {
+        vec![format!(
+            "ρ against the wall stiffness could not be computed at H0 = {}.",
+            failed.join(", ")
+        )]
+    };
+    (curves, notes)
 }
 
 /// A note on the simulation settings of a run.
@@ -236,6 +302,9 @@ pub fn report_certificate(
         pb.set_length(2 + grid.len() as u64);
         pb.set_message("spectral radius of the sampled loop in H0");
         let (spectral_radius, mut notes) = spectral_radii(&setup, &grid, bd.map(|b| b.freeze_time_s), &pb);
+        pb.set_message("spectral radius along the path against the wall stiffness");
+        let (rho_against_stiffness, stiffness_notes) = rho_against_stiffness(&setup, &cert);
+        notes.extend(stiffness_notes);
         pb.finish_and_clear();
         if let Some(r) = runs.first() {
             notes.insert(0, settings_note(r));
@@ -248,6 +317,7 @@ pub fn report_certificate(
             actual_path: None,
             boundary: None,
             spectral_radius,
+            rho_against_stiffness,
             notes,
         });
     } else if let Some(why) = &skipped {

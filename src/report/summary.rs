@@ -118,18 +118,32 @@ pub fn certificate_text(c: &Certificate) -> String {
             s,
             "Closed-loop validation (rigid-body dynamics, sampled controller of eq. 8, spring wall, RK4):"
         );
+        let sampled = v.runs.iter().any(|r| r.sampled_certified.is_some());
         let _ = writeln!(
             s,
-            "  {:>12}  {:>13}  {:>9}  {:>12}  {:>10}  {:>13}  explanation",
-            "H0 m/N", "role", "eq. 19", "mean f_n N", "reduction", "verdict"
+            "  {:>12}  {:>21}  {:>9}  {}{:>12}  {:>10}  {:>13}  explanation",
+            "H0 m/N",
+            "role",
+            "eq. 19",
+            if sampled {
+                format!("{:>9}  ", "sampled")
+            } else {
+                String::new()
+            },
+            "mean f_n N",
+            "reduction",
+            "verdict"
         );
+        let word = |c: bool| if c { "certified" } else { "NOT" };
         for r in &v.runs {
             let _ = writeln!(
                 s,
-                "  {:>12.6e}  {:>13}  {:>9}  {:>12}  {:>10}  {:>13}  {}",
+                "  {:>12.6e}  {:>21}  {:>9}  {}{:>12}  {:>10}  {:>13}  {}",
                 r.h0_m_per_n,
                 r.role,
-                if r.certified { "certified" } else { "NOT" },
+                word(r.certified),
+                r.sampled_certified
+                    .map_or(String::new(), |c| format!("{:>9}  ", word(c))),
                 r.metrics
                     .mean_steady_normal_force_n
                     .map(|f| format!("{f:.2}"))
@@ -146,17 +160,42 @@ pub fn certificate_text(c: &Certificate) -> String {
         } else if let Some(e) = &v.boundary_error {
             let _ = writeln!(s, "  stability boundary not computed: {e}");
         }
-        if v.consistent {
-            let _ = writeln!(s, "  every certified H0 simulated stable");
-        } else {
-            let _ = writeln!(
-                s,
-                "  COUNTEREXAMPLE: certified H0 {:?} m/N simulated UNSTABLE — the continuous-time sufficient condition does not hold for this sampled implementation",
-                v.counterexamples_m_per_n
-            );
-        }
+        validation_outcome(&mut s, v);
     }
     s
+}
+
+/// Whether the criterion's certified H0 simulated stable, and eq. (19)'s refutations when it
+/// is not the criterion.
+fn validation_outcome(s: &mut String, v: &crate::validation::closed_loop::Validation) {
+    use crate::validation::sampled::Criterion;
+    let by = match v.criterion {
+        Criterion::Eq19 => "eq. (19)",
+        Criterion::Sampled => "the sampled-data certificate",
+        Criterion::Both => "eq. (19) and the sampled-data certificate",
+    };
+    if v.consistent {
+        let _ = writeln!(s, "  every H0 certified by {by} simulated stable");
+    } else if v.criterion == Criterion::Eq19 {
+        let _ = writeln!(
+            s,
+            "  COUNTEREXAMPLE: certified H0 {:?} m/N simulated UNSTABLE — the continuous-time sufficient condition does not hold for this sampled implementation",
+            v.counterexamples_m_per_n
+        );
+    } else {
+        let _ = writeln!(
+            s,
+            "  COUNTEREXAMPLE: H0 {:?} m/N, certified by {by}, simulated UNSTABLE — outside the certificate's scope (local, frozen-time; see the region checks)",
+            v.counterexamples_m_per_n
+        );
+    }
+    if v.criterion != Criterion::Eq19 && !v.eq19_counterexamples_m_per_n.is_empty() {
+        let _ = writeln!(
+            s,
+            "  eq. (19), not the gate here, certifies H0 {:?} m/N, which simulated UNSTABLE: the continuous-time condition does not cover the sampled loop",
+            v.eq19_counterexamples_m_per_n
+        );
+    }
 }
 
 fn bracket_estimate(br: &Bracket) -> String {
@@ -207,15 +246,17 @@ fn agrees(v: RunVerdict, o: ReferenceOutcome) -> Option<bool> {
 pub fn sweep_table(sweep: &H0Sweep, reference: Option<&Reference>, markdown: bool) -> String {
     let mut s = String::new();
     let f = |v: Option<f64>, d: usize| v.map(|x| format!("{x:.d$}")).unwrap_or_else(|| "—".into());
-    let rows: Vec<[String; 7]> = sweep
+    let word = |c: bool| if c { "certified" } else { "not certified" }.to_string();
+    let sampled = sweep.runs.iter().any(|r| r.sampled_certified.is_some());
+    let rows: Vec<Vec<String>> = sweep
         .runs
         .iter()
         .filter(|r| r.role != RunRole::Baseline)
         .map(|r| {
             let rf = reference.and_then(|x| x.run_for(r.h0_m_per_n));
-            [
+            let mut row = vec![
                 format!("{}", r.h0_m_per_n),
-                if r.certified { "certified" } else { "not certified" }.into(),
+                word(r.certified),
                 f(r.metrics.mean_steady_normal_force_n, 2),
                 r.force_reduction
                     .map(|x| format!("{:.1} %", 100.0 * x))
@@ -231,10 +272,14 @@ pub fn sweep_table(sweep: &H0Sweep, reference: Option<&Reference>, markdown: boo
                     Some(false) => "**differs**".into(),
                     None => "—".into(),
                 },
-            ]
+            ];
+            if sampled {
+                row.insert(2, r.sampled_certified.map_or("—".into(), word));
+            }
+            row
         })
         .collect();
-    let head = [
+    let mut head = vec![
         "H0 (m/N)",
         "eq. 19",
         "mean steady f_n (N)",
@@ -243,6 +288,12 @@ pub fn sweep_table(sweep: &H0Sweep, reference: Option<&Reference>, markdown: boo
         "reference",
         "agrees",
     ];
+    if sampled {
+        head.insert(2, "sampled");
+    }
+    let sampled_max = sweep
+        .max_sampled_certified_h0_m_per_n
+        .map_or(String::new(), |h| format!("; largest sampled-certified H0 {h:.4e} m/N"));
     if markdown {
         let _ = writeln!(s, "| {} |", head.join(" | "));
         let _ = writeln!(s, "|{}", "---|".repeat(head.len()));
@@ -254,7 +305,7 @@ pub fn sweep_table(sweep: &H0Sweep, reference: Option<&Reference>, markdown: boo
             let r = |x: Option<f64>| x.map(|x| format!("{x:.3}")).unwrap_or_else(|| "—".into());
             let _ = writeln!(
                 s,
-                "Stability boundary in H0: {} (bisection on simulation verdicts), {} (spectral radius of the sampled map); largest certified H0 {:.4e} m/N, conservatism (certified / boundary) {} / {}.",
+                "Stability boundary in H0: {} (bisection on simulation verdicts), {} (spectral radius of the sampled map); largest certified H0 {:.4e} m/N, conservatism (certified / boundary) {} / {}{sampled_max}.",
                 bracket_estimate(&b.simulation),
                 bracket_estimate(&b.spectral),
                 sweep.max_certified_h0_m_per_n,
@@ -263,23 +314,24 @@ pub fn sweep_table(sweep: &H0Sweep, reference: Option<&Reference>, markdown: boo
             );
         }
     } else {
-        let _ = writeln!(
-            s,
-            "  {:>10}  {:>13}  {:>19}  {:>19}  {:>16}  {:>22}  {}",
-            head[0], head[1], head[2], head[3], head[4], head[5], head[6]
-        );
+        // Right-aligned columns, the last ("agrees") left as it is.
+        let mut widths = vec![10, 13, 19, 19, 16, 22, 0];
+        if sampled {
+            widths.insert(2, 13);
+        }
+        let line = |cells: Vec<&str>| {
+            let mut l = String::new();
+            for (c, &w) in cells.iter().zip(&widths) {
+                let _ = write!(l, "  {c:>w$}");
+            }
+            l
+        };
+        let _ = writeln!(s, "{}", line(head.clone()));
         for r in &rows {
-            let _ = writeln!(
-                s,
-                "  {:>10}  {:>13}  {:>19}  {:>19}  {:>16}  {:>22}  {}",
-                r[0],
-                r[1],
-                r[2],
-                r[3],
-                r[4],
-                r[5],
-                r[6].trim_matches('*')
-            );
+            let _ = writeln!(s, "{}", line(r.iter().map(|c| c.trim_matches('*')).collect()));
+        }
+        if !sampled_max.is_empty() {
+            let _ = writeln!(s, "  {}", sampled_max.trim_start_matches("; "));
         }
         if let Some(b) = &sweep.boundary {
             boundary_lines(&mut s, b);
@@ -321,9 +373,13 @@ fn sampled_text(s: &mut String, sd: &crate::validation::sampled::SampledSection)
     let _ = writeln!(s);
     let _ = writeln!(
         s,
-        "sampled loop (one-period maps along the commanded contact, {} path points × {} stiffness nodes):",
+        "sampled loop (one-period maps along the commanded contact, {} path points × {} stiffness nodes{}):",
         sd.grid.as_ref().map_or(0, |g| g.freeze_times_s.len()),
-        sd.grid.as_ref().map_or(0, |g| g.stiffnesses_n_per_m.len())
+        sd.grid.as_ref().map_or(0, |g| g.stiffnesses_n_per_m.len()),
+        match sd.grid.as_ref().map_or(1, |g| g.friction_coefficients.len()) {
+            1 => String::new(),
+            n => format!(" × {n} friction nodes"),
+        }
     );
     for v in &sd.requested {
         let _ = writeln!(

@@ -46,6 +46,30 @@ pub struct Environment {
     pub surface_velocity_world_m_per_s: Vector3<f64>,
 }
 
+/// The uncertain wall parameters a sampled-data certificate must hold over: closed ranges of
+/// k_e and μ. `None`: the environment's single value.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct WallRanges {
+    /// [lo, hi] of k_e (N/m).
+    pub stiffness_n_per_m: Option<[f64; 2]>,
+    /// [lo, hi] of μ.
+    pub friction_coefficient: Option<[f64; 2]>,
+}
+
+impl WallRanges {
+    /// The k_e range, `env`'s single value without one.
+    pub fn stiffness_or(&self, env: &Environment) -> [f64; 2] {
+        let k = env.stiffness_n_per_m;
+        self.stiffness_n_per_m.unwrap_or([k, k])
+    }
+
+    /// The μ range, `env`'s single value without one.
+    pub fn friction_or(&self, env: &Environment) -> [f64; 2] {
+        let m = env.friction_coefficient;
+        self.friction_coefficient.unwrap_or([m, m])
+    }
+}
+
 fn ser_vec3<S: serde::Serializer>(v: &Vector3<f64>, s: S) -> Result<S::Ok, S::Error> {
     serde::Serialize::serialize(&[v.x, v.y, v.z], s)
 }

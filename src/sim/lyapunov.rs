@@ -51,7 +51,7 @@
 
 use super::SimSetup;
 use super::monodromy::{MonodromyOptions, spectral_radius_of, steady_contact_intervals_s};
-use super::path_map::{CellMap, PathAnalysis, PathGrid};
+use super::path_map::{CellMap, PathAnalysis, PathGrid, Wall};
 use crate::kinematics::{Jacobian, jacobian};
 use crate::linalg::conic::{
     self, ClarabelSettings, ConicBuilder, ConicProgram, Row, SolveStatus, svec_positions, svec_weight,
@@ -70,6 +70,8 @@ pub struct LyapunovOptions {
     pub path_points: usize,
     /// Stiffness nodes of the coarsest grid when the study gives a range (geometric; both ends).
     pub stiffness_nodes: usize,
+    /// Friction nodes of the coarsest grid when the study gives a range (even; both ends).
+    pub friction_nodes: usize,
     /// κ: the condition-number bound I ⪯ P_j ⪯ κ I.
     pub max_condition: f64,
     /// The program maximises the decrease margin t only up to this (in units of the
@@ -93,6 +95,7 @@ impl Default for LyapunovOptions {
         Self {
             path_points: s::SAMPLED_PATH_POINTS,
             stiffness_nodes: s::SAMPLED_STIFFNESS_NODES,
+            friction_nodes: s::SAMPLED_FRICTION_NODES,
             max_condition: s::SAMPLED_MAX_CONDITION,
             margin_cap: s::SAMPLED_MARGIN_CAP,
             dwell_product: s::SAMPLED_DWELL_PRODUCT,
@@ -127,6 +130,8 @@ pub enum NotCertified {
         freeze_time_s: f64,
         /// Its stiffness (N/m).
         stiffness_n_per_m: f64,
+        /// Its friction coefficient.
+        friction_coefficient: f64,
         /// Why.
         reason: String,
     },
@@ -168,9 +173,10 @@ impl NotCertified {
             Self::CellFailed {
                 freeze_time_s,
                 stiffness_n_per_m,
+                friction_coefficient,
                 reason,
             } => format!(
-                "the linearisation at t = {freeze_time_s:.4} s, k_e = {stiffness_n_per_m:.0} N/m failed: {reason}"
+                "the linearisation at t = {freeze_time_s:.4} s, k_e = {stiffness_n_per_m:.0} N/m, μ = {friction_coefficient} failed: {reason}"
             ),
             Self::FrozenUnstable { max_spectral_radius } => {
                 format!("the frozen one-period map has spectral radius {max_spectral_radius:.4} ≥ 1")
@@ -294,14 +300,16 @@ pub struct SampledAnalysis<'s, 'a> {
 }
 
 impl<'s, 'a> SampledAnalysis<'s, 'a> {
-    /// The analysis over `stiffness_nodes_n_per_m` (one node: that wall only).
+    /// The analysis over the walls `stiffness_nodes_n_per_m` × `friction_nodes` (one node each:
+    /// that wall only).
     pub fn new(
         setup: &'s SimSetup<'a>,
         stiffness_nodes_n_per_m: &[f64],
+        friction_nodes: &[f64],
         opts: &LyapunovOptions,
         mono: &MonodromyOptions,
     ) -> Result<Self, super::SimError> {
-        let grid = PathGrid::along_contact(setup, opts.path_points, stiffness_nodes_n_per_m)?;
+        let grid = PathGrid::along_contact(setup, opts.path_points, stiffness_nodes_n_per_m, friction_nodes)?;
         let intervals = steady_contact_intervals_s(setup);
         let mut grids = vec![grid];
         while grids.len() < opts.max_refinements + 3 {
@@ -456,7 +464,8 @@ impl<'s, 'a> SampledAnalysis<'s, 'a> {
 }
 
 /// `grid` with the midpoint (on a controller sample) between consecutive instants of the same
-/// commanded-contact interval and the geometric midpoint between consecutive stiffness nodes.
+/// commanded-contact interval, the geometric midpoint between consecutive stiffness nodes and
+/// the midpoint between consecutive friction nodes.
 fn refine(grid: &PathGrid, period_s: f64, intervals: &[[f64; 2]]) -> PathGrid {
     let interval_of = |t: f64| intervals.iter().position(|[a, b]| t >= a - 1e-9 && t <= b + 1e-9);
     let mut times = Vec::with_capacity(2 * grid.freeze_times_s.len());
@@ -469,16 +478,20 @@ fn refine(grid: &PathGrid, period_s: f64, intervals: &[[f64; 2]]) -> PathGrid {
             }
         }
     }
-    let mut ks = Vec::with_capacity(2 * grid.stiffnesses_n_per_m.len());
-    for (i, &k) in grid.stiffnesses_n_per_m.iter().enumerate() {
-        ks.push(k);
-        if let Some(&l) = grid.stiffnesses_n_per_m.get(i + 1) {
-            ks.push((k * l).sqrt());
+    let with_midpoints = |nodes: &[f64], mid: fn(f64, f64) -> f64| {
+        let mut out = Vec::with_capacity(2 * nodes.len());
+        for (i, &k) in nodes.iter().enumerate() {
+            out.push(k);
+            if let Some(&l) = nodes.get(i + 1) {
+                out.push(mid(k, l));
+            }
         }
-    }
+        out
+    };
     PathGrid {
         freeze_times_s: times,
-        stiffnesses_n_per_m: ks,
+        stiffnesses_n_per_m: with_midpoints(&grid.stiffnesses_n_per_m, |k, l| (k * l).sqrt()),
+        friction_coefficients: with_midpoints(&grid.friction_coefficients, |m, n| 0.5 * (m + n)),
     }
 }
 
@@ -486,7 +499,10 @@ fn refine(grid: &PathGrid, period_s: f64, intervals: &[[f64; 2]]) -> PathGrid {
 struct Cells {
     times: Vec<f64>,
     ks: Vec<f64>,
-    /// A(s_f, k_l), index f · K + l.
+    mus: Vec<f64>,
+    /// The walls of each instant ([`walls_of`] `ks` × `mus`).
+    walls: Vec<Wall>,
+    /// A(s_f, wall_l), index f · W + l.
     a: Vec<DMatrix<f64>>,
     /// f_n at each integration step of the period and ∂f_n/∂z (joint coordinates, steps ×
     /// dim, row-major), same index.
@@ -500,14 +516,15 @@ struct Cells {
 
 impl Cells {
     fn new(grid: &PathGrid, cells: &[CellMap]) -> Result<Self, NotCertified> {
-        let kn = grid.stiffnesses_n_per_m.len();
+        let walls = grid.walls();
         let mut a = Vec::with_capacity(cells.len());
         let mut force = Vec::with_capacity(cells.len());
         let mut rhos = Vec::with_capacity(cells.len());
         for c in cells {
             let failed = |reason: String| NotCertified::CellFailed {
                 freeze_time_s: c.freeze_time_s,
-                stiffness_n_per_m: c.stiffness_n_per_m,
+                stiffness_n_per_m: c.wall.stiffness_n_per_m,
+                friction_coefficient: c.wall.friction_coefficient,
                 reason,
             };
             let m = c.map.as_ref().map_err(|r| failed(r.clone()))?;
@@ -518,11 +535,17 @@ impl Cells {
             force.push((m.step_forces_n.clone(), m.step_force_gradients.clone()));
         }
         let q = (0..grid.freeze_times_s.len())
-            .map(|f| cells[f * kn].q_frozen.expect("a cell with a map has a frozen command"))
+            .map(|f| {
+                cells[f * walls.len()]
+                    .q_frozen
+                    .expect("a cell with a map has a frozen command")
+            })
             .collect();
         Ok(Self {
             times: grid.freeze_times_s.clone(),
             ks: grid.stiffnesses_n_per_m.clone(),
+            mus: grid.friction_coefficients.clone(),
+            walls,
             a,
             force,
             q,
@@ -536,7 +559,7 @@ impl Cells {
     /// The cells of a coarser level of the same refinement chain (its instants and stiffness
     /// nodes are among these).
     fn restrict(&self, grid: &PathGrid) -> Cells {
-        let kn = self.ks.len();
+        let wn = self.walls.len();
         let fs: Vec<usize> = grid
             .freeze_times_s
             .iter()
@@ -547,15 +570,16 @@ impl Cells {
                     .expect("refinement keeps instants")
             })
             .collect();
-        let ls: Vec<usize> = grid
-            .stiffnesses_n_per_m
-            .iter()
-            .map(|k| self.ks.iter().position(|u| u == k).expect("refinement keeps nodes"))
+        let walls = grid.walls();
+        let ls: Vec<usize> = (walls.iter())
+            .map(|w| self.walls.iter().position(|u| u == w).expect("refinement keeps nodes"))
             .collect();
-        let idx: Vec<usize> = fs.iter().flat_map(|&f| ls.iter().map(move |&l| f * kn + l)).collect();
+        let idx: Vec<usize> = fs.iter().flat_map(|&f| ls.iter().map(move |&l| f * wn + l)).collect();
         Cells {
             times: grid.freeze_times_s.clone(),
             ks: grid.stiffnesses_n_per_m.clone(),
+            mus: grid.friction_coefficients.clone(),
+            walls,
             a: idx.iter().map(|&i| self.a[i].clone()).collect(),
             force: idx.iter().map(|&i| self.force[i].clone()).collect(),
             q: fs.iter().map(|&f| self.q[f]).collect(),
@@ -655,7 +679,7 @@ impl Points {
             .expect("kept");
         let bm_inv = blocks[mid].clone().try_inverse().ok_or_else(singular)?;
         let scale = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(balance(
-            &(&blocks[mid] * &fine.a[fmid * fine.ks.len()] * bm_inv),
+            &(&blocks[mid] * &fine.a[fmid * fine.walls.len()] * bm_inv),
         )));
         let t: Vec<DMatrix<f64>> = blocks.into_iter().map(|b| &scale * b).collect();
         let t_inv = t
@@ -700,19 +724,18 @@ impl Points {
     }
 
     /// Every (point, map) pair of `cells` a point's P must contract, in that point's
-    /// coordinates: each cell instant with each of its owners, at every stiffness node.
+    /// coordinates: each cell instant with each of its owners, at every wall.
     fn owned_maps(&self, cells: &Cells, skip: Option<&Cells>) -> Vec<(usize, DMatrix<f64>)> {
-        let kn = cells.ks.len();
+        let wn = cells.walls.len();
         let mut out = Vec::new();
         for (f, &tf) in cells.times.iter().enumerate() {
-            for l in 0..kn {
-                let known =
-                    skip.is_some_and(|s| s.times.iter().any(|u| (u - tf).abs() < 1e-9) && s.ks.contains(&cells.ks[l]));
+            for (l, w) in cells.walls.iter().enumerate() {
+                let known = skip.is_some_and(|s| s.times.iter().any(|u| (u - tf).abs() < 1e-9) && s.walls.contains(w));
                 if known {
                     continue;
                 }
                 for j in self.owners(tf) {
-                    out.push((j, self.in_coordinates_of(j, &cells.a[f * kn + l])));
+                    out.push((j, self.in_coordinates_of(j, &cells.a[f * wn + l])));
                 }
             }
         }
@@ -833,6 +856,7 @@ impl Level<'_> {
                 grid: PathGrid {
                     freeze_times_s: self.points.times.clone(),
                     stiffnesses_n_per_m: self.fine.ks.clone(),
+                    friction_coefficients: self.fine.mus.clone(),
                 },
                 refinements: 0,
                 midpoint_checks: checks.len(),
@@ -966,7 +990,7 @@ impl Level<'_> {
     /// g̃ = T_j⁻ᵀ ∂f_n/∂z: inside V ≤ c the linearised force stays positive between the samples
     /// too.
     fn region_level(&self, p: &[DMatrix<f64>]) -> f64 {
-        let kn = self.fine.ks.len();
+        let wn = self.fine.walls.len();
         let Some(pinv) = p.iter().map(|pj| pj.clone().try_inverse()).collect::<Option<Vec<_>>>() else {
             return 0.0;
         };
@@ -974,8 +998,8 @@ impl Level<'_> {
         for (f, &tf) in self.fine.times.iter().enumerate() {
             for j in self.points.owners(tf) {
                 let tinv_t = self.points.t_inv[j].transpose();
-                for l in 0..kn {
-                    let (forces, grads) = &self.fine.force[f * kn + l];
+                for l in 0..wn {
+                    let (forces, grads) = &self.fine.force[f * wn + l];
                     let d = grads.len() / forces.len();
                     for (fnv, g) in forces.iter().zip(grads.chunks_exact(d)) {
                         let gt = &tinv_t * nalgebra::DVector::from_column_slice(g);
@@ -1233,7 +1257,8 @@ fn balance(c: &DMatrix<f64>) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::monodromy::tests::with_umn_setup;
+    use crate::sim::monodromy::tests::{with_umn_setup, with_umn_wall};
+    use crate::sim::path_map::walls_of;
 
     /// Cells at instants 0, 1, 2, … (one stiffness) and Lyapunov points at the even ones, in
     /// identity coordinates, cells of 10 periods.
@@ -1247,6 +1272,8 @@ mod tests {
         let cells = Cells {
             times: (0..m).map(|f| f as f64).collect(),
             ks: vec![1.0],
+            mus: vec![0.0],
+            walls: walls_of(&[1.0], &[0.0]),
             force: vec![(vec![1.0], vec![1.0; d]); m],
             q: vec![[0.0; MAX_JOINTS]; m],
             a,
@@ -1381,9 +1408,18 @@ mod tests {
     #[test]
     fn umn_is_certified_at_zero_and_refused_where_frozen_unstable() {
         with_umn_setup(|setup| {
-            let k = setup.environment().stiffness_n_per_m;
-            let an =
-                SampledAnalysis::new(setup, &[k], &LyapunovOptions::default(), &MonodromyOptions::default()).unwrap();
+            let (k, mu) = (
+                setup.environment().stiffness_n_per_m,
+                setup.environment().friction_coefficient,
+            );
+            let an = SampledAnalysis::new(
+                setup,
+                &[k],
+                &[mu],
+                &LyapunovOptions::default(),
+                &MonodromyOptions::default(),
+            )
+            .unwrap();
             let s = an.certify(0.0).unwrap();
             assert!(s.gamma < 1.0 && s.achieved_contraction < s.gamma && s.verified_margin > 0.0);
             assert_eq!(s.p.len(), s.grid.freeze_times_s.len());
@@ -1394,6 +1430,41 @@ mod tests {
                     .all(|(mu, &n)| s.gamma.powi(2 * n as i32) * mu < 1.0)
             );
             assert!(matches!(an.certify(0.0015), Err(NotCertified::FrozenUnstable { .. })));
+        });
+    }
+
+    /// Over a friction range the certificate's P_j contract the maps of a μ on none of its
+    /// grids (0.395 between the nodes 0.38 and 0.42 and the midpoints 0.39, 0.40, 0.41),
+    /// computed on a set-up built with that wall, at every point's instant: V decreases there
+    /// too (‖Ã‖_{P_j} < 1). At the grid's own walls the contraction stays below γ.
+    #[test]
+    fn a_friction_range_certificate_contracts_an_off_grid_friction() {
+        with_umn_setup(|setup| {
+            let k = setup.environment().stiffness_n_per_m;
+            let mono = MonodromyOptions::default();
+            let an = SampledAnalysis::new(setup, &[k], &[0.38, 0.42], &LyapunovOptions::default(), &mono).unwrap();
+            assert_eq!(an.grid().friction_coefficients, vec![0.38, 0.42]);
+            let h0 = 4e-5;
+            let s = an.certify(h0).unwrap();
+            assert!(s.grid.friction_coefficients.len() >= 3, "{:?}", s.grid);
+            assert!(s.achieved_contraction < s.gamma);
+            with_umn_wall(k, 0.395, |other| {
+                let grid = PathGrid {
+                    freeze_times_s: s.grid.freeze_times_s.clone(),
+                    stiffnesses_n_per_m: vec![k],
+                    friction_coefficients: vec![0.395],
+                };
+                let maps = PathAnalysis::new(other, grid, &mono).linearised(h0);
+                assert_eq!(maps.len(), s.p.len());
+                for (j, c) in maps.iter().enumerate() {
+                    let m = c.map.as_ref().unwrap();
+                    let d = m.z.len();
+                    let a = DMatrix::from_row_slice(d, d, &m.a);
+                    let at = &s.coordinates[j] * a * s.coordinates[j].clone().try_inverse().unwrap();
+                    let norm = p_norm(&s.p[j], &at).unwrap();
+                    assert!(norm < 1.0, "point {j}: ‖Ã‖_P = {norm}");
+                }
+            });
         });
     }
 }

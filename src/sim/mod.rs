@@ -43,7 +43,7 @@ mod series_csv;
 mod setup;
 mod step_estimate;
 
-pub use environment::Environment;
+pub use environment::{Environment, WallRanges};
 pub use options::{JacobianAt, SimOptions};
 pub use run::{SimRun, Start, SweepPoint, TimeSeries, force_reduction, free_motion, simulate, simulate_with, sweep};
 pub use setup::SimSetup;

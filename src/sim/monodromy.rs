@@ -1168,6 +1168,11 @@ pub(super) mod tests {
 
     /// Runs `f` on the UMN study's simulation setup (committed spec files, the paper's options).
     pub(in crate::sim) fn with_umn_setup(f: impl FnOnce(&SimSetup)) {
+        with_umn_wall(80_000.0, 0.4, f)
+    }
+
+    /// The UMN set-up on a wall of stiffness `k_n_per_m` and friction `mu`.
+    pub(in crate::sim) fn with_umn_wall(k_n_per_m: f64, mu: f64, f: impl FnOnce(&SimSetup)) {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
         let rp = root.join("specs/umn/robot.json");
         let chain = robot_json::load(&rp, &std::fs::read_to_string(&rp).unwrap()).unwrap();
@@ -1176,9 +1181,9 @@ pub(super) mod tests {
         let env = Environment {
             point_world_m: Vector3::new(0.53, 0.0, 0.0),
             normal_world: Vector3::new(-1.0, 0.0, 0.0),
-            stiffness_n_per_m: 80_000.0,
+            stiffness_n_per_m: k_n_per_m,
             damping_n_s_per_m: 0.0,
-            friction_coefficient: 0.4,
+            friction_coefficient: mu,
             friction_velocity_scale_m_per_s: 1e-3,
             contact_radius_m: 0.0,
             surface_velocity_world_m_per_s: Vector3::zeros(),

@@ -17,32 +17,63 @@ use super::monodromy::{
     BoundaryOptions, Bracket, FrozenBase, Linearised, MonodromyOptions, bisect, frozen_base, linearise,
     spectral_radius_of, steady_contact_intervals_s,
 };
-use super::{SimError, SimSetup};
-use crate::input::checks::positive;
+use super::{Environment, SimError, SimSetup};
+use crate::input::checks::{non_negative, positive};
 use rayon::prelude::*;
 use serde::Serialize;
 
 /// Where the one-period map is linearised: freeze instants (s, controller samples) × wall
-/// stiffness values (N/m).
+/// stiffness values (N/m) × friction coefficients.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PathGrid {
     /// Freeze instants t* (s), each a controller sample inside a steady commanded-contact interval.
     pub freeze_times_s: Vec<f64>,
     /// Wall stiffness values k_e (N/m), each > 0.
     pub stiffnesses_n_per_m: Vec<f64>,
+    /// Friction coefficients μ, each ≥ 0.
+    pub friction_coefficients: Vec<f64>,
+}
+
+/// One wall of a grid: its stiffness and friction coefficient.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Wall {
+    /// k_e (N/m).
+    pub stiffness_n_per_m: f64,
+    /// μ.
+    pub friction_coefficient: f64,
+}
+
+impl Wall {
+    /// `env` with this wall's stiffness and friction.
+    pub fn apply(&self, env: &Environment) -> Environment {
+        Environment {
+            stiffness_n_per_m: self.stiffness_n_per_m,
+            friction_coefficient: self.friction_coefficient,
+            ..*env
+        }
+    }
 }
 
 impl PathGrid {
     /// `points` freeze instants spread over the steady part of every commanded-contact interval
     /// of `setup` ([`steady_contact_intervals_s`]; in proportion to the intervals' lengths, at
     /// least one per interval, both ends of each interval included when it gets two or more),
-    /// on controller samples, with the wall stiffness values `stiffnesses_n_per_m`.
-    pub fn along_contact(setup: &SimSetup, points: usize, stiffnesses_n_per_m: &[f64]) -> Result<Self, SimError> {
+    /// on controller samples, with the wall stiffness values `stiffnesses_n_per_m` and friction
+    /// coefficients `friction_coefficients`.
+    pub fn along_contact(
+        setup: &SimSetup,
+        points: usize,
+        stiffnesses_n_per_m: &[f64],
+        friction_coefficients: &[f64],
+    ) -> Result<Self, SimError> {
         for &k in stiffnesses_n_per_m {
             positive("stiffness_n_per_m", k).map_err(SimError::in_object("environment"))?;
         }
-        if stiffnesses_n_per_m.is_empty() {
-            return Err(SimError::Monodromy("no wall stiffness to analyse".into()));
+        for &m in friction_coefficients {
+            non_negative("friction_coefficient", m).map_err(SimError::in_object("environment"))?;
+        }
+        if stiffnesses_n_per_m.is_empty() || friction_coefficients.is_empty() {
+            return Err(SimError::Monodromy("no wall stiffness or friction to analyse".into()));
         }
         let intervals = steady_contact_intervals_s(setup);
         if intervals.is_empty() {
@@ -73,18 +104,37 @@ impl PathGrid {
         Ok(Self {
             freeze_times_s: times,
             stiffnesses_n_per_m: stiffnesses_n_per_m.to_vec(),
+            friction_coefficients: friction_coefficients.to_vec(),
         })
     }
 
-    /// Number of cells (freeze instants × stiffness values).
+    /// The walls of each instant: stiffness outer, friction inner.
+    pub fn walls(&self) -> Vec<Wall> {
+        walls_of(&self.stiffnesses_n_per_m, &self.friction_coefficients)
+    }
+
+    /// Number of cells (freeze instants × stiffness values × friction coefficients).
     pub fn len(&self) -> usize {
-        self.freeze_times_s.len() * self.stiffnesses_n_per_m.len()
+        self.freeze_times_s.len() * self.stiffnesses_n_per_m.len() * self.friction_coefficients.len()
     }
 
     /// True when the grid has no cell.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
+}
+
+/// The walls of stiffnesses `ks` × frictions `mus`, stiffness outer, friction inner: the order of
+/// a grid's cells at each instant.
+pub(super) fn walls_of(ks: &[f64], mus: &[f64]) -> Vec<Wall> {
+    (ks.iter())
+        .flat_map(|&k| {
+            mus.iter().map(move |&m| Wall {
+                stiffness_n_per_m: k,
+                friction_coefficient: m,
+            })
+        })
+        .collect()
 }
 
 /// ρ(A) at one grid cell for one H0.
@@ -94,6 +144,8 @@ pub struct PathCell {
     pub freeze_time_s: f64,
     /// The wall stiffness k_e (N/m).
     pub stiffness_n_per_m: f64,
+    /// The friction coefficient μ.
+    pub friction_coefficient: f64,
     /// ρ(A); `None` when the cell's analysis failed (see `failure`).
     pub spectral_radius: Option<f64>,
     /// Normal contact force at the cell's fixed point (N).
@@ -105,7 +157,7 @@ pub struct PathCell {
 /// One cell's linearised map for one H0.
 pub(super) struct CellMap {
     pub freeze_time_s: f64,
-    pub stiffness_n_per_m: f64,
+    pub wall: Wall,
     /// θ_d(t*), when the cell's fixed point was found.
     pub q_frozen: Option<[f64; crate::model::MAX_JOINTS]>,
     pub map: Result<Linearised, String>,
@@ -142,8 +194,8 @@ pub struct PathAnalysis<'s, 'a> {
     setup: &'s SimSetup<'a>,
     grid: PathGrid,
     opts: MonodromyOptions,
-    /// Per cell, in the grid's order: (t*, k_e, fixed point or why it was not found).
-    bases: Vec<(f64, f64, Result<FrozenBase, String>)>,
+    /// Per cell, in the grid's order: (t*, wall, fixed point or why it was not found).
+    bases: Vec<(f64, Wall, Result<FrozenBase, String>)>,
 }
 
 impl<'s, 'a> PathAnalysis<'s, 'a> {
@@ -151,21 +203,19 @@ impl<'s, 'a> PathAnalysis<'s, 'a> {
     /// does not depend on the thread count). `opts.freeze_time_s` is ignored: the grid gives
     /// the instants.
     pub fn new(setup: &'s SimSetup<'a>, grid: PathGrid, opts: &MonodromyOptions) -> Self {
-        let cells: Vec<(f64, f64)> = grid
-            .freeze_times_s
-            .iter()
-            .flat_map(|&t| grid.stiffnesses_n_per_m.iter().map(move |&k| (t, k)))
+        let walls = grid.walls();
+        let cells: Vec<(f64, Wall)> = (grid.freeze_times_s.iter())
+            .flat_map(|&t| walls.iter().map(move |&w| (t, w)))
             .collect();
         let bases = cells
             .par_iter()
-            .map(|&(t, k)| {
-                let mut env = *setup.environment();
-                env.stiffness_n_per_m = k;
+            .map(|&(t, w)| {
+                let env = w.apply(setup.environment());
                 let mo = MonodromyOptions {
                     freeze_time_s: Some(t),
                     ..*opts
                 };
-                (t, k, frozen_base(setup, &env, &mo).map_err(|e| e.to_string()))
+                (t, w, frozen_base(setup, &env, &mo).map_err(|e| e.to_string()))
             })
             .collect();
         Self {
@@ -182,13 +232,13 @@ impl<'s, 'a> PathAnalysis<'s, 'a> {
     }
 
     /// The linearised map at every cell for `h0_m_per_n`, in the grid's order (cells in
-    /// parallel), each with its freeze instant, stiffness and frozen command, or why it failed.
+    /// parallel), each with its freeze instant, wall and frozen command, or why it failed.
     pub(super) fn linearised(&self, h0_m_per_n: f64) -> Vec<CellMap> {
         self.bases
             .par_iter()
-            .map(|(t, k, base)| CellMap {
+            .map(|(t, w, base)| CellMap {
                 freeze_time_s: *t,
-                stiffness_n_per_m: *k,
+                wall: *w,
                 q_frozen: base.as_ref().ok().map(|b| b.q_frozen),
                 map: base
                     .as_ref()
@@ -213,7 +263,8 @@ impl<'s, 'a> PathAnalysis<'s, 'a> {
                 });
                 PathCell {
                     freeze_time_s: c.freeze_time_s,
-                    stiffness_n_per_m: c.stiffness_n_per_m,
+                    stiffness_n_per_m: c.wall.stiffness_n_per_m,
+                    friction_coefficient: c.wall.friction_coefficient,
                     spectral_radius: r.as_ref().ok().map(|m| m.0),
                     normal_force_n: r.as_ref().ok().map(|m| m.1),
                     failure: r.err(),
@@ -268,7 +319,53 @@ impl<'s, 'a> PathAnalysis<'s, 'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::monodromy::{commanded_contact_intervals_s, monodromy, tests::with_umn_setup};
+    use crate::sim::monodromy::{
+        commanded_contact_intervals_s, monodromy,
+        tests::{with_umn_setup, with_umn_wall},
+    };
+
+    /// The study's own friction coefficient, as a one-node friction axis.
+    fn nominal_mu(setup: &SimSetup) -> [f64; 1] {
+        [setup.environment().friction_coefficient]
+    }
+
+    /// A friction axis: each cell is the single-point analysis of a set-up whose wall has that
+    /// cell's μ (built independently, not through [`Wall::apply`]), and the cells are ordered
+    /// stiffness outer, friction inner.
+    #[test]
+    fn friction_cells_are_the_analysis_of_a_wall_with_that_friction() {
+        with_umn_setup(|setup| {
+            let opts = MonodromyOptions::default();
+            let t = crate::sim::monodromy::default_freeze_time_s(setup).unwrap();
+            let (ks, mus) = (vec![6e4, 8e4], vec![0.0, 0.4, 0.8]);
+            let grid = PathGrid {
+                freeze_times_s: vec![t],
+                stiffnesses_n_per_m: ks.clone(),
+                friction_coefficients: mus.clone(),
+            };
+            let r = PathAnalysis::new(setup, grid, &opts).radii(2e-4).unwrap();
+            assert_eq!(r.cells.len(), 6);
+            let frozen = MonodromyOptions {
+                freeze_time_s: Some(t),
+                ..opts
+            };
+            for (i, c) in r.cells.iter().enumerate() {
+                let (k, mu) = (ks[i / 3], mus[i % 3]);
+                assert_eq!((c.stiffness_n_per_m, c.friction_coefficient), (k, mu));
+                let mut single = None;
+                with_umn_wall(k, mu, |other| single = Some(monodromy(other, 2e-4, &frozen).unwrap()));
+                let single = single.unwrap();
+                assert_eq!(
+                    c.spectral_radius.unwrap().to_bits(),
+                    single.spectral_radius.to_bits(),
+                    "{k} {mu}"
+                );
+            }
+            // Friction couples the normal and tangential motion: the radii differ with μ.
+            let rho = |i: usize| r.cells[i].spectral_radius.unwrap();
+            assert!(rho(3) != rho(5), "{} {}", rho(3), rho(5));
+        });
+    }
 
     /// The grid's instants are controller samples inside a commanded-contact interval at which
     /// the commanded penetration is at least the steady fraction of its largest (recomputed here
@@ -277,7 +374,7 @@ mod tests {
     #[test]
     fn grid_instants_lie_in_the_steady_commanded_contact() {
         with_umn_setup(|setup| {
-            let grid = PathGrid::along_contact(setup, 12, &[80_000.0]).unwrap();
+            let grid = PathGrid::along_contact(setup, 12, &[80_000.0], &nominal_mu(setup)).unwrap();
             let contact = commanded_contact_intervals_s(setup);
             let steady = steady_contact_intervals_s(setup);
             assert_eq!((contact.len(), steady.len()), (1, 1));
@@ -324,6 +421,7 @@ mod tests {
                 PathGrid {
                     freeze_times_s: vec![t],
                     stiffnesses_n_per_m: vec![k],
+                    friction_coefficients: nominal_mu(setup).to_vec(),
                 },
                 &opts,
             );
@@ -339,7 +437,7 @@ mod tests {
             let r = one.radii(0.0003).unwrap();
             assert_eq!(r.max_spectral_radius.to_bits(), single.spectral_radius.to_bits());
 
-            let grid = PathGrid::along_contact(setup, 6, &[40_000.0, 80_000.0, 160_000.0]).unwrap();
+            let grid = PathGrid::along_contact(setup, 6, &[40_000.0, 80_000.0, 160_000.0], &nominal_mu(setup)).unwrap();
             let many = PathAnalysis::new(setup, grid, &opts).radii(0.0003).unwrap();
             let rhos: Vec<f64> = many.cells.iter().map(|c| c.spectral_radius.unwrap()).collect();
             assert!(rhos.iter().all(|r| *r <= many.max_spectral_radius));
@@ -352,7 +450,7 @@ mod tests {
     #[test]
     fn radii_are_bit_identical_for_any_thread_count() {
         with_umn_setup(|setup| {
-            let grid = PathGrid::along_contact(setup, 4, &[50_000.0, 120_000.0]).unwrap();
+            let grid = PathGrid::along_contact(setup, 4, &[50_000.0, 120_000.0], &nominal_mu(setup)).unwrap();
             let run = |threads| {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
                 pool.install(|| {
@@ -377,7 +475,7 @@ mod tests {
         with_umn_setup(|setup| {
             let mut bopts = BoundaryOptions::with_upper(2e-4);
             bopts.relative_tolerance = 1e-2;
-            let grid = PathGrid::along_contact(setup, 5, &[60_000.0, 100_000.0]).unwrap();
+            let grid = PathGrid::along_contact(setup, 5, &[60_000.0, 100_000.0], &nominal_mu(setup)).unwrap();
             let p = PathAnalysis::new(setup, grid, &bopts.monodromy)
                 .predicted_boundary(&bopts)
                 .unwrap();
@@ -397,6 +495,7 @@ mod tests {
             let one = PathGrid {
                 freeze_times_s: vec![t],
                 stiffnesses_n_per_m: vec![setup.environment().stiffness_n_per_m],
+                friction_coefficients: nominal_mu(setup).to_vec(),
             };
             bopts.monodromy.freeze_time_s = Some(t);
             let p1 = PathAnalysis::new(setup, one, &bopts.monodromy)
@@ -414,12 +513,19 @@ mod tests {
     fn bad_grids_are_refused() {
         with_umn_setup(|setup| {
             for k in [0.0, -1.0, f64::NAN, f64::INFINITY] {
-                assert!(PathGrid::along_contact(setup, 4, &[k]).is_err(), "{k}");
+                assert!(
+                    PathGrid::along_contact(setup, 4, &[k], &nominal_mu(setup)).is_err(),
+                    "{k}"
+                );
             }
-            assert!(PathGrid::along_contact(setup, 4, &[]).is_err());
+            assert!(PathGrid::along_contact(setup, 4, &[], &nominal_mu(setup)).is_err());
+            for m in [-0.1, f64::NAN, f64::INFINITY] {
+                assert!(PathGrid::along_contact(setup, 4, &[8e4], &[m]).is_err(), "{m}");
+            }
+            assert!(PathGrid::along_contact(setup, 4, &[8e4], &[]).is_err());
             let a = PathAnalysis::new(
                 setup,
-                PathGrid::along_contact(setup, 2, &[8e4]).unwrap(),
+                PathGrid::along_contact(setup, 2, &[8e4], &nominal_mu(setup)).unwrap(),
                 &Default::default(),
             );
             assert!(a.radii(f64::NAN).is_err());

@@ -33,7 +33,7 @@ use crate::analysis::CertifySettings;
 use crate::input::{InputError, InputLog, checks, h0_m_per_n, parse_json};
 use crate::kinematics::TaskSpace;
 use crate::model::{Chain, Compensator, Gains};
-use crate::sim::{Environment, SimOptions};
+use crate::sim::{Environment, SimOptions, WallRanges};
 use crate::trajectory::BuiltTrajectory;
 use dto::{CompensatorDto, StudyDto};
 use std::path::{Path, PathBuf};
@@ -113,9 +113,9 @@ pub struct Study {
     pub singular_distance_rad: f64,
     /// Validated contact environment, if the study has one.
     pub environment: Option<Environment>,
-    /// The wall stiffness range [lo, hi] (N/m) the sampled-data certificate covers; `None`: the
-    /// environment's single k_e.
-    pub stiffness_range_n_per_m: Option<[f64; 2]>,
+    /// The wall stiffness and friction ranges the sampled-data certificate covers (each `None`:
+    /// the environment's single value).
+    pub wall_ranges: WallRanges,
     /// Validated simulation options, if the study has them.
     pub simulation: Option<SimOptions>,
     /// Reference outcomes, if the study has them.
@@ -154,9 +154,9 @@ impl Study {
             .as_ref()
             .map(|e| simulation::environment_from_dto(path, "environment", e))
             .transpose()?;
-        let stiffness_range_n_per_m = match &dto.environment {
-            Some(e) => simulation::stiffness_range_from_dto(path, "environment", e)?,
-            None => None,
+        let wall_ranges = match &dto.environment {
+            Some(e) => simulation::wall_ranges_from_dto(path, "environment", e)?,
+            None => WallRanges::default(),
         };
         let simulation = dto
             .simulation
@@ -182,7 +182,7 @@ impl Study {
             settings,
             singular_distance_rad,
             environment,
-            stiffness_range_n_per_m,
+            wall_ranges,
             simulation,
             reference,
             inputs: log,

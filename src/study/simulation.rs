@@ -20,7 +20,7 @@ use crate::input::InputError;
 use crate::input::checks::FieldError;
 use crate::settings::{PAPER_FRICTION_VELOCITY_SCALE_M_PER_S, PAPER_SENSOR_LOWPASS_HZ};
 use crate::sim::verdict::VerdictOptions;
-use crate::sim::{Environment, JacobianAt, SimOptions};
+use crate::sim::{Environment, JacobianAt, SimOptions, WallRanges};
 use nalgebra::Vector3;
 use serde::Deserialize;
 use std::path::Path;
@@ -58,6 +58,10 @@ pub struct EnvironmentDto {
     pub damping_n_s_per_m: f64,
     /// Coulomb friction coefficient μ, ≥ 0.
     pub friction_coefficient: f64,
+    /// Uncertain friction: [lo, hi], 0 ≤ lo ≤ hi ≤ 2, containing `friction_coefficient`; the
+    /// sampled-data certificate must hold for every μ in it. Absent: the single μ.
+    #[serde(default)]
+    pub friction_coefficient_range: Option<[f64; 2]>,
     /// tanh regularisation velocity v_s (m/s), > 0; default
     /// [`PAPER_FRICTION_VELOCITY_SCALE_M_PER_S`].
     #[serde(default = "default_vs")]
@@ -187,33 +191,60 @@ pub fn environment_from_dto(file: &Path, prefix: &str, dto: &EnvironmentDto) -> 
     Ok(env)
 }
 
-/// Validates `environment.stiffness_range_n_per_m` (when given) against the nominal k_e:
-/// finite, 0 < lo ≤ k_e ≤ hi.
-pub fn stiffness_range_from_dto(
-    file: &Path,
-    prefix: &str,
-    dto: &EnvironmentDto,
-) -> Result<Option<[f64; 2]>, InputError> {
-    let Some([lo, hi]) = dto.stiffness_range_n_per_m else {
-        return Ok(None);
+/// Validates the uncertain-wall ranges of `environment` (when given) against the nominal
+/// values: `stiffness_range_n_per_m` finite with 0 < lo ≤ k_e ≤ hi, `friction_coefficient_range`
+/// with 0 ≤ lo ≤ μ ≤ hi ≤ 2.
+pub fn wall_ranges_from_dto(file: &Path, prefix: &str, dto: &EnvironmentDto) -> Result<WallRanges, InputError> {
+    /// One range: its field, value, the nominal field and value it must contain, and whether a
+    /// lower end is allowed (with what that means) and the largest upper end.
+    struct Spec<'a> {
+        field: &'a str,
+        range: Option<[f64; 2]>,
+        nominal: (&'a str, f64),
+        lo_ok: fn(f64) -> bool,
+        lo_expected: &'a str,
+        hi_max: f64,
+    }
+    let check = |s: Spec| {
+        let Some([lo, hi]) = s.range else {
+            return Ok(None);
+        };
+        let why = if !(lo.is_finite() && hi.is_finite()) {
+            Some("expected two finite numbers [lo, hi]".to_string())
+        } else if !(s.lo_ok)(lo) {
+            Some(format!("expected {}", s.lo_expected))
+        } else if hi > s.hi_max {
+            Some(format!("expected hi ≤ {}", s.hi_max))
+        } else if lo > hi {
+            Some("expected lo ≤ hi".to_string())
+        } else if !(lo <= s.nominal.1 && s.nominal.1 <= hi) {
+            Some(format!("expected a range containing {} = {}", s.nominal.0, s.nominal.1))
+        } else {
+            None
+        };
+        match why {
+            Some(why) => Err(FieldError::new(s.field, format!("{why}, got [{lo}, {hi}]")).in_object(file, prefix)),
+            None => Ok(Some([lo, hi])),
+        }
     };
-    let k = dto.stiffness_n_per_m;
-    let bad = |why: String| {
-        Err(FieldError::new("stiffness_range_n_per_m", format!("{why}, got [{lo}, {hi}]")).in_object(file, prefix))
-    };
-    if !(lo.is_finite() && hi.is_finite()) {
-        return bad("expected two finite stiffnesses [lo, hi] in N/m".into());
-    }
-    if lo <= 0.0 {
-        return bad("expected lo > 0 N/m".into());
-    }
-    if lo > hi {
-        return bad("expected lo ≤ hi".into());
-    }
-    if !(lo <= k && k <= hi) {
-        return bad(format!("expected a range containing stiffness_n_per_m = {k}"));
-    }
-    Ok(Some([lo, hi]))
+    Ok(WallRanges {
+        stiffness_n_per_m: check(Spec {
+            field: "stiffness_range_n_per_m",
+            range: dto.stiffness_range_n_per_m,
+            nominal: ("stiffness_n_per_m", dto.stiffness_n_per_m),
+            lo_ok: |lo| lo > 0.0,
+            lo_expected: "lo > 0 N/m",
+            hi_max: f64::INFINITY,
+        })?,
+        friction_coefficient: check(Spec {
+            field: "friction_coefficient_range",
+            range: dto.friction_coefficient_range,
+            nominal: ("friction_coefficient", dto.friction_coefficient),
+            lo_ok: |lo| lo >= 0.0,
+            lo_expected: "lo ≥ 0",
+            hi_max: 2.0,
+        })?,
+    })
 }
 
 /// Validates a `simulation` object; fields are reported as `{prefix}.field`.

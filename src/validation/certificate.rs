@@ -200,6 +200,17 @@ pub struct Refinement {
     pub lipschitz_sigma_s: BTreeMap<String, f64>,
 }
 
+impl Certificate {
+    /// Whether the certificate's criterion certifies `h0_m_per_n`: eq. (19) (H0 below its
+    /// bound), the sampled-data certificate ([`super::sampled::SampledSection::certifies`]; not
+    /// certified when the section is missing), or both.
+    pub fn certifies(&self, h0_m_per_n: f64) -> bool {
+        let eq19 = h0_m_per_n < self.h0.max_certified;
+        let sampled = self.sampled.as_ref().is_some_and(|s| s.certifies(h0_m_per_n));
+        self.verdict.criterion.passes(eq19, sampled)
+    }
+}
+
 /// Verdict on the proposed H0.
 #[derive(Debug, Clone, Serialize)]
 pub struct CertificateVerdict {

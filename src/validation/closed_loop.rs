@@ -68,6 +68,10 @@ pub struct RunSummary {
     pub role: RunRole,
     /// Whether eq. (19) certifies this H0.
     pub certified: bool,
+    /// Whether the sampled-data certificate does, when the certificate has that section
+    /// ([`super::sampled::SampledSection::certifies`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sampled_certified: Option<bool>,
     /// `stable`, `unstable` or `inconclusive`.
     pub verdict: RunVerdict,
     /// The classifier's explanation.
@@ -88,16 +92,23 @@ pub struct RunSummary {
 /// The `validation` section of a certificate.
 #[derive(Debug, Clone, Serialize)]
 pub struct Validation {
-    /// Runs in order: proposed, compared, largest certified, baseline if added.
+    /// Runs in order: proposed, compared, largest certified (eq. 19, then sampled-data), baseline
+    /// if added.
     pub runs: Vec<RunSummary>,
-    /// Certified H0 values whose run is unstable (counterexamples to the certificate).
+    /// The criterion the runs are judged by (the certificate's).
+    pub criterion: super::sampled::Criterion,
+    /// H0 values the criterion certifies whose run is unstable (counterexamples to the
+    /// certificate).
     pub counterexamples_m_per_n: Vec<f64>,
+    /// H0 values eq. (19) certifies whose run is unstable, whatever the criterion (the paper's
+    /// condition refuted by the sampled loop; the counterexamples when the criterion is eq19).
+    pub eq19_counterexamples_m_per_n: Vec<f64>,
     /// The actual stability boundary in H0 (simulation bisection and spectral radius), with
     /// the conservatism ratios certified H0 / boundary H0.
     pub boundary: Option<StabilityBoundary>,
     /// Why the boundary is missing, if it is.
     pub boundary_error: Option<String>,
-    /// Whether every certified H0 simulated stable.
+    /// Whether every H0 the criterion certifies simulated stable.
     pub consistent: bool,
 }
 
@@ -123,13 +134,14 @@ pub fn actual_path(scenario: &Scenario, run: &SimRun) -> ActualPath {
 }
 
 /// Simulates every (H0, role) job in parallel (results in job order, identical for any thread
-/// count); `certified_below` is the largest certified H0 (a run is certified if H0 is below it).
-/// Force reductions are against the job with H0 = 0, so callers add one if they want them.
+/// count), each marked with what `cert` certifies (eq. 19, and the sampled-data certificate
+/// when it has that section). Force reductions are against the job with H0 = 0, so callers add
+/// one if they want them.
 fn run_jobs(
     scenario: &Scenario,
     setup: &SimSetup,
     jobs: &[(f64, RunRole)],
-    certified_below: f64,
+    cert: &Certificate,
     start: Start,
 ) -> (Vec<RunSummary>, Vec<SimRun>) {
     let k = setup.environment().stiffness_n_per_m;
@@ -144,7 +156,8 @@ fn run_jobs(
         .map(|(r, &(h, role))| RunSummary {
             h0_m_per_n: h,
             role,
-            certified: h < certified_below,
+            certified: h < cert.h0.max_certified,
+            sampled_certified: cert.sampled.as_ref().map(|s| s.certifies(h)),
             verdict: r.report.verdict,
             explanation: r.report.explanation.clone(),
             metrics: r.report.metrics,
@@ -164,6 +177,9 @@ pub struct H0Sweep {
     pub runs: Vec<RunSummary>,
     /// Largest H0 certified by eq. (19) on the commanded trajectory (m/N).
     pub max_certified_h0_m_per_n: f64,
+    /// Largest sampled-data-certified H0 (m/N), when the certificate has that section.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_sampled_certified_h0_m_per_n: Option<f64>,
     /// The actual stability boundary, if requested.
     pub boundary: Option<StabilityBoundary>,
     /// Why the requested boundary is missing.
@@ -189,7 +205,7 @@ pub fn sweep_h0(
     if !jobs.iter().any(|(h, _)| *h == 0.0) {
         jobs.push((0.0, RunRole::Baseline));
     }
-    let (summaries, runs) = run_jobs(scenario, &setup, &jobs, lb, start);
+    let (summaries, runs) = run_jobs(scenario, &setup, &jobs, cert, start);
     let (boundary, boundary_error) = if with_boundary {
         let upper = h0s_m_per_n.iter().copied().fold(lb, f64::max).max(1e-6);
         let opts = BoundaryOptions {
@@ -207,6 +223,7 @@ pub fn sweep_h0(
         H0Sweep {
             runs: summaries,
             max_certified_h0_m_per_n: lb,
+            max_sampled_certified_h0_m_per_n: cert.sampled.as_ref().and_then(|s| s.max_certified_h0_m_per_n()),
             boundary,
             boundary_error,
             start,
@@ -224,15 +241,25 @@ pub fn validate(scenario: &Scenario, cert: &Certificate) -> Result<(Validation, 
         // The supremum itself is not certified (strict inequality); run just below it.
         jobs.push((lb * (1.0 - 1e-6), RunRole::MaxCertified));
     }
+    if let Some(h) = cert.sampled.as_ref().and_then(|s| s.max_certified_h0_m_per_n())
+        && h > 0.0
+        && !jobs.iter().any(|j| j.0 == h)
+    {
+        jobs.push((h, RunRole::MaxSampledCertified));
+    }
     if !jobs.iter().any(|(h, _)| *h == 0.0) {
         jobs.push((0.0, RunRole::Baseline));
     }
-    let (summaries, runs) = run_jobs(scenario, &setup, &jobs, lb, Start::Impact);
-    let counterexamples: Vec<f64> = summaries
-        .iter()
-        .filter(|s| s.certified && s.verdict == RunVerdict::Unstable)
-        .map(|s| s.h0_m_per_n)
-        .collect();
+    let (summaries, runs) = run_jobs(scenario, &setup, &jobs, cert, Start::Impact);
+    let unstable = |by: &dyn Fn(&RunSummary) -> bool| -> Vec<f64> {
+        (summaries.iter())
+            .filter(|s| by(s) && s.verdict == RunVerdict::Unstable)
+            .map(|s| s.h0_m_per_n)
+            .collect()
+    };
+    let criterion = cert.verdict.criterion;
+    let counterexamples = unstable(&|s| criterion.passes(s.certified, s.sampled_certified.unwrap_or(false)));
+    let eq19_counterexamples = unstable(&|s| s.certified);
     let upper = jobs.iter().map(|(h, _)| *h).fold(lb, f64::max).max(1e-6);
     let (boundary, boundary_error) = match stability_boundary(&setup, lb, &BoundaryOptions::with_upper(upper)) {
         Ok(b) => (Some(b), None),
@@ -242,7 +269,9 @@ pub fn validate(scenario: &Scenario, cert: &Certificate) -> Result<(Validation, 
         Validation {
             consistent: counterexamples.is_empty(),
             runs: summaries,
+            criterion,
             counterexamples_m_per_n: counterexamples,
+            eq19_counterexamples_m_per_n: eq19_counterexamples,
             boundary,
             boundary_error,
         },

@@ -25,6 +25,8 @@ pub enum RunRole {
     Requested,
     /// Just below the largest certified H0 (the supremum itself is not certified).
     MaxCertified,
+    /// The largest sampled-certified H0 (the bisection's certified end).
+    MaxSampledCertified,
     /// H0 = 0, added as the reference of the force reductions.
     Baseline,
 }
@@ -37,6 +39,7 @@ impl RunRole {
             Self::Compare => "compare",
             Self::Requested => "requested",
             Self::MaxCertified => "max_certified",
+            Self::MaxSampledCertified => "max_sampled_certified",
             Self::Baseline => "baseline",
         }
     }

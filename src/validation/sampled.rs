@@ -18,7 +18,7 @@ use crate::sim::monodromy::{
     steady_contact_intervals_s,
 };
 use crate::sim::path_map::{PathAnalysis, PathGrid, PathRadii};
-use crate::sim::{Environment, SimError, SimSetup, Start};
+use crate::sim::{Environment, SimError, SimSetup, Start, WallRanges};
 use crate::study::Scenario;
 use serde::Serialize;
 use std::time::Instant;
@@ -95,6 +95,8 @@ pub struct SampledSection {
     pub method: &'static str,
     /// The wall stiffness range covered (N/m): [k_e, k_e] without a range in the study.
     pub stiffness_range_n_per_m: [f64; 2],
+    /// The friction coefficient range covered: [μ, μ] without a range in the study.
+    pub friction_coefficient_range: [f64; 2],
     /// The commanded-contact intervals of the main trajectory (s); empty: no contact.
     pub contact_intervals_s: Vec<[f64; 2]>,
     /// The part of each the certificate covers (s): from the first to the last sample whose
@@ -141,8 +143,8 @@ pub struct RegionCheck {
     pub h0_m_per_n: f64,
     /// The sample instant (s): the first commanded contact plus the verdict's impact transient.
     pub at_s: f64,
-    /// V(δz)/c at the two ends of the stiffness range; `None` where the steady sliding state
-    /// was not found.
+    /// V(δz)/c at the two ends of the stiffness range (with the study's μ); `None` where the
+    /// steady sliding state was not found.
     pub region_ratio: [Option<f64>; 2],
 }
 
@@ -189,6 +191,26 @@ pub struct FreeMotion {
 }
 
 impl SampledSection {
+    /// Whether `h0_m_per_n` is certified for the sampled loop: a requested H0 by its own verdict,
+    /// any other by the bisection (H0 ≤ the largest sampled-certified H0; feasibility is taken
+    /// as monotone in H0, as the bisection does). Without commanded contact, as the proposed H0.
+    pub fn certifies(&self, h0_m_per_n: f64) -> bool {
+        if let Some(v) = self.requested.iter().find(|v| v.h0_m_per_n == h0_m_per_n) {
+            return v.certified;
+        }
+        if self.contact_intervals_s.is_empty() {
+            return self.proposed_certified();
+        }
+        (self.max_certified.as_ref())
+            .and_then(|m| m.certified_h0_m_per_n)
+            .is_some_and(|c| h0_m_per_n <= c)
+    }
+
+    /// The largest sampled-certified H0 (m/N), when there is contact and one is certified.
+    pub fn max_certified_h0_m_per_n(&self) -> Option<f64> {
+        self.max_certified.as_ref().and_then(|m| m.certified_h0_m_per_n)
+    }
+
     /// Whether the proposed H0 is certified for the sampled loop. Without commanded contact the
     /// compensator never acts: it passes when the free-motion loop has ρ < 1 along the path.
     pub fn proposed_certified(&self) -> bool {
@@ -229,6 +251,17 @@ fn stiffness_nodes([lo, hi]: [f64; 2], count: usize) -> Vec<f64> {
         .collect()
 }
 
+/// Friction nodes over `[lo, hi]`: `count` evenly spaced nodes, both ends; one node if lo = hi
+/// (friction enters the force linearly, and μ = 0 is a valid end).
+fn friction_nodes([lo, hi]: [f64; 2], count: usize) -> Vec<f64> {
+    if lo == hi || count < 2 {
+        return vec![lo];
+    }
+    (0..count)
+        .map(|i| lo + (hi - lo) * i as f64 / (count - 1) as f64)
+        .collect()
+}
+
 /// The `sampled` section for the scenario's main trajectory and H0 values.
 pub fn sampled_section(scenario: &Scenario) -> Result<SampledSection, InputError> {
     let setup = sim_setup(scenario)?;
@@ -236,21 +269,21 @@ pub fn sampled_section(scenario: &Scenario) -> Result<SampledSection, InputError
     let h0s: Vec<(f64, RunRole)> = std::iter::once((scenario.h0().proposed_m_per_n, RunRole::Proposed))
         .chain(scenario.h0().compare_m_per_n.iter().map(|&h| (h, RunRole::Compare)))
         .collect();
-    sampled_section_of(&setup, study.stiffness_range_n_per_m, &h0s)
+    sampled_section_of(&setup, &study.wall_ranges, &h0s)
         .map_err(|e| InputError::new(&study.path, None, format!("sampled-data certificate: {e}")))
 }
 
 /// The `sampled` section of one set-up (a study's trajectory with its robot, gains, environment
-/// and controller) for the H0 values `h0s` (proposed first) over the wall-stiffness range
-/// (`None`: the set-up's single k_e).
+/// and controller) for the H0 values `h0s` (proposed first) over the wall-stiffness and
+/// friction ranges (each `None`: the set-up's single value).
 pub fn sampled_section_of(
     setup: &SimSetup<'_>,
-    stiffness_range_n_per_m: Option<[f64; 2]>,
+    ranges: &WallRanges,
     h0s: &[(f64, RunRole)],
 ) -> Result<SampledSection, SimError> {
     let t0 = Instant::now();
-    let k = setup.environment().stiffness_n_per_m;
-    let range = stiffness_range_n_per_m.unwrap_or([k, k]);
+    let range = ranges.stiffness_or(setup.environment());
+    let friction_range = ranges.friction_or(setup.environment());
     let opts = LyapunovOptions::default();
     let mono = MonodromyOptions::default();
     let intervals = commanded_contact_intervals_s(setup);
@@ -258,6 +291,7 @@ pub fn sampled_section_of(
         method: "parameter-dependent Lyapunov function of the sampled loop's one-period maps along the commanded \
                  contact (frozen-time linearisation, task coordinates, clarabel SDP re-verified by Cholesky)",
         stiffness_range_n_per_m: range,
+        friction_coefficient_range: friction_range,
         contact_intervals_s: intervals.clone(),
         certified_intervals_s: steady_contact_intervals_s(setup),
         note: None,
@@ -278,8 +312,13 @@ pub fn sampled_section_of(
         section.time_s = t0.elapsed().as_secs_f64();
         return Ok(section);
     }
-    let nodes = stiffness_nodes(range, opts.stiffness_nodes);
-    let analysis = SampledAnalysis::new(setup, &nodes, &opts, &mono)?;
+    let analysis = SampledAnalysis::new(
+        setup,
+        &stiffness_nodes(range, opts.stiffness_nodes),
+        &friction_nodes(friction_range, opts.friction_nodes),
+        &opts,
+        &mono,
+    )?;
     let radii_grid = PathAnalysis::new(setup, analysis.grid().clone(), &mono);
     for &(h, _) in h0s {
         section.spectral_radius.push(radii_grid.radii(h)?);
@@ -300,6 +339,7 @@ pub fn sampled_section_of(
             Err(NotCertified::CellFailed {
                 freeze_time_s: c.freeze_time_s,
                 stiffness_n_per_m: c.stiffness_n_per_m,
+                friction_coefficient: c.friction_coefficient,
                 reason: c.failure.clone().unwrap_or_default(),
             })
         } else if radii.max_spectral_radius >= 1.0 {
@@ -373,6 +413,22 @@ pub fn apply_criterion(
     Ok(())
 }
 
+/// The walls covered: "k_e = 80000 N/m" or "k_e in [lo, hi] N/m", and ", μ in [lo, hi]" with a
+/// friction range.
+fn wall_words(s: &SampledSection) -> String {
+    let ([klo, khi], [mlo, mhi]) = (s.stiffness_range_n_per_m, s.friction_coefficient_range);
+    let k = if klo == khi {
+        format!("k_e = {klo} N/m")
+    } else {
+        format!("k_e in [{klo}, {khi}] N/m")
+    };
+    if mlo == mhi {
+        k
+    } else {
+        format!("{k}, μ in [{mlo}, {mhi}]")
+    }
+}
+
 /// The sampled-data lines of the verdict.
 fn sampled_message(s: &SampledSection) -> String {
     let Some(p) = s.requested.first() else {
@@ -402,14 +458,7 @@ fn sampled_message(s: &SampledSection) -> String {
         .map_or(String::new(), |h| {
             format!("; frozen-time predicted boundary {h:.4e} m/N (a prediction, not a certificate)")
         });
-    let range = if s.stiffness_range_n_per_m[0] == s.stiffness_range_n_per_m[1] {
-        format!("k_e = {} N/m", s.stiffness_range_n_per_m[0])
-    } else {
-        format!(
-            "k_e in [{}, {}] N/m",
-            s.stiffness_range_n_per_m[0], s.stiffness_range_n_per_m[1]
-        )
-    };
+    let range = wall_words(s);
     if p.certified {
         format!(
             "CERTIFIED for the sampled controller: H0 = {} m/N ({range}, Lyapunov decrease γ = {:.4} per period); {max}{predicted}",

@@ -60,6 +60,9 @@ pub struct ValidationData {
     pub boundary: Option<StabilityBoundary>,
     /// Spectral radius of the monodromy matrix at several H0.
     pub spectral_radius: Vec<SpectralPoint>,
+    /// The largest ρ of the one-period maps along the commanded contact against the wall
+    /// stiffness, one curve per requested H0 (empty without a sampled-data section).
+    pub rho_against_stiffness: Vec<StiffnessCurve>,
     /// Free-text notes shown with the validation (model options, caveats).
     pub notes: Vec<String>,
 }
@@ -71,6 +74,16 @@ pub struct SpectralPoint {
     pub h0_m_per_n: f64,
     /// Spectral radius ρ of the one-period map.
     pub spectral_radius: f64,
+}
+
+/// ρ_max(k_e) at one H0: the largest spectral radius over the sampled-data grid's instants (and
+/// friction nodes) at each wall stiffness.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StiffnessCurve {
+    /// H0 (m/N).
+    pub h0_m_per_n: f64,
+    /// (k_e in N/m, ρ_max), increasing k_e; stiffnesses whose analysis failed are left out.
+    pub points: Vec<(f64, f64)>,
 }
 
 /// A paper's published figures for the same study (table 7).

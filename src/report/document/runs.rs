@@ -133,11 +133,12 @@ pub(super) fn sim_verdict_at(cert: &Certificate, val: Option<&ValidationData>, h
         .map(|r| r.1)
 }
 
-/// Certified H0 values (below the largest certified one) that simulated unstable.
+/// H0 values the certificate's criterion certifies ([`Certificate::certifies`]) that simulated
+/// unstable.
 pub(super) fn counterexample_h0(cert: &Certificate, val: Option<&ValidationData>) -> Vec<f64> {
     sim_verdicts(cert, val)
         .into_iter()
-        .filter(|r| r.0 < cert.h0.max_certified && r.1 == RunVerdict::Unstable)
+        .filter(|r| cert.certifies(r.0) && r.1 == RunVerdict::Unstable)
         .map(|r| r.0)
         .collect()
 }

@@ -35,6 +35,13 @@ pub(super) fn stability_figure(cx: &Ctx) -> Result<FigureDoc, ReportError> {
              each requested H0 (the largest over the wall-stiffness nodes at each instant). ",
         ));
     }
+    if cx.val.is_some_and(|v| !v.rho_against_stiffness.is_empty()) {
+        caption.push(t(
+            "Last panel: the largest ρ of those maps along the path against the wall stiffness k_e, for each \
+             requested H0 (a frozen-time prediction over a span wider than the certificate's k_e range, which is \
+             marked in green). ",
+        ));
+    }
     if cx.val.is_some_and(|v| !v.spectral_radius.is_empty()) {
         caption.push(t(
             "Lower panel: spectral radius ρ of the monodromy matrix of the sampled loop; ρ < 1 is local asymptotic stability.",
@@ -180,6 +187,17 @@ fn stability_plot(cx: &Ctx) -> StabilityPlot {
         rho,
         x_max: if x_max > 0.0 { x_max * 1.12 } else { 1e-3 },
         along_path: along_path(cert),
+        against_stiffness: (cx.val.iter())
+            .flat_map(|v| v.rho_against_stiffness.iter())
+            .filter(|c| !c.points.is_empty())
+            .map(|c| {
+                let i = (cert.h0.requested.iter())
+                    .position(|r| r.h0_m_per_n == c.h0_m_per_n)
+                    .unwrap_or(0);
+                (colour::h0(i), c.points.clone())
+            })
+            .collect(),
+        stiffness_range_n_per_m: cert.sampled.as_ref().map_or([0.0; 2], |sd| sd.stiffness_range_n_per_m),
     }
 }
 

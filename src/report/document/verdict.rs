@@ -6,6 +6,7 @@ use super::runs::{
 };
 use super::{Block, Ctx, Inline, Tone, t};
 use crate::sim::RunVerdict;
+use crate::validation::sampled::Criterion;
 
 /// The verdict section.
 pub(super) fn verdict_section(cx: &Ctx) -> Vec<Block> {
@@ -252,13 +253,29 @@ fn validation_headline(cx: &Ctx) -> Vec<Inline> {
         }
         None => out.push(t("the proposed H0 was not simulated. ")),
     }
+    let eq19_gate = cert.verdict.criterion == Criterion::Eq19;
     if bad.is_empty() {
         out.push(t("No certified H0 simulated unstable."));
     } else {
         out.push(Inline::Badge(Tone::Bad, "counterexample".into()));
         out.push(t(format!(
-            ": the certified H0 = {} m/N simulated unstable: eq. (19) is derived in continuous time and does not cover this sampled-data model; see figure 4.",
-            bad.join(", ")
+            ": the certified H0 = {} m/N simulated unstable: {}; see figure 4.",
+            bad.join(", "),
+            if eq19_gate {
+                "eq. (19) is derived in continuous time and does not cover this sampled-data model"
+            } else {
+                "the sampled-data certificate is local and frozen-time, and this run lies outside what it covers"
+            }
+        )));
+    }
+    let eq19_bad: Vec<String> = (runs.iter())
+        .filter(|r| r.0 < cert.h0.max_certified && r.1 == RunVerdict::Unstable)
+        .map(|r| h0_text(r.0))
+        .collect();
+    if !eq19_gate && !eq19_bad.is_empty() {
+        out.push(t(format!(
+            " Eq. (19), not the gate here, certifies H0 = {} m/N, which simulated unstable: the continuous-time condition does not cover the sampled loop.",
+            eq19_bad.join(", ")
         )));
     }
     out

@@ -59,6 +59,11 @@ pub struct StabilityPlot {
     /// The sampled-data certificate's ρ along the commanded contact, one curve per requested H0
     /// (colour, (freeze instant s, max ρ over the stiffness nodes)); empty without it.
     pub along_path: Vec<(RGBColor, Vec<(f64, f64)>)>,
+    /// ρ_max along the path against the wall stiffness, one curve per requested H0 (colour,
+    /// (k_e N/m, ρ_max)); empty without it.
+    pub against_stiffness: Vec<(RGBColor, Vec<(f64, f64)>)>,
+    /// The k_e range (N/m) the sampled-data certificate covers, shaded on that panel.
+    pub stiffness_range_n_per_m: [f64; 2],
 }
 
 const ROW_H: f64 = 70.0;
@@ -87,6 +92,12 @@ impl StabilityPlot {
             v.push(item(
                 "ρ along the commanded contact (bottom panel, each requested H0 in its colour)",
                 Swatch::Line(colour::h0(0), 2.0),
+            ));
+        }
+        if !self.against_stiffness.is_empty() {
+            v.push(item(
+                "max ρ along the path against k_e (last panel; the certificate's k_e range in green)",
+                Swatch::Fill(colour::GOOD, 0.25),
             ));
         }
         for (_, l, c) in &self.requested {
@@ -283,6 +294,45 @@ impl StabilityPlot {
     }
 }
 
+impl StabilityPlot {
+    /// The last panel: the largest ρ along the path against the wall stiffness.
+    fn draw_against_stiffness<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>, sc: &Sc) -> Res {
+        let pts = || self.against_stiffness.iter().flat_map(|(_, p)| p.iter());
+        let (k0, k1) = min_max(pts().map(|p| p.0));
+        let k1 = if k1 > k0 { k1 } else { k0 * 2.0 + 1.0 };
+        let (r0, r1) = min_max(pts().map(|p| p.1));
+        let y1 = (r1.max(1.0) * 1.05).min(1e6);
+        let y0 = (r0 - 0.08 * (y1 - r0)).max(0.0);
+        let mut c = rho_chart(
+            area,
+            (k0, k1),
+            (y0, y1),
+            ("wall stiffness k_e (N/m)", "max ρ along path"),
+            sc,
+        )?;
+        shade_unstable(&mut c, (k0, k1), y1, sc)?;
+        let [lo, hi] = self.stiffness_range_n_per_m;
+        let (lo, hi) = (lo.clamp(k0, k1), hi.clamp(k0, k1));
+        if hi > lo {
+            c.draw_series(std::iter::once(Rectangle::new(
+                [(lo, y0), (hi, y1)],
+                colour::GOOD.mix(0.15).filled(),
+            )))
+            .map_err(err)?;
+        }
+        for k in [lo, hi] {
+            draw_dashed(&mut c, (k, y0), (k, y1), 12, sc.stroke(colour::GOOD, 2.0))?;
+        }
+        for (col, p) in &self.against_stiffness {
+            c.draw_series(LineSeries::new(p.iter().copied(), sc.stroke(*col, 2.0)))
+                .map_err(err)?;
+            c.draw_series(p.iter().map(|&q| Circle::new(q, sc.u(3.5), col.filled())))
+                .map_err(err)?;
+        }
+        Ok(())
+    }
+}
+
 /// A panel of ρ against `x_desc` over `x` × `y`, its axis name `y_name` beside the tick labels
 /// like the row labels above (the wide label area keeps the panels' axes aligned, which would
 /// push a rotated name far left).
@@ -335,29 +385,41 @@ fn shade_unstable<DB: DrawingBackend>(c: &mut Chart<DB>, (x0, x1): (f64, f64), y
 
 impl Plot for StabilityPlot {
     fn size(&self) -> (u32, u32) {
-        let rho = if self.rho.is_empty() { 0.0 } else { RHO_H };
-        let path = if self.along_path.is_empty() { 0.0 } else { RHO_H };
+        let panels = [
+            self.rho.is_empty(),
+            self.along_path.is_empty(),
+            self.against_stiffness.is_empty(),
+        ]
+        .iter()
+        .filter(|empty| !**empty)
+        .count() as f64;
         (
             WIDTH,
-            (self.top_h() + rho + path + legend_height(&self.legend(), LEGEND_W)) as u32,
+            (self.top_h() + panels * RHO_H + legend_height(&self.legend(), LEGEND_W)) as u32,
         )
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, sc: &Sc) -> Res {
         let legend = self.legend();
         let (upper, bottom) = split_legend(root, &legend, LEGEND_W, sc);
-        let (bars, lower) = upper.split_vertically(sc.px(self.top_h()));
+        let (bars, mut lower) = upper.split_vertically(sc.px(self.top_h()));
         self.draw_bars(&bars, sc)?;
-        let (rho_area, path_area) = if self.rho.is_empty() {
-            lower.split_vertically(0)
-        } else {
-            lower.split_vertically(sc.px(RHO_H))
+        // Each panel present takes the next RHO_H of the area below the rows.
+        let mut next = |present: bool| {
+            present.then(|| {
+                let (panel, rest) = lower.split_vertically(sc.px(RHO_H));
+                lower = rest;
+                panel
+            })
         };
-        if !self.rho.is_empty() {
-            self.draw_rho(&rho_area, sc)?;
+        if let Some(a) = next(!self.rho.is_empty()) {
+            self.draw_rho(&a, sc)?;
         }
-        if !self.along_path.is_empty() {
-            self.draw_along_path(&path_area, sc)?;
+        if let Some(a) = next(!self.along_path.is_empty()) {
+            self.draw_along_path(&a, sc)?;
+        }
+        if let Some(a) = next(!self.against_stiffness.is_empty()) {
+            self.draw_against_stiffness(&a, sc)?;
         }
         draw_legend(&bottom, &legend, 20.0, sc)
     }
