@@ -31,8 +31,8 @@ pub(super) fn stability_figure(cx: &Ctx) -> Result<FigureDoc, ReportError> {
         caption.push(t(
             "The sampled-data certificate (a Lyapunov function of the sampled loop along the whole commanded contact) \
              certifies the green interval of its row; the frozen-time row is where the one-period maps along the \
-             path all have ρ < 1, a prediction, not a certificate. Bottom panel: ρ of those maps along the path for \
-             each requested H0 (the largest over the wall-stiffness nodes at each instant). ",
+             path all have ρ < 1, a prediction, not a certificate. The panel against time: ρ of those maps along the \
+             path for each requested H0 (the largest over the grid's walls at each instant). ",
         ));
     }
     if cx.val.is_some_and(|v| !v.rho_against_stiffness.is_empty()) {

@@ -60,28 +60,49 @@ fn bound_facts(cx: &Ctx) -> Vec<(String, Vec<Inline>)> {
         .iter()
         .map(|d| format!("[{}]", d.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join(", ")))
         .collect();
-    vec![
-        (
-            "Proposed compensator gain".to_string(),
-            vec![
-                t("H0 = "),
-                sci(at!(c, h0.proposed)),
-                t(" m/N: eq. (19) "),
-                yes_no(
-                    at!(c, h0.requested[0].certified),
-                    "certified",
-                    "NOT certified",
-                    GOOD_IF_TRUE,
-                ),
-                t(", structured bound "),
-                yes_no(
-                    at!(c, h0.requested[0].certified_structured),
-                    "certified",
-                    "NOT certified",
-                    GOOD_IF_TRUE,
-                ),
-            ],
+    let mut proposed = vec![
+        t("H0 = "),
+        sci(at!(c, h0.proposed)),
+        t(" m/N: eq. (19) "),
+        yes_no(
+            at!(c, h0.requested[0].certified),
+            "certified",
+            "NOT certified",
+            GOOD_IF_TRUE,
         ),
+        t(", structured bound "),
+        yes_no(
+            at!(c, h0.requested[0].certified_structured),
+            "certified",
+            "NOT certified",
+            GOOD_IF_TRUE,
+        ),
+    ];
+    if let Some(sd) = at!(c, sampled).some()
+        && cx.cert.sampled.as_ref().is_some_and(|s| !s.requested.is_empty())
+    {
+        proposed.push(t(", sampled-data certificate "));
+        proposed.push(yes_no(
+            at!(sd, requested[0].certified),
+            "certified",
+            "NOT certified",
+            GOOD_IF_TRUE,
+        ));
+        if let Some(m) = at!(sd, max_certified).some()
+            && cx
+                .cert
+                .sampled
+                .as_ref()
+                .and_then(|s| s.max_certified_h0_m_per_n())
+                .is_some()
+        {
+            proposed.push(t(" (largest sampled-certified H0 "));
+            proposed.push(sci(at!(m, certified_h0_m_per_n)));
+            proposed.push(t(" m/N)"));
+        }
+    }
+    vec![
+        ("Proposed compensator gain".to_string(), proposed),
         (
             "Largest certified H0, eq. (19)".to_string(),
             vec![
@@ -185,6 +206,22 @@ fn requested_table(cx: &Ctx) -> Block {
     .iter()
     .map(|s| s.to_string())
     .collect();
+    // The sampled-data verdict of each requested H0, quoted from the certificate's section.
+    let sampled = at!(c, sampled).some();
+    let sampled_at = |h: f64| {
+        let sd = cx.cert.sampled.as_ref()?;
+        let k = sd.requested.iter().position(|v| same_h0(v.h0_m_per_n, h))?;
+        Some(yes_no(
+            at!(sampled.as_ref()?, requested[k].certified),
+            "certified",
+            "not certified",
+            GOOD_IF_TRUE,
+        ))
+    };
+    let any_sampled = cx.cert.h0.requested.iter().any(|r| sampled_at(r.h0_m_per_n).is_some());
+    if any_sampled {
+        header.push("sampled-data".into());
+    }
     let has_sim = has_sim(cx);
     if has_sim {
         header.push("simulation".into());
@@ -218,6 +255,9 @@ fn requested_table(cx: &Ctx) -> Block {
             vec![sci(at!(c, h0.requested[i].margin_structured_m_per_n))],
             vec![sci(at!(c, h0.requested[i].radius_rad))],
         ];
+        if any_sampled {
+            row.push(vec![sampled_at(r.h0_m_per_n).unwrap_or_else(|| t("—"))]);
+        }
         if has_sim {
             row.push(sim_cell(cx, r.h0_m_per_n).unwrap_or_else(|| vec![t("not simulated")]));
         }

@@ -90,7 +90,7 @@ impl StabilityPlot {
         }
         if !self.along_path.is_empty() {
             v.push(item(
-                "ρ along the commanded contact (bottom panel, each requested H0 in its colour)",
+                "ρ along the commanded contact (panel against time, each requested H0 in its colour)",
                 Swatch::Line(colour::h0(0), 2.0),
             ));
         }
