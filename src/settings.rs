@@ -72,6 +72,14 @@ pub const SAMPLED_PATH_POINTS: usize = 9;
 pub const SAMPLED_INITIAL_UPPER_M_PER_N: f64 = 1e-4;
 /// Stiffness nodes (geometric, both ends) of the sampled-data certificate over a stiffness range.
 pub const SAMPLED_STIFFNESS_NODES: usize = 3;
+/// Deepest element nesting read from a URDF (a real one nests 3 or 4 levels).
+pub const MAX_XML_DEPTH: usize = 64;
+/// Largest |t| (s) a trajectory's times may have: about 11.6 days, far beyond any commanded
+/// motion, and small enough that durations, velocities and the certificate's bounds stay finite.
+pub const MAX_TRAJECTORY_TIME_S: f64 = 1e6;
+/// Shortest step (s) between a trajectory's consecutive times: a nanosecond, far below any
+/// controller or sensor period.
+pub const MIN_TRAJECTORY_STEP_S: f64 = 1e-9;
 /// Wall stiffnesses of the report's ρ_max(k_e) panel (geometric, both ends).
 pub const REPORT_STIFFNESS_NODES: usize = 17;
 /// The panel spans the certificate's k_e range widened by this factor each way.

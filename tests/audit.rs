@@ -248,6 +248,21 @@ fn three_shards_merge_to_the_single_run() {
         "merge differs from the single run"
     );
     assert_eq!(o.status.code(), single_code, "merge exits as the single run");
+    // An existing output, here one of the inputs, is never overwritten.
+    let before = std::fs::read(p("shard-1.csv")).unwrap();
+    for out in [p("shard-1.csv"), merged.clone()] {
+        let o = run(&[
+            "merge",
+            s(&p("shard-1.csv")),
+            s(&p("shard-2.csv")),
+            s(&p("shard-3.csv")),
+            "--out",
+            s(&out),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+        assert!(text(&o.stderr).contains("the output file exists"), "{}", show(&o));
+    }
+    assert_eq!(std::fs::read(p("shard-1.csv")).unwrap(), before, "an input was changed");
 
     // A missing shard is named.
     let o = run(&[

@@ -942,3 +942,15 @@ fn validation_adds_a_closed_loop_check_that_can_fail_a_certified_gain() {
     assert_eq!(code(&o), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("environment"), "{}", stderr(&o));
 }
+
+/// A negative number after a numeric flag is that flag's value, refused by its own range check
+/// (it was once taken for an unknown flag).
+#[test]
+fn negative_values_are_the_flags_values_and_refused_by_name() {
+    for (flag, value) in [("--margin", "-2"), ("--h0", "-1e-4"), ("--min-singular-margin", "-0.1")] {
+        let o = check(&["--study", STUDY, "--gains", "specs/umn/gains.json", flag, value]);
+        assert_eq!(o.status.code(), Some(2), "{flag} {value}");
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains(&format!("{flag}: expected")), "{flag}: {e}");
+    }
+}

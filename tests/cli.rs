@@ -409,6 +409,29 @@ fn bad_trajectory_non_monotonic_time() {
     bad(&c.certify(&[]), &["traj.csv:4"]);
 }
 
+/// Times that would overflow the velocities and the certificate's bounds (a last time of 1e308
+/// once panicked deep in the certificate) are refused where they enter, with their line.
+#[test]
+fn bad_trajectory_times_out_of_range() {
+    for rows in [
+        "0,0.5,-1.5\n1,0.52,-1.52\n1e308,0.55,-1.55\n",
+        "0,0.5,-1.5\n1,0.52,-1.52\n1.0000000000001,0.55,-1.55\n",
+        "-2e6,0.5,-1.5\n1,0.52,-1.52\n2,0.55,-1.55\n",
+    ] {
+        let c = Case::new();
+        c.write("traj.csv", &format!("t,joint1,joint3\n{rows}"));
+        c.edit("study.json", |v| {
+            v["trajectory"] = json!({"kind": "joint_csv", "path": "traj.csv"})
+        });
+        let line = if rows.starts_with('-') {
+            "traj.csv:2"
+        } else {
+            "traj.csv:4"
+        };
+        bad(&c.certify(&["--criterion", "eq19"]), &[line, "field `t`", "1e6 s"]);
+    }
+}
+
 #[test]
 fn bad_trajectory_unknown_joint_column() {
     let c = Case::new();
@@ -633,6 +656,34 @@ fn scan_box_bound_is_below_grid_minimum() {
     assert!(lb < 1e-6, "{lb}");
 }
 
+/// An empty sample is refused like an empty grid, naming the flag.
+#[test]
+fn scan_of_no_configurations_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    for sample in [["--random", "0"], ["--grid", "0"]] {
+        let o = run(&[
+            "scan",
+            "--robot",
+            "specs/panda/panda.urdf",
+            "--base",
+            "panda_link0",
+            "--tip",
+            "panda_hand_tcp",
+            "--gains",
+            "specs/panda/gains.json",
+            "--box",
+            sample[0],
+            sample[1],
+            "--seed",
+            "1",
+            "--out",
+            dir.path().join("rows.csv").to_str().unwrap(),
+        ]);
+        bad(&o, &[sample[0], "at least 1"]);
+        assert!(!dir.path().join("rows.csv").exists(), "nothing is written");
+    }
+}
+
 #[test]
 fn scan_random_is_seeded_and_thread_independent() {
     let dir = tempfile::tempdir().unwrap();
@@ -746,4 +797,40 @@ fn validation_judges_the_runs_by_the_criterion() {
             .iter()
             .all(|r| r.get("sampled_certified").is_none())
     );
+}
+
+/// `--tip-offset-m x,y,z` is one comma-separated value (negative components too); anything else
+/// is refused naming the flag.
+#[test]
+fn tip_offset_is_one_comma_separated_value() {
+    let dir = tempfile::tempdir().unwrap();
+    let scan = |offset: &str| {
+        run(&[
+            "scan",
+            "--robot",
+            "specs/panda/panda.urdf",
+            "--base",
+            "panda_link0",
+            "--tip",
+            "panda_hand_tcp",
+            "--tip-offset-m",
+            offset,
+            "--gains",
+            "specs/panda/gains.json",
+            "--box",
+            "--random",
+            "2",
+            "--seed",
+            "1",
+            "--out",
+            dir.path().join("rows.csv").to_str().unwrap(),
+        ])
+    };
+    for ok in ["0,0,0.1", "-0.05,0,0.1"] {
+        let o = scan(ok);
+        assert_eq!(o.status.code(), Some(0), "{ok}: {}", stderr(&o));
+    }
+    for no in ["0,0", "0,0,0,1", "0,nan,0", "x,0,0"] {
+        bad(&scan(no), &["--tip-offset-m"]);
+    }
 }

@@ -724,6 +724,41 @@ fn urdf_zero_axis_is_named() {
     );
 }
 
+/// A second link or joint of the same name is refused (the tree is built by name, so it would
+/// silently replace the first).
+#[test]
+fn urdf_duplicate_names_are_refused() {
+    let (path, text) = repo_file("tests/data/urdf/serial3.urdf");
+    let twice = |tag: &str, name: &str| {
+        let open = format!("<{tag} name=\"{name}\"");
+        let at = text.find(&open).unwrap_or_else(|| panic!("{open}"));
+        let end = text[at..]
+            .find(&format!("</{tag}>"))
+            .map(|e| at + e + tag.len() + 3)
+            .unwrap();
+        format!("{}{}{}", &text[..end], &text[at..end], &text[end..])
+    };
+    for (tag, name) in [("link", "base"), ("joint", "j2")] {
+        let e = urdf::load(&path, &twice(tag, name), "base", "flange", [0.0; 3]).unwrap_err();
+        assert_eq!(e.field.as_deref(), Some(format!("{tag}[{name}]").as_str()), "{e}");
+        assert!(e.message.contains("unique"), "{e}");
+    }
+}
+
+/// Elements nested far deeper than any URDF are refused with their line and column before the
+/// recursive parser sees them (15 000 levels once overflowed its stack).
+#[test]
+fn urdf_deep_nesting_is_refused_not_a_stack_overflow() {
+    let deep = format!(
+        "<robot name=\"r\">\n{}{}</robot>",
+        "<link name=\"a\">".repeat(15_000),
+        "</link>".repeat(15_000)
+    );
+    let e = urdf::load(Path::new("deep.urdf"), &deep, "base", "flange", [0.0; 3]).unwrap_err();
+    assert!(e.message.contains("nested 65 deep"), "{e}");
+    assert_eq!(e.line_col.map(|l| l.0), Some(2), "{e}");
+}
+
 #[test]
 fn urdf_unknown_base_or_tip_link_is_named() {
     assert_urdf_err("serial3.urdf", "nope", "flange", Some("link[nope]"), &["`nope`"]);

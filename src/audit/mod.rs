@@ -398,6 +398,14 @@ pub fn merge(files: &[PathBuf], out: &Path) -> Result<MergeReport, InputError> {
     if files.is_empty() {
         return Err(InputError::new("merge", None, "give at least one audit file"));
     }
+    // As `audit` does: never overwrite a file, least of all one of the inputs.
+    if out.exists() {
+        return Err(InputError::new(
+            out,
+            None,
+            "the output file exists (it may be one of the inputs): give a new --out, or remove the file",
+        ));
+    }
     let mut base: Option<(PathBuf, AuditMeta, String)> = None;
     let mut rows: BTreeMap<String, (Row, String, PathBuf)> = BTreeMap::new();
     let mut shards_seen: Vec<Shard> = Vec::new();

@@ -20,17 +20,17 @@ pub struct CheckArgs {
     #[arg(long, value_name = "NAME")]
     pub controller: Option<String>,
     /// H0 to certify (m/N); default: the study's proposed H0.
-    #[arg(long = "h0", value_name = "H")]
+    #[arg(long = "h0", value_name = "H", allow_hyphen_values = true)]
     pub h0: Option<f64>,
     /// Relative margin: H0·(1+M) must be certified (0.1 = 10 %).
-    #[arg(long, value_name = "M", default_value_t = 0.0)]
+    #[arg(long, value_name = "M", default_value_t = 0.0, allow_hyphen_values = true)]
     pub margin: f64,
     /// Certify with the structured bound along the compensator directions instead of eq. (19).
     #[arg(long)]
     pub structured: bool,
     /// Smallest guaranteed joint-space distance to a singular configuration (rad); default: the
     /// study's certificate.singular_distance_rad.
-    #[arg(long, value_name = "R")]
+    #[arg(long, value_name = "R", allow_hyphen_values = true)]
     pub min_singular_margin: Option<f64>,
     /// Also run the closed-loop simulation at the requested H0 (needs the study's
     /// `environment` and `simulation`); an unstable run fails the check.
@@ -41,7 +41,13 @@ pub struct CheckArgs {
     pub baseline: Option<PathBuf>,
     /// Largest allowed fall (%) of the certified H0 bound and of the singular margin against the
     /// baseline.
-    #[arg(long, value_name = "P", default_value_t = 0.0, requires = "baseline")]
+    #[arg(
+        long,
+        value_name = "P",
+        default_value_t = 0.0,
+        requires = "baseline",
+        allow_hyphen_values = true
+    )]
     pub max_regression: f64,
     /// Output format.
     #[arg(long, value_enum, default_value_t = Format::Human)]

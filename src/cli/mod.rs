@@ -150,8 +150,8 @@ pub struct ScanArgs {
     #[arg(long, value_name = "LINK")]
     pub tip: Option<String>,
     /// URDF tip point in the tip link frame, m: `x,y,z`.
-    #[arg(long, value_name = "X,Y,Z", value_delimiter = ',', num_args = 3)]
-    pub tip_offset_m: Option<Vec<f64>>,
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_xyz_m, allow_hyphen_values = true)]
+    pub tip_offset_m: Option<[f64; 3]>,
     /// Gains file (gaincert JSON).
     #[arg(long, value_name = "FILE")]
     pub gains: PathBuf,
@@ -223,4 +223,14 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
 /// Whether an error is bad input (exit 2 either way; kept for messages).
 pub fn is_input_error(e: &anyhow::Error) -> bool {
     e.downcast_ref::<crate::input::InputError>().is_some()
+}
+
+/// `x,y,z`: three finite numbers (m), separated by commas.
+fn parse_xyz_m(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>().ok().filter(|x| x.is_finite()))
+        .collect::<Option<_>>()
+        .ok_or_else(|| format!("expected three finite numbers x,y,z in m, got `{s}`"))?;
+    <[f64; 3]>::try_from(v).map_err(|v| format!("expected three numbers x,y,z in m, got {} in `{s}`", v.len()))
 }

@@ -23,7 +23,7 @@ pub struct ReportArgs {
     pub out: Option<PathBuf>,
     /// H0 values (m/N) replacing the study's: the first is the proposed one, the others are
     /// compared.
-    #[arg(long = "h0", num_args = 1.., value_name = "H")]
+    #[arg(long = "h0", num_args = 1.., value_name = "H", allow_negative_numbers = true)]
     pub h0: Vec<f64>,
     /// Published figures to set beside gaincert's (table 7).
     #[arg(long, value_enum, value_name = "NAME")]

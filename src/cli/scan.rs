@@ -20,7 +20,7 @@ pub(super) fn run(a: ScanArgs) -> anyhow::Result<Outcome> {
         file: a.robot.display().to_string(),
         base_link: a.base.clone(),
         tip_link: a.tip.clone(),
-        tip_offset_m: a.tip_offset_m.as_ref().map(|v| [v[0], v[1], v[2]]),
+        tip_offset_m: a.tip_offset_m,
     };
     let chain = load_robot(Path::new("--robot"), Path::new(""), &robot, &mut log)?;
     let gains = load_gains(&a.gains, &chain, &mut log)?;
@@ -93,6 +93,9 @@ fn config_source(a: &ScanArgs, chain: &Chain, log: &mut InputLog) -> Result<Conf
         return Ok(ConfigSource::Grid { per_joint: g, count });
     }
     if let Some(count) = a.random {
+        if count == 0 {
+            return Err(InputError::new("--random", None, "expected at least 1 configuration"));
+        }
         let seed = a.seed.unwrap_or(0);
         return Ok(ConfigSource::Random { seed, count });
     }

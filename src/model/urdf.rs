@@ -9,6 +9,7 @@
 
 use super::{Chain, Inertial, Joint, JointKind, JointLimits, pose_from_xyz_rpy};
 use crate::input::InputError;
+use crate::settings;
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use std::collections::HashMap;
 use std::path::Path;
@@ -23,7 +24,9 @@ pub fn load(
     tip_link: &str,
     tip_offset_m: [f64; 3],
 ) -> Result<Chain, InputError> {
+    check_depth(path, text)?;
     let robot = urdf_rs::read_from_string(text).map_err(|e| xml_error(path, text, &e.to_string()))?;
+    check_unique_names(path, &robot)?;
     check_origins(path, &robot)?;
     let tree = Tree::new(path, &robot, base_link, tip_link)?;
     check_inertials(path, &robot)?;
@@ -313,6 +316,65 @@ fn joint_limits(
 
 fn one_line(s: &str) -> String {
     s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// Refuses elements nested deeper than [`settings::MAX_XML_DEPTH`] before urdf-rs parses the
+/// file: its parser recurses per level, and a deep enough file overflows the stack (an abort, not
+/// an error). xml-rs reads the events without recursion; syntax errors are left to the parse
+/// that follows.
+fn check_depth(path: &Path, text: &str) -> Result<(), InputError> {
+    use xml::common::Position;
+    use xml::reader::XmlEvent;
+    let mut depth = 0usize;
+    let mut reader = xml::reader::EventReader::from_str(text);
+    loop {
+        match reader.next() {
+            Ok(XmlEvent::StartElement { name, .. }) => {
+                depth += 1;
+                if depth > settings::MAX_XML_DEPTH {
+                    let p = reader.position();
+                    return Err(InputError::new(
+                        path,
+                        Some(&name.local_name),
+                        format!(
+                            "elements nested {depth} deep; a URDF needs a few levels, at most {} are read",
+                            settings::MAX_XML_DEPTH
+                        ),
+                    )
+                    .at(p.row as usize + 1, p.column as usize + 1));
+                }
+            }
+            Ok(XmlEvent::EndElement { .. }) => depth = depth.saturating_sub(1),
+            Ok(XmlEvent::EndDocument) | Err(_) => return Ok(()),
+            Ok(_) => {}
+        }
+    }
+}
+
+/// Link names and joint names must each be unique: the tree is built by name, and a second
+/// link of the same name would silently replace the first.
+fn check_unique_names(path: &Path, robot: &urdf_rs::Robot) -> Result<(), InputError> {
+    let mut seen = std::collections::HashSet::new();
+    for l in &robot.links {
+        if !seen.insert(l.name.as_str()) {
+            return Err(err(
+                path,
+                format!("link[{}]", l.name),
+                format!("a second link named `{}`: link names must be unique", l.name),
+            ));
+        }
+    }
+    seen.clear();
+    for j in &robot.joints {
+        if !seen.insert(j.name.as_str()) {
+            return Err(err(
+                path,
+                format!("joint[{}]", j.name),
+                format!("a second joint named `{}`: joint names must be unique", j.name),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// urdf-rs reports XML syntax errors without a position; xml-rs (already a dependency of

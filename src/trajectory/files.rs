@@ -6,6 +6,7 @@
 use super::{JointTrajectory, TrajectoryError};
 use crate::input::{InputError, InputLog, parse_json};
 use crate::model::Chain;
+use crate::settings;
 use serde::Deserialize;
 use serde::de::{DeserializeOwned, IgnoredAny};
 use std::path::Path;
@@ -165,6 +166,18 @@ pub fn parse_csv(path: &Path, text: &str, chain: &Chain) -> Result<JointTrajecto
                 path,
                 Some("t"),
                 format!("time {t} s is not after the previous row's {prev} s: times must be strictly increasing"),
+            )
+            .at(line, csv_column(text, byte, 0)));
+        }
+        if !super::poly::time_in_range(times.last().copied(), t) {
+            return Err(InputError::new(
+                path,
+                Some("t"),
+                format!(
+                    "time {t:e} s: expected |t| ≤ {:e} s and at least {:e} s after the previous row",
+                    settings::MAX_TRAJECTORY_TIME_S,
+                    settings::MIN_TRAJECTORY_STEP_S
+                ),
             )
             .at(line, csv_column(text, byte, 0)));
         }

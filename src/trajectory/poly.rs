@@ -4,6 +4,7 @@
 //! basis in the local time τ = t − t_k: q(t) = Σ_j c_j τ^j. Local time keeps the coefficients
 //! well scaled however far the trajectory is from t = 0.
 
+use crate::settings;
 use thiserror::Error;
 
 /// Number of power-basis coefficients per joint and segment (degree ≤ 5).
@@ -37,6 +38,21 @@ pub enum TrajectoryError {
         index: usize,
         /// The offending value.
         value: f64,
+    },
+    /// A time outside the range trajectories may span, or two times closer than the shortest step
+    /// (their velocities and the certificate's bounds would overflow).
+    #[error(
+        "time of point {index} is {t_s:e} s: expected |t| ≤ {max_s:e} s and at least {min_step_s:e} s after the previous point"
+    )]
+    TimeOutOfRange {
+        /// Point index (0-based).
+        index: usize,
+        /// This time (s).
+        t_s: f64,
+        /// [`crate::settings::MAX_TRAJECTORY_TIME_S`].
+        max_s: f64,
+        /// [`crate::settings::MIN_TRAJECTORY_STEP_S`].
+        min_step_s: f64,
     },
     /// Times are not strictly increasing.
     #[error(
@@ -77,6 +93,13 @@ pub struct JointTrajectory {
 }
 
 /// Validated input shared by every constructor: times and per-point rows.
+/// Whether a trajectory time `t_s` after `prev_s` (if any) lies in the range trajectories may
+/// span: |t| ≤ [`settings::MAX_TRAJECTORY_TIME_S`], at least [`settings::MIN_TRAJECTORY_STEP_S`]
+/// after the previous time.
+pub fn time_in_range(prev_s: Option<f64>, t_s: f64) -> bool {
+    t_s.abs() <= settings::MAX_TRAJECTORY_TIME_S && prev_s.is_none_or(|p| t_s - p >= settings::MIN_TRAJECTORY_STEP_S)
+}
+
 fn validate(names: &[String], times_s: &[f64], rows: &[(&'static str, &[Vec<f64>])]) -> Result<(), TrajectoryError> {
     if names.is_empty() {
         return Err(TrajectoryError::NoJoints);
@@ -93,6 +116,14 @@ fn validate(names: &[String], times_s: &[f64], rows: &[(&'static str, &[Vec<f64>
                 index: i,
                 prev_s: times_s[i - 1],
                 t_s: t,
+            });
+        }
+        if !time_in_range(i.checked_sub(1).map(|p| times_s[p]), t) {
+            return Err(TrajectoryError::TimeOutOfRange {
+                index: i,
+                t_s: t,
+                max_s: settings::MAX_TRAJECTORY_TIME_S,
+                min_step_s: settings::MIN_TRAJECTORY_STEP_S,
             });
         }
     }
