@@ -113,56 +113,61 @@ pub fn certificate_text(c: &Certificate) -> String {
         }
     );
     if let Some(v) = &c.validation {
-        let _ = writeln!(s);
-        let _ = writeln!(
-            s,
-            "Closed-loop validation (rigid-body dynamics, sampled controller of eq. 8, spring wall, RK4):"
-        );
-        let sampled = v.runs.iter().any(|r| r.sampled_certified.is_some());
-        let _ = writeln!(
-            s,
-            "  {:>12}  {:>21}  {:>9}  {}{:>12}  {:>10}  {:>13}  explanation",
-            "H0 m/N",
-            "role",
-            "eq. 19",
-            if sampled {
-                format!("{:>9}  ", "sampled")
-            } else {
-                String::new()
-            },
-            "mean f_n N",
-            "reduction",
-            "verdict"
-        );
-        let word = |c: bool| if c { "certified" } else { "NOT" };
-        for r in &v.runs {
-            let _ = writeln!(
-                s,
-                "  {:>12.6e}  {:>21}  {:>9}  {}{:>12}  {:>10}  {:>13}  {}",
-                r.h0_m_per_n,
-                r.role,
-                word(r.certified),
-                r.sampled_certified
-                    .map_or(String::new(), |c| format!("{:>9}  ", word(c))),
-                r.metrics
-                    .mean_steady_normal_force_n
-                    .map(|f| format!("{f:.2}"))
-                    .unwrap_or_else(|| "—".into()),
-                r.force_reduction
-                    .map(|f| format!("{:.1} %", 100.0 * f))
-                    .unwrap_or_else(|| "—".into()),
-                format!("{:?}", r.verdict).to_lowercase(),
-                r.explanation
-            );
-        }
-        if let Some(b) = &v.boundary {
-            boundary_lines(&mut s, b);
-        } else if let Some(e) = &v.boundary_error {
-            let _ = writeln!(s, "  stability boundary not computed: {e}");
-        }
-        validation_outcome(&mut s, v);
+        validation_text(&mut s, v);
     }
     s
+}
+
+/// The validation section's lines: one row per run, the boundary, and the outcome.
+fn validation_text(s: &mut String, v: &crate::validation::closed_loop::Validation) {
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "Closed-loop validation (rigid-body dynamics, sampled controller of eq. 8, spring wall, RK4):"
+    );
+    let sampled = v.runs.iter().any(|r| r.sampled_certified.is_some());
+    let _ = writeln!(
+        s,
+        "  {:>12}  {:>21}  {:>9}  {}{:>12}  {:>10}  {:>13}  explanation",
+        "H0 m/N",
+        "role",
+        "eq. 19",
+        if sampled {
+            format!("{:>9}  ", "sampled")
+        } else {
+            String::new()
+        },
+        "mean f_n N",
+        "reduction",
+        "verdict"
+    );
+    let word = |c: bool| if c { "certified" } else { "NOT" };
+    for r in &v.runs {
+        let _ = writeln!(
+            s,
+            "  {:>12.6e}  {:>21}  {:>9}  {}{:>12}  {:>10}  {:>13}  {}",
+            r.h0_m_per_n,
+            r.role,
+            word(r.certified),
+            r.sampled_certified
+                .map_or(String::new(), |c| format!("{:>9}  ", word(c))),
+            r.metrics
+                .mean_steady_normal_force_n
+                .map(|f| format!("{f:.2}"))
+                .unwrap_or_else(|| "—".into()),
+            r.force_reduction
+                .map(|f| format!("{:.1} %", 100.0 * f))
+                .unwrap_or_else(|| "—".into()),
+            format!("{:?}", r.verdict).to_lowercase(),
+            r.explanation
+        );
+    }
+    if let Some(b) = &v.boundary {
+        boundary_lines(s, b);
+    } else if let Some(e) = &v.boundary_error {
+        let _ = writeln!(s, "  stability boundary not computed: {e}");
+    }
+    validation_outcome(s, v);
 }
 
 /// Whether the criterion's certified H0 simulated stable, and eq. (19)'s refutations when it

@@ -1,6 +1,6 @@
 //! The sampled-data certificate: a parameter-dependent Lyapunov function for the sampled contact
-//! loop along the commanded path, robust over the wall-stiffness nodes, found by one semidefinite
-//! program (clarabel) and re-verified without the solver.
+//! loop along the commanded path, robust over the walls (stiffness × friction nodes), found by
+//! one semidefinite program (clarabel) and re-verified without the solver.
 //!
 //! **Model.** Near the sliding motion the loop's deviation obeys δz_{k+1} = A(s_k, k_e) δz_k,
 //! A the one-period map of [`super::path_map`] at the path instant s_k (frozen-time
