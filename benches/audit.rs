@@ -79,6 +79,7 @@ fn bench(c: &mut Criterion) {
                     criterion: gate,
                     out: dir.path().join("audit.csv"),
                     resume: false,
+                    max_audit_file_bytes: gaincert::settings::MAX_AUDIT_FILE_BYTES,
                     shard: Shard::ALL,
                     jobs: None,
                     progress: false,

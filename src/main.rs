@@ -6,6 +6,8 @@ use gaincert::cli::{Cli, Outcome, run};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    // First, before any thread: SIGINT/SIGTERM/SIGHUP then remove the temporary files.
+    gaincert::output::temporary::remove_temporaries_on_signals();
     // Rust ignores SIGPIPE, so printing into a closed pipe (`gaincert audit … | head`) would
     // panic; the default action ends the process quietly, as for any Unix filter.
     #[cfg(unix)]
@@ -13,7 +15,7 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    let cli = Cli::parse();
+    let cli = Cli::parse_from(gaincert::cli::plain_negative_numbers(std::env::args_os()));
     match run(cli) {
         Ok(Outcome::Pass) => ExitCode::SUCCESS,
         Ok(Outcome::Fail) => ExitCode::from(1),

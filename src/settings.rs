@@ -72,6 +72,24 @@ pub const SAMPLED_PATH_POINTS: usize = 9;
 pub const SAMPLED_INITIAL_UPPER_M_PER_N: f64 = 1e-4;
 /// Stiffness nodes (geometric, both ends) of the sampled-data certificate over a stiffness range.
 pub const SAMPLED_STIFFNESS_NODES: usize = 3;
+/// Largest input file (bytes) read as a specification or trajectory: 64 MiB, a million-row joint
+/// CSV; reading is capped so that a link to `/dev/zero` is refused instead of filling memory.
+pub const MAX_INPUT_FILE_BYTES: u64 = 64 << 20;
+/// Default largest audit file (bytes) that `merge` and `audit --resume` read (`--max-input-mb`
+/// raises it): 256 MiB, about a million rows.
+pub const MAX_AUDIT_FILE_BYTES: u64 = 256 << 20;
+/// Default largest closed-loop run, in RK4 steps (`simulation.max_rk4_steps`): 40 s at the UMN
+/// arm's 2 µs per step (its run takes 14 000), longer on more joints.
+pub const MAX_RK4_STEPS: u64 = 20_000_000;
+/// Default largest closed-loop run, in controller periods (`simulation.max_controller_periods`):
+/// the time series keeps one record per period, about 200 MB at this count.
+pub const MAX_CONTROLLER_PERIODS: u64 = 1_000_000;
+/// Most H0 values a study or `--h0` compares, the proposed one included: each is a closed-loop
+/// run, a table row and a line in the report's figures, which stay readable at this count.
+pub const MAX_H0_VALUES: usize = 16;
+/// Default most configurations `scan` evaluates (`--max-rows`): about 1.6 GB of CSV rows on a
+/// 2-joint arm, and tens of seconds.
+pub const MAX_SCAN_ROWS: u64 = 10_000_000;
 /// Deepest element nesting read from a URDF (a real one nests 3 or 4 levels).
 pub const MAX_XML_DEPTH: usize = 64;
 /// Largest |t| (s) a trajectory's times may have: about 11.6 days, far beyond any commanded

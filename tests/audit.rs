@@ -779,3 +779,74 @@ fn sampled_criterion_certifies_contact_and_passes_free_motion() {
     assert!(text(&o.stderr).contains("--criterion"), "{}", show(&o));
     assert!(!out.exists(), "nothing is written for a refused audit");
 }
+
+/// Every entry under `--trajectories` that is not a folder is an input: links that dangle or
+/// loop, a FIFO, a link to `/dev/zero` and a link to a folder each become a bad-input row saying
+/// what they are (on stderr and in the row), never a silent skip and never a blocking read.
+#[cfg(unix)]
+#[test]
+fn special_files_under_the_folder_are_bad_input_rows() {
+    use std::os::unix::fs::symlink;
+    let dir = tempfile::tempdir().unwrap();
+    let tr = dir.path().join("tr");
+    std::fs::create_dir_all(tr.join("sub")).unwrap();
+    std::fs::copy("tests/data/trajectories/umn_ok.csv", tr.join("umn_ok.csv")).unwrap();
+    symlink("nowhere.csv", tr.join("dangling.csv")).unwrap();
+    symlink("loop_b.csv", tr.join("loop_a.csv")).unwrap();
+    symlink("loop_a.csv", tr.join("loop_b.csv")).unwrap();
+    symlink("/dev/zero", tr.join("zero.csv")).unwrap();
+    symlink("..", tr.join("sub").join("up")).unwrap();
+    let fifo = tr.join("fifo.csv");
+    let made = Command::new("mkfifo").arg(&fifo).status().is_ok_and(|s| s.success());
+    let out = dir.path().join("audit.csv");
+    let started = Instant::now();
+    let o = run(&[
+        "audit",
+        "--study",
+        UMN,
+        "--criterion",
+        "eq19",
+        "--trajectories",
+        s(&tr),
+        "--out",
+        s(&out),
+    ]);
+    assert!(
+        started.elapsed() < Duration::from_secs(60),
+        "the audit must not block on the FIFO"
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    let err = text(&o.stderr);
+    let mut expected = vec![
+        ("dangling.csv", "No such file"),
+        ("loop_a.csv", "symbolic links"),
+        ("loop_b.csv", "symbolic links"),
+        ("zero.csv", "not a regular file"),
+        ("sub/up", "unknown trajectory file type"),
+    ];
+    if made {
+        expected.push(("fifo.csv", "not a regular file"));
+    }
+    let table = rows(&out);
+    for (id, why) in &expected {
+        assert!(
+            err.lines().any(|l| l.contains(&format!("{id}: ")) && l.contains(why)),
+            "stderr lacks {id}: {why}\n{err}"
+        );
+        let row = table
+            .iter()
+            .find(|r| r[0] == *id)
+            .unwrap_or_else(|| panic!("no row for {id}"));
+        assert_eq!(row[1], "error", "{row:?}");
+        assert!(row.last().unwrap().contains(why), "{row:?}");
+    }
+    assert_eq!(
+        table.len(),
+        expected.len() + 1,
+        "one row per entry, the good file included"
+    );
+    assert!(
+        !text(&o.stdout).contains("bad inputs:"),
+        "bad-input reasons go to stderr"
+    );
+}

@@ -834,3 +834,56 @@ fn tip_offset_is_one_comma_separated_value() {
         bad(&scan(no), &["--tip-offset-m"]);
     }
 }
+
+/// SIGTERM and SIGINT during a long write: the process ends with 128 + the signal, and neither
+/// the output nor its temporary sibling is left behind.
+#[cfg(unix)]
+#[test]
+fn a_signal_removes_the_temporary_file() {
+    for (signal, name) in [(15, "TERM"), (2, "INT")] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("rows.csv");
+        let mut child = bin()
+            .args([
+                "scan",
+                "--robot",
+                "specs/umn/robot.json",
+                "--gains",
+                "specs/umn/gains.json",
+            ])
+            .args([
+                "--task",
+                "planar_xy",
+                "--box",
+                "--grid",
+                "3000",
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Wait for the temporary file to exist (the scan of 9·10⁶ rows takes several seconds).
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+        let listing = || -> Vec<String> {
+            std::fs::read_dir(dir.path())
+                .unwrap()
+                .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .collect()
+        };
+        while !listing().iter().any(|f| f.starts_with(".gaincert-tmp-")) {
+            assert!(std::time::Instant::now() < deadline, "no temporary file appeared");
+            assert!(child.try_wait().unwrap().is_none(), "the scan ended before the signal");
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        let killed = Command::new("kill")
+            .args([&format!("-{name}"), &child.id().to_string()])
+            .status();
+        assert!(killed.unwrap().success());
+        let o = child.wait_with_output().unwrap();
+        assert_eq!(o.status.code(), Some(128 + signal), "SIG{name}: {}", stderr(&o));
+        assert!(stderr(&o).contains("temporary files removed"), "{}", stderr(&o));
+        assert_eq!(listing(), Vec::<String>::new(), "SIG{name} left files behind");
+    }
+}

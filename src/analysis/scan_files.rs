@@ -152,9 +152,9 @@ impl RowWriter {
                         q: &q[..n],
                         m,
                     };
-                    json_line(&mut buf, &row).map_err(|source| OutputError::Json {
+                    json_line(&mut buf, &row).map_err(|cause| OutputError::Json {
                         what: "scan rows".into(),
-                        source,
+                        cause,
                     })?;
                 }
                 Ok(buf)

@@ -66,6 +66,8 @@ pub struct AuditConfig {
     pub out: PathBuf,
     /// Continue an interrupted audit in `out` instead of refusing an existing file.
     pub resume: bool,
+    /// Largest audit file read back by `resume` (bytes).
+    pub max_audit_file_bytes: u64,
     /// This process's part of the inputs.
     pub shard: Shard,
     /// Worker threads (`None`: one per core).
@@ -222,7 +224,7 @@ pub fn run(study: &Study, cfg: &AuditConfig) -> Result<AuditReport, InputError> 
                 "the output file exists: pass --resume to continue that audit, or remove the file to start over",
             ));
         }
-        let bytes = std::fs::read(out).map_err(|e| io_err(out, "read the audit file", e))?;
+        let bytes = crate::input::read_bytes(out, cfg.max_audit_file_bytes)?;
         let parsed = row::parse_file(out, format, &bytes)?;
         if parsed.meta_line != meta_text.trim_end() {
             return Err(InputError::new(
@@ -393,7 +395,7 @@ pub struct MergeReport {
 /// Merges audit files (shards of one audit, in any order, or whole copies) into `out`: the file
 /// a single unsharded run writes. Refuses files of different audits, rows outside their shard,
 /// conflicting duplicates and incomplete sets, saying which shard is missing or unfinished.
-pub fn merge(files: &[PathBuf], out: &Path) -> Result<MergeReport, InputError> {
+pub fn merge(files: &[PathBuf], out: &Path, max_audit_file_bytes: u64) -> Result<MergeReport, InputError> {
     let format = Format::of("--out", out)?;
     if files.is_empty() {
         return Err(InputError::new("merge", None, "give at least one audit file"));
@@ -421,7 +423,7 @@ pub fn merge(files: &[PathBuf], out: &Path) -> Result<MergeReport, InputError> {
                 ),
             ));
         }
-        let bytes = std::fs::read(f).map_err(|e| io_err(f, "read the audit file", e))?;
+        let bytes = crate::input::read_bytes(f, max_audit_file_bytes)?;
         let parsed = row::parse_file(f, format, &bytes)?;
         let whole = parsed.meta.unsharded();
         let whole_line = row::unsharded_meta_line(&parsed.meta_line);

@@ -19,7 +19,13 @@ pub enum Source {
     /// Every non-hidden file under the folder (recursively): CSV or ROS JointTrajectory files.
     Directory(PathBuf),
     /// A JSON Lines manifest, one `{"id": …, "trajectory": {…}}` or `{"id": …, "file": …}` per line.
-    Manifest(PathBuf),
+    Manifest {
+        /// The manifest.
+        path: PathBuf,
+        /// Follow `file` paths that leave the manifest's folder (absolute, or climbing out with
+        /// `..`); refused by default, so that a manifest from elsewhere reads only its own tree.
+        allow_outside_paths: bool,
+    },
     /// `count` random reachable trajectories from `seed`.
     Generate {
         /// How many.
@@ -154,12 +160,13 @@ pub fn discover(source: &Source) -> Result<Inputs, InputError> {
             let digest = sha256_hex(ids.join("\n").as_bytes());
             (items, "trajectories", digest)
         }
-        Source::Manifest(path) => {
-            let bytes =
-                std::fs::read(path).map_err(|e| InputError::new(path, None, format!("cannot read file: {e}")))?;
-            let text = String::from_utf8(bytes.clone())
-                .map_err(|_| InputError::new(path, None, "file is not valid UTF-8 text"))?;
-            let items = manifest_items(path, &text);
+        Source::Manifest {
+            path,
+            allow_outside_paths,
+        } => {
+            let bytes = crate::input::read_bytes(path, crate::settings::MAX_INPUT_FILE_BYTES)?;
+            let text = crate::input::utf8(path, bytes.clone())?;
+            let items = manifest_items(path, &text, *allow_outside_paths);
             if items.is_empty() {
                 return Err(InputError::new(
                     path,
@@ -209,8 +216,10 @@ fn make_unique(items: &mut [Item]) {
     }
 }
 
-/// Collects non-hidden regular files under `dir/rel`, sorted by name. Symbolic links to files
-/// count; links to folders are not followed (no cycles).
+/// Collects every non-hidden entry under `dir/rel` but its folders, sorted by name, recursing
+/// into the folders. Links are not followed into folders (no cycles): a link to a folder, a
+/// dangling link, a link loop, a device or a FIFO is collected like a file, and reading it
+/// makes it a bad-input row that says what it is, never a silent skip.
 fn walk(root: &Path, rel: &Path, out: &mut Vec<PathBuf>) -> Result<(), InputError> {
     let dir = root.join(rel);
     let rd = std::fs::read_dir(&dir).map_err(|e| InputError::new(&dir, None, format!("cannot read folder: {e}")))?;
@@ -221,11 +230,10 @@ fn walk(root: &Path, rel: &Path, out: &mut Vec<PathBuf>) -> Result<(), InputErro
         if name.to_string_lossy().starts_with('.') {
             continue;
         }
-        let Ok(ft) = e.file_type() else { continue };
         let r = rel.join(&name);
-        if ft.is_dir() {
+        if e.file_type().is_ok_and(|ft| ft.is_dir()) {
             walk(root, &r, out)?;
-        } else if ft.is_file() || (ft.is_symlink() && e.path().is_file()) {
+        } else {
             out.push(r);
         }
     }
@@ -234,7 +242,7 @@ fn walk(root: &Path, rel: &Path, out: &mut Vec<PathBuf>) -> Result<(), InputErro
 
 /// The items of a manifest: one per non-blank line. A line that does not parse still becomes
 /// an item (a bad one), with its `id` if that much could be read, else `<manifest>:<line>`.
-fn manifest_items(path: &Path, text: &str) -> Vec<Item> {
+fn manifest_items(path: &Path, text: &str, allow_outside_paths: bool) -> Vec<Item> {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -274,6 +282,15 @@ fn manifest_items(path: &Path, text: &str) -> Vec<Item> {
                             base: base.clone(),
                             origin: origin.clone(),
                         },
+                        (None, Some(f)) if !allow_outside_paths && leaves_its_folder(Path::new(&f)) => {
+                            ItemKind::Bad(relocate(InputError::new(
+                                shown,
+                                Some("file"),
+                                format!(
+                                    "{f:?} leaves the manifest's folder (an absolute path or one climbing out with `..`): give a path inside it, or pass --allow-outside-paths"
+                                ),
+                            )))
+                        }
                         (None, Some(f)) => ItemKind::File {
                             path: base.join(&f),
                             base: base.clone(),
@@ -319,6 +336,25 @@ fn manifest_items(path: &Path, text: &str) -> Vec<Item> {
     items
 }
 
+/// Whether a relative path names something outside its folder, judged from its components
+/// alone: absolute, or with more `..` than folders before them at some point.
+fn leaves_its_folder(p: &Path) -> bool {
+    use std::path::Component;
+    let mut depth: usize = 0;
+    for c in p.components() {
+        match c {
+            Component::Prefix(_) | Component::RootDir => return true,
+            Component::ParentDir => match depth.checked_sub(1) {
+                Some(d) => depth = d,
+                None => return true,
+            },
+            Component::Normal(_) => depth += 1,
+            Component::CurDir => {}
+        }
+    }
+    false
+}
+
 /// Re-roots an error's file relative to `base`, so rows do not depend on where the inputs were
 /// mounted (shards on different machines merge to the same bytes).
 pub fn relative_error(e: InputError, base: &Path) -> String {
@@ -332,6 +368,37 @@ pub fn relative_error(e: InputError, base: &Path) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn paths_leaving_the_folder_are_told_apart_from_those_inside() {
+        for p in ["a.csv", "d/a.csv", "./d/../a.csv", "d/e/../../a.csv"] {
+            assert!(!leaves_its_folder(Path::new(p)), "{p}");
+        }
+        for p in [
+            "/etc/passwd",
+            "../a.csv",
+            "../../../etc/passwd",
+            "d/../../a.csv",
+            "d/e/../../../a.csv",
+        ] {
+            assert!(leaves_its_folder(Path::new(p)), "{p}");
+        }
+    }
+
+    #[test]
+    fn a_manifest_file_outside_its_folder_is_a_bad_input_unless_allowed() {
+        let text = "{\"id\": \"x\", \"file\": \"../../../etc/passwd\"}\n";
+        let items = manifest_items(Path::new("/some/where/m.jsonl"), text, false);
+        let ItemKind::Bad(msg) = &items[0].kind else {
+            panic!("expected a bad input")
+        };
+        assert!(
+            msg.contains("m.jsonl:1") && msg.contains("`file`") && msg.contains("--allow-outside-paths"),
+            "{msg}"
+        );
+        let items = manifest_items(Path::new("/some/where/m.jsonl"), text, true);
+        assert!(matches!(&items[0].kind, ItemKind::File { path, .. } if path.ends_with("etc/passwd")));
+    }
 
     #[test]
     fn generated_ids_sort_numerically() {
@@ -354,7 +421,7 @@ mod tests {
             "{\"id\": \"a\", \"file\": \"y.csv\"}\n",
             "{\"id\": \"c\"}\n",
         );
-        let mut items = manifest_items(Path::new("/some/where/m.jsonl"), text);
+        let mut items = manifest_items(Path::new("/some/where/m.jsonl"), text, false);
         make_unique(&mut items);
         let ids: Vec<&str> = items.iter().map(|i| i.id.as_str()).collect();
         assert_eq!(ids, ["a", "b", "m.jsonl:4", "a~2", "c"]);

@@ -159,6 +159,12 @@ impl Summary {
                 s.push('\n');
             }
         }
+        s
+    }
+
+    /// The bad inputs and why each is bad (for stderr; empty when there are none).
+    pub fn errors_text(&self) -> String {
+        let mut s = String::new();
         if !self.errors.is_empty() {
             let _ = writeln!(s, "bad inputs:");
             for (id, e) in &self.errors {

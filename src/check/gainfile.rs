@@ -84,7 +84,7 @@ impl GainFile {
 /// ros2_control parameter file whose controller is `controller` (required when the file holds
 /// several controllers with gains).
 pub fn load(path: &Path, chain: &Chain, controller: Option<&str>) -> Result<GainFile, InputError> {
-    let bytes = std::fs::read(path).map_err(|e| InputError::new(path, None, format!("cannot read file: {e}")))?;
+    let bytes = crate::input::read_bytes(path, crate::settings::MAX_INPUT_FILE_BYTES)?;
     let text = std::str::from_utf8(&bytes).map_err(|_| InputError::new(path, None, "file is not valid UTF-8 text"))?;
     let ext = path
         .extension()

@@ -25,6 +25,9 @@ pub struct AuditArgs {
     /// A JSON Lines manifest: {"id": …, "trajectory": {…}} or {"id": …, "file": "…"} per line.
     #[arg(long, value_name = "FILE.jsonl")]
     pub manifest: Option<PathBuf>,
+    /// Read manifest `file` paths that leave the manifest's folder (absolute or `..`).
+    #[arg(long, requires = "manifest")]
+    pub allow_outside_paths: bool,
     /// N random reachable trajectories (lines, arcs, joint segments) from --seed.
     #[arg(long, value_name = "N", requires = "seed")]
     pub generate: Option<u64>,
@@ -32,7 +35,7 @@ pub struct AuditArgs {
     #[arg(long, value_name = "S", requires = "generate")]
     pub seed: Option<u64>,
     /// The compensator gain H0 to certify (m/N); default: the study's proposed H0.
-    #[arg(long, value_name = "H")]
+    #[arg(long, value_name = "H", allow_hyphen_values = true)]
     pub h0: Option<f64>,
     /// Output rows: `.csv` or `.jsonl` (default: out/<study name>/audit.csv).
     #[arg(long, value_name = "FILE")]
@@ -40,6 +43,9 @@ pub struct AuditArgs {
     /// Continue the audit in --out (skips finished rows; starts afresh if the file is absent).
     #[arg(long)]
     pub resume: bool,
+    /// Largest audit file --resume reads back, in MiB (default 256).
+    #[arg(long, value_name = "MIB")]
+    pub max_input_mb: Option<u64>,
     /// Audit only shard K of N (1 ≤ K ≤ N), chosen by a hash of each input's id.
     #[arg(long, value_name = "K/N")]
     pub shard: Option<String>,
@@ -47,7 +53,7 @@ pub struct AuditArgs {
     #[arg(long, value_name = "J")]
     pub jobs: Option<usize>,
     /// Relative tolerance of each certificate's refinement.
-    #[arg(long, default_value_t = settings::AUDIT_TOLERANCE)]
+    #[arg(long, default_value_t = settings::AUDIT_TOLERANCE, allow_hyphen_values = true)]
     pub tolerance: f64,
     /// Uniform samples per trajectory before refinement.
     #[arg(long, default_value_t = settings::AUDIT_INITIAL_SAMPLES)]
@@ -78,6 +84,9 @@ pub struct MergeArgs {
     /// The merged file (same format as the inputs).
     #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
+    /// Largest audit file read, in MiB (default 256).
+    #[arg(long, value_name = "MIB")]
+    pub max_input_mb: Option<u64>,
     /// Histogram of the certified H0 (default: next to --out, `<name>.h0.svg`).
     #[arg(long, value_name = "FILE.svg")]
     pub histogram: Option<PathBuf>,
@@ -102,13 +111,14 @@ fn report(
         .map_err(|e| InputError::new(svg, None, format!("cannot draw the histogram: {e}")))?;
     atomic_write(svg, doc.as_bytes()).map_err(|e| InputError::new(svg, None, format!("cannot write: {e}")))?;
     print!("{}", s.text());
+    eprint!("{}", s.errors_text());
     println!("wrote {} and {}", out.display(), svg.display());
     if s.error > 0 {
         return Err(InputError::new(
             out,
             None,
             format!(
-                "{} of {} inputs are bad (listed above, and in their rows' `error` column)",
+                "{} of {} inputs are bad (listed on stderr, and in their rows' `error` column)",
                 s.error, s.rows
             ),
         )
@@ -118,12 +128,28 @@ fn report(
     Ok((s, outcome))
 }
 
+/// The audit-file size limit of `--max-input-mb` (at least 1 MiB, at most 1 TiB).
+fn max_audit_file_bytes(mib: Option<u64>) -> Result<u64, InputError> {
+    match mib {
+        None => Ok(settings::MAX_AUDIT_FILE_BYTES),
+        Some(m) if (1..=1 << 20).contains(&m) => Ok(m << 20),
+        Some(m) => Err(InputError::new(
+            "--max-input-mb",
+            None,
+            format!("expected a size in MiB from 1 to 1048576, got {m}"),
+        )),
+    }
+}
+
 /// The audit's configuration from the arguments (`h0` is the checked H0, `out` the rows file).
 fn config(a: &AuditArgs, h0: f64, criterion: Criterion, out: PathBuf) -> Result<AuditConfig, InputError> {
     let settings = audit::validate_settings(a.tolerance, a.initial_samples, a.max_samples)?;
     let source = match (&a.trajectories, &a.manifest, a.generate, a.seed) {
         (Some(d), None, None, None) => Source::Directory(d.clone()),
-        (None, Some(m), None, None) => Source::Manifest(m.clone()),
+        (None, Some(m), None, None) => Source::Manifest {
+            path: m.clone(),
+            allow_outside_paths: a.allow_outside_paths,
+        },
         (None, None, Some(count), Some(seed)) => Source::Generate { count, seed },
         // clap's group and `requires` admit only the three forms above.
         _ => {
@@ -148,6 +174,7 @@ fn config(a: &AuditArgs, h0: f64, criterion: Criterion, out: PathBuf) -> Result<
         criterion,
         out,
         resume: a.resume,
+        max_audit_file_bytes: max_audit_file_bytes(a.max_input_mb)?,
         shard,
         jobs: a.jobs,
         progress: std::io::stderr().is_terminal() && std::env::var_os("CI").is_none(),
@@ -203,7 +230,7 @@ pub(super) fn run(a: AuditArgs) -> anyhow::Result<Outcome> {
 }
 
 pub(super) fn merge(a: MergeArgs) -> anyhow::Result<Outcome> {
-    let m = audit::merge(&a.files, &a.out)?;
+    let m = audit::merge(&a.files, &a.out, max_audit_file_bytes(a.max_input_mb)?)?;
     println!("merged {} files: {} rows", a.files.len(), m.rows.len());
     let svg = a.histogram.unwrap_or_else(|| audit::histogram_path(&a.out));
     let title = format!("{}: certified H0 of {} trajectories", m.meta.study, m.rows.len());

@@ -119,7 +119,7 @@ pub struct SimulateArgs {
     #[arg(long, value_enum, default_value_t = StartArg::Impact)]
     pub start: StartArg,
     /// With `--start sliding`: the start instant (s, inside the commanded trajectory).
-    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
     pub sliding_at_s: Option<f64>,
     /// Which certificate the runs are marked with: `eq19` (default) or, computing the
     /// sampled-data certificate for these H0 as `certify` does, `sampled` or `both` (the tables
@@ -159,7 +159,7 @@ pub struct ScanArgs {
     #[arg(long, value_enum, default_value_t = TaskArg::Translation)]
     pub task: TaskArg,
     /// Characteristic length for `--task full` (m).
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
     pub characteristic_length_m: Option<f64>,
     /// Configurations to evaluate: CSV with a header of joint names.
     #[arg(long, value_name = "FILE.csv", conflicts_with = "joint_box")]
@@ -180,7 +180,7 @@ pub struct ScanArgs {
     #[arg(long, requires = "joint_box")]
     pub bound: bool,
     /// Relative tolerance of --bound.
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = 1e-3, allow_hyphen_values = true)]
     pub tolerance: f64,
     /// Box budget of --bound.
     #[arg(long, default_value_t = 2_000_000)]
@@ -188,6 +188,10 @@ pub struct ScanArgs {
     /// Per-configuration rows: `.csv` or `.jsonl`.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
+    /// Most configurations evaluated (and rows written), checked before the scan starts
+    /// (default 10 000 000).
+    #[arg(long, value_name = "N", default_value_t = crate::settings::MAX_SCAN_ROWS)]
+    pub max_rows: u64,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -203,6 +207,25 @@ pub enum TaskArg {
     Translation,
     /// Translation and rotation (needs --characteristic-length-m).
     Full,
+}
+
+/// Runs a parsed command line.
+/// The command line with every negative number written in plain decimals (`-1e-4` becomes
+/// `-0.0001`, the same `f64`): clap takes `-1e-4` for a cluster of short flags, since its
+/// negative-number test admits no sign in the exponent, so a multi-value flag such as `--h0`
+/// could not be given one and the value's own check would never name it.
+pub fn plain_negative_numbers(args: impl IntoIterator<Item = std::ffi::OsString>) -> Vec<std::ffi::OsString> {
+    args.into_iter()
+        .map(|a| {
+            match a
+                .to_str()
+                .and_then(|s| Some((s, s.strip_prefix('-')?.parse::<f64>().ok()?)))
+            {
+                Some((s, v)) if v.is_finite() && s.contains(['e', 'E']) => format!("{}", -v).into(),
+                _ => a,
+            }
+        })
+        .collect()
 }
 
 /// Runs a parsed command line.
@@ -233,4 +256,36 @@ fn parse_xyz_m(s: &str) -> Result<[f64; 3], String> {
         .collect::<Option<_>>()
         .ok_or_else(|| format!("expected three finite numbers x,y,z in m, got `{s}`"))?;
     <[f64; 3]>::try_from(v).map_err(|v| format!("expected three numbers x,y,z in m, got {} in `{s}`", v.len()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn negative_numbers_with_exponents_become_plain_decimals_of_the_same_value() {
+        let args = [
+            "gaincert", "certify", "-1e-4", "--h0", "-2.5E-3", "-1e4", "-x", "--json", "-0.5", "1e-4",
+        ];
+        let out: Vec<String> = plain_negative_numbers(args.iter().map(std::ffi::OsString::from))
+            .into_iter()
+            .map(|a| a.into_string().unwrap())
+            .collect();
+        assert_eq!(
+            out,
+            [
+                "gaincert", "certify", "-0.0001", "--h0", "-0.0025", "-10000", "-x", "--json", "-0.5", "1e-4"
+            ]
+        );
+        assert_eq!("-0.0025".parse::<f64>().unwrap(), -2.5e-3);
+        // clap now reads each as a value of the flag, so the flag's own check names it.
+        let cli = Cli::try_parse_from(plain_negative_numbers(
+            ["gaincert", "certify", "s.json", "--h0", "0.0003", "-1e-4"].map(std::ffi::OsString::from),
+        ))
+        .unwrap();
+        let Command::Certify(c) = cli.command else {
+            panic!("expected certify")
+        };
+        assert_eq!(c.h0, [0.0003, -1e-4]);
+    }
 }

@@ -39,7 +39,7 @@ pub struct OptimizeArgs {
         value_name = "KP|JOINT=KP",
         value_delimiter = ',',
         required = true,
-        allow_negative_numbers = true
+        allow_hyphen_values = true
     )]
     pub kp_min: Vec<String>,
     /// Upper gain bounds (N·m/rad; N/m for prismatic joints), as --kp-min.
@@ -48,7 +48,7 @@ pub struct OptimizeArgs {
         value_name = "KP|JOINT=KP",
         value_delimiter = ',',
         required = true,
-        allow_negative_numbers = true
+        allow_hyphen_values = true
     )]
     pub kp_max: Vec<String>,
     /// Keep the study's Kv instead of rescaling it to keep each joint's damping ratio.

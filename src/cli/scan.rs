@@ -43,6 +43,7 @@ pub(super) fn run(a: ScanArgs) -> anyhow::Result<Outcome> {
         return Ok(Outcome::Pass);
     }
     let source = config_source(&a, &chain, &mut log)?;
+    check_row_count(&a, source.count(chain.dof()), chain.dof())?;
     let rows = match &a.out {
         Some(p) => {
             let format = RowFormat::from_path(p)
@@ -74,6 +75,36 @@ fn task_space(a: &ScanArgs) -> Result<TaskSpace, InputError> {
             }
         }
     })
+}
+
+/// Refuses a scan of more than `--max-rows` configurations before anything is written, naming
+/// the flag that asked for them and the output's estimated size.
+fn check_row_count(a: &ScanArgs, count: u64, dof: usize) -> Result<(), InputError> {
+    if count <= a.max_rows {
+        return Ok(());
+    }
+    let flag = if a.grid.is_some() {
+        "--grid"
+    } else if a.random.is_some() {
+        "--random"
+    } else {
+        "--configs"
+    };
+    // A row holds the joints, the tip's x, y, z and four metrics, about 18 bytes each.
+    let bytes = count as f64 * (dof + 7) as f64 * 18.0;
+    let size = if a.out.is_some() {
+        format!(" (about {:.1} GB of rows)", bytes / 1e9)
+    } else {
+        String::new()
+    };
+    Err(InputError::new(
+        flag,
+        None,
+        format!(
+            "{count} configurations{size} is more than --max-rows {}: use fewer, or raise --max-rows if this is meant",
+            a.max_rows
+        ),
+    ))
 }
 
 /// `--configs FILE`, or `--box` with `--grid N` or `--random N --seed S`.

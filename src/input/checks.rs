@@ -76,7 +76,7 @@ pub fn h0_m_per_n(field: &str, v: f64) -> Result<f64, FieldError> {
     } else {
         Err(FieldError::new(
             field,
-            format!("expected a compensator gain H0 ≥ 0 in m/N, got {v}"),
+            format!("expected a compensator gain H0 ≥ 0 in m/N, got {v:e}"),
         ))
     }
 }

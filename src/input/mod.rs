@@ -65,9 +65,60 @@ impl fmt::Display for InputError {
 
 impl std::error::Error for InputError {}
 
-/// Reads a file as UTF-8 text, with an error naming it.
+/// Reads a whole input file, refusing anything but a regular file (after links) and anything
+/// larger than `max_bytes`, so a link to `/dev/zero` or a FIFO is refused at once instead of
+/// growing the process or blocking. The limit is checked while reading as well, since a file can
+/// grow after its size was read.
+pub fn read_bytes(path: &Path, max_bytes: u64) -> Result<Vec<u8>, InputError> {
+    use std::io::Read;
+    let cannot = |e: std::io::Error| InputError::new(path, None, format!("cannot read file: {e}"));
+    let too_large = || {
+        InputError::new(
+            path,
+            None,
+            format!(
+                "the file is larger than the limit of {} bytes ({} MiB) for this kind of input",
+                max_bytes,
+                max_bytes >> 20
+            ),
+        )
+    };
+    let meta = std::fs::metadata(path).map_err(cannot)?;
+    if !meta.is_file() {
+        let kind = if meta.is_dir() {
+            "a folder"
+        } else {
+            "a device, FIFO or socket"
+        };
+        return Err(InputError::new(
+            path,
+            None,
+            format!("not a regular file ({kind}): expected a file"),
+        ));
+    }
+    if meta.len() > max_bytes {
+        return Err(too_large());
+    }
+    let file = std::fs::File::open(path).map_err(cannot)?;
+    let mut bytes = Vec::with_capacity(usize::try_from(meta.len()).unwrap_or(0));
+    file.take(max_bytes.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(cannot)?;
+    if bytes.len() as u64 > max_bytes {
+        return Err(too_large());
+    }
+    Ok(bytes)
+}
+
+/// UTF-8 text from bytes read from `path`.
+pub fn utf8(path: &Path, bytes: Vec<u8>) -> Result<String, InputError> {
+    String::from_utf8(bytes).map_err(|_| InputError::new(path, None, "file is not valid UTF-8 text"))
+}
+
+/// Reads a specification file (at most [`MAX_INPUT_FILE_BYTES`](crate::settings::MAX_INPUT_FILE_BYTES))
+/// as UTF-8 text, with an error naming it.
 pub fn read_text(path: &Path) -> Result<String, InputError> {
-    std::fs::read_to_string(path).map_err(|e| InputError::new(path, None, format!("cannot read file: {e}")))
+    utf8(path, read_bytes(path, crate::settings::MAX_INPUT_FILE_BYTES)?)
 }
 
 /// Parses JSON into a DTO, reporting the field path and line/column of the first problem.
@@ -136,9 +187,9 @@ pub struct InputLog {
 impl InputLog {
     /// Reads a file, records its hash, and returns its text.
     pub fn read(&mut self, path: &Path) -> Result<String, InputError> {
-        let bytes = std::fs::read(path).map_err(|e| InputError::new(path, None, format!("cannot read file: {e}")))?;
+        let bytes = read_bytes(path, crate::settings::MAX_INPUT_FILE_BYTES)?;
         self.record(path, &bytes);
-        String::from_utf8(bytes).map_err(|_| InputError::new(path, None, "file is not valid UTF-8 text"))
+        utf8(path, bytes)
     }
 
     /// Records bytes that were read by other means.
@@ -168,6 +219,30 @@ impl InputLog {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn reading_is_capped_and_refuses_what_is_not_a_regular_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("a.json");
+        std::fs::write(&f, b"0123456789").unwrap();
+        assert_eq!(read_bytes(&f, 10).unwrap(), b"0123456789");
+        let e = read_bytes(&f, 9).unwrap_err();
+        assert!(
+            e.file == f && e.message.contains("larger than the limit of 9 bytes"),
+            "{e}"
+        );
+        let e = read_bytes(dir.path(), 100).unwrap_err();
+        assert!(e.message.contains("not a regular file (a folder)"), "{e}");
+        #[cfg(unix)]
+        {
+            let zero = dir.path().join("zero.csv");
+            std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
+            let e = read_bytes(&zero, 1 << 30).unwrap_err();
+            assert!(e.file == zero && e.message.contains("not a regular file"), "{e}");
+        }
+        let e = read_bytes(&dir.path().join("missing.json"), 100).unwrap_err();
+        assert!(e.message.starts_with("cannot read file"), "{e}");
+    }
 
     #[test]
     fn sha256_of_abc_is_the_fips_vector() {

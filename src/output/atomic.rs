@@ -1,41 +1,27 @@
 //! Atomic file writes: readers never see half a file.
 
+use super::temporary::{Temporary, sibling_of};
 use std::io::Write;
 use std::path::{Path, PathBuf};
-
-/// The folder of `path` (created if missing) and the temporary sibling to write first. The
-/// sibling is in the same folder so that the final rename stays on one file system.
-fn temporary_sibling(path: &Path) -> std::io::Result<PathBuf> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir)?;
-    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
-    Ok(dir.join(format!(".{name}.{}.tmp", std::process::id())))
-}
 
 /// Writes a file atomically: the bytes go to a temporary file in the same folder, which is
 /// flushed to disk and then renamed over the target, so readers never see half a file.
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let tmp = temporary_sibling(path)?;
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    let tmp = sibling_of(path)?;
+    let mut f = std::fs::File::create(tmp.path())?;
+    f.write_all(bytes)?;
+    f.sync_all()?;
+    std::fs::rename(tmp.path(), path)?;
+    tmp.keep();
+    Ok(())
 }
 
 /// A file written through a temporary sibling and renamed into place on [`AtomicFile::commit`];
-/// dropped without commit, the temporary is removed and the target is untouched.
+/// dropped without commit (or stopped by a signal), the temporary is removed and the target is
+/// untouched.
 #[derive(Debug)]
 pub struct AtomicFile {
-    tmp: PathBuf,
+    tmp: Temporary,
     target: PathBuf,
     out: Option<std::io::BufWriter<std::fs::File>>,
 }
@@ -43,8 +29,8 @@ pub struct AtomicFile {
 impl AtomicFile {
     /// Starts writing `path`.
     pub fn create(path: &Path) -> std::io::Result<Self> {
-        let tmp = temporary_sibling(path)?;
-        let f = std::fs::File::create(&tmp)?;
+        let tmp = sibling_of(path)?;
+        let f = std::fs::File::create(tmp.path())?;
         Ok(Self {
             tmp,
             target: path.to_path_buf(),
@@ -70,17 +56,10 @@ impl AtomicFile {
         if let Some(w) = self.out.take() {
             let f = w.into_inner().map_err(|e| e.into_error())?;
             f.sync_all()?;
-            std::fs::rename(&self.tmp, &self.target)?;
+            std::fs::rename(self.tmp.path(), &self.target)?;
         }
+        self.tmp.keep();
         Ok(())
-    }
-}
-
-impl Drop for AtomicFile {
-    fn drop(&mut self) {
-        if self.out.is_some() {
-            let _ = std::fs::remove_file(&self.tmp);
-        }
     }
 }
 

@@ -5,6 +5,7 @@
 mod atomic;
 pub mod fonts;
 mod table;
+pub mod temporary;
 
 pub use atomic::{AtomicFile, atomic_write};
 pub use table::{CsvTable, json_line};
@@ -12,41 +13,42 @@ pub use table::{CsvTable, json_line};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
-/// A file that could not be written, or a document that could not be encoded.
+/// A file that could not be written, or a document that could not be encoded. Each cause is
+/// part of the message rather than an error `source`, so that a chain printer shows it once.
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
     /// Creating, writing, syncing or renaming the file failed.
-    #[error("cannot write {}: {source}", path.display())]
+    #[error("cannot write {}: {cause}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// Serde could not encode the document.
-    #[error("cannot encode {what} as JSON: {source}")]
+    #[error("cannot encode {what} as JSON: {cause}")]
     Json {
         /// What was encoded (a file name or `stdout`).
         what: String,
         /// The cause.
-        source: serde_json::Error,
+        cause: serde_json::Error,
     },
     /// The CSV writer failed.
-    #[error("cannot encode {what} as CSV: {source}")]
+    #[error("cannot encode {what} as CSV: {cause}")]
     Csv {
         /// What was encoded.
         what: String,
         /// The cause.
-        source: csv::Error,
+        cause: csv::Error,
     },
 }
 
 impl OutputError {
     /// An I/O failure on `path`.
-    pub fn io(path: &Path, source: std::io::Error) -> Self {
+    pub fn io(path: &Path, cause: std::io::Error) -> Self {
         Self::Io {
             path: path.to_path_buf(),
-            source,
+            cause,
         }
     }
 }
@@ -61,9 +63,9 @@ pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
 pub fn json_pretty<T: Serialize + ?Sized>(value: &T, what: &str) -> Result<String, OutputError> {
     serde_json::to_string_pretty(value)
         .map(|s| s + "\n")
-        .map_err(|source| OutputError::Json {
+        .map_err(|cause| OutputError::Json {
             what: what.to_string(),
-            source,
+            cause,
         })
 }
 
@@ -83,4 +85,17 @@ pub fn print_json<T: Serialize + ?Sized>(value: &T) -> Result<(), OutputError> {
 /// Prints text on stdout as it is (the human summaries, tables and reports).
 pub fn print_text(text: &str) {
     print!("{text}");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_write_error_names_the_file_and_its_cause_once() {
+        let e = OutputError::io(Path::new("out/a.csv"), std::io::Error::from_raw_os_error(27));
+        let chain = format!("{:#}", anyhow::Error::from(e));
+        assert!(chain.starts_with("cannot write out/a.csv: "), "{chain}");
+        assert_eq!(chain.matches("os error 27").count(), 1, "{chain}");
+    }
 }

@@ -86,9 +86,9 @@ impl CsvTable {
 
     /// The CSV bytes; `what` names the table in the error.
     pub fn finish(self, what: &str) -> Result<Vec<u8>, OutputError> {
-        let csv_error = |source| OutputError::Csv {
+        let csv_error = |cause| OutputError::Csv {
             what: what.to_string(),
-            source,
+            cause,
         };
         if let Some(e) = self.error {
             return Err(csv_error(e));

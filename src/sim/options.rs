@@ -46,6 +46,30 @@ pub struct SimOptions {
     pub model_mismatch_c: f64,
     /// Classifier thresholds.
     pub verdict: VerdictOptions,
+    /// Largest run [`SimSetup`](super::SimSetup) accepts. Not part of the model, so not
+    /// serialised with it.
+    #[serde(skip)]
+    pub limits: RunLimits,
+}
+
+/// How long one closed-loop run may be, checked before it starts (duration / step), so that a
+/// tiny step or a slow trajectory is refused at once instead of running for days. The study's
+/// `simulation.max_rk4_steps` and `simulation.max_controller_periods` raise them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunLimits {
+    /// RK4 steps per run (bounds the time).
+    pub max_rk4_steps: u64,
+    /// Controller periods per run (bounds the time series' memory: one record per period).
+    pub max_controller_periods: u64,
+}
+
+impl Default for RunLimits {
+    fn default() -> Self {
+        Self {
+            max_rk4_steps: crate::settings::MAX_RK4_STEPS,
+            max_controller_periods: crate::settings::MAX_CONTROLLER_PERIODS,
+        }
+    }
 }
 
 /// `a / b` as an integer if it is one to 1e-9 relative.
@@ -71,6 +95,7 @@ impl SimOptions {
             model_mismatch_m: 1.0,
             model_mismatch_c: 1.0,
             verdict: VerdictOptions::default(),
+            limits: RunLimits::default(),
         }
     }
 

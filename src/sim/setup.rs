@@ -47,6 +47,7 @@ impl<'a> SimSetup<'a> {
         if !(t0.is_finite() && t1.is_finite() && t1 > t0) {
             return Err(SimError::TimeSpan(t0, t1));
         }
+        check_run_length(&options, t1 - t0)?;
         let n = chain.dof();
         let model = RigidBodyModel::new(chain, Vector3::from(options.gravity_world_m_per_s2));
         let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
@@ -187,6 +188,45 @@ impl<'a> SimSetup<'a> {
 }
 
 /// Whole controller periods in the commanded span [t0_s, t1_s].
+/// Refuses a run longer than the options' [`RunLimits`](super::options::RunLimits), in f64 so
+/// that no count overflows on the way.
+fn check_run_length(options: &SimOptions, duration_s: f64) -> Result<(), SimError> {
+    let limits = options.limits;
+    let periods = duration_s / options.controller_period_s;
+    let steps = duration_s / options.integration_step_s;
+    let refuse = |field: &str, what: &str, count: f64, limit: &str, max: u64| {
+        Err(SimError::Option {
+            object: "simulation",
+            error: FieldError::new(
+                field,
+                format!(
+                    "{duration_s} s of motion would take {count:.3e} {what}, more than `simulation.{limit}` = {max}: lengthen the step or shorten the trajectory, or raise the limit if this is meant"
+                ),
+            ),
+        })
+    };
+    if !(periods.is_finite() && periods <= limits.max_controller_periods as f64) {
+        let max = limits.max_controller_periods;
+        return refuse(
+            "controller_period_s",
+            "controller periods",
+            periods,
+            "max_controller_periods",
+            max,
+        );
+    }
+    if !(steps.is_finite() && steps <= limits.max_rk4_steps as f64) {
+        return refuse(
+            "integration_step_s",
+            "RK4 steps",
+            steps,
+            "max_rk4_steps",
+            limits.max_rk4_steps,
+        );
+    }
+    Ok(())
+}
+
 fn periods_of(options: &SimOptions, t0_s: f64, t1_s: f64) -> usize {
     ((t1_s - t0_s) / options.controller_period_s + 1e-9).floor() as usize
 }
@@ -246,5 +286,57 @@ fn check_dim(what: &str, expected: usize, got: usize) -> Result<(), SimError> {
             expected,
             got,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::RunLimits;
+
+    fn field_of(r: Result<(), SimError>) -> String {
+        match r {
+            Err(SimError::Option { object, error }) => format!("{object}.{}", error.field),
+            other => panic!("expected a refused option, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn runs_longer_than_the_limits_are_refused_before_they_start() {
+        let umn = SimOptions::paper(0.0068, 1e-4, [0.0; 3]);
+        assert!(check_run_length(&umn, 1.408).is_ok());
+        let tiny_step = SimOptions::paper(0.0068, 1e-16, [0.0; 3]);
+        assert_eq!(
+            field_of(check_run_length(&tiny_step, 1.408)),
+            "simulation.integration_step_s"
+        );
+        let tiny_period = SimOptions::paper(1e-9, 1e-9, [0.0; 3]);
+        assert_eq!(
+            field_of(check_run_length(&tiny_period, 1.408)),
+            "simulation.controller_period_s"
+        );
+        assert_eq!(
+            field_of(check_run_length(&umn, f64::INFINITY)),
+            "simulation.controller_period_s"
+        );
+        // 1.408 s / 1e-9 s = 1.408e9 periods and steps: accepted once both limits allow them.
+        let raised = SimOptions {
+            limits: RunLimits {
+                max_rk4_steps: 2_000_000_000,
+                max_controller_periods: 2_000_000_000,
+            },
+            ..tiny_period
+        };
+        assert!(check_run_length(&raised, 1.408).is_ok());
+        // The limits are exact: 14 080 steps at 1e-4 s pass with a limit of 14 081, not 14 079.
+        let limit = |steps| SimOptions {
+            limits: RunLimits {
+                max_rk4_steps: steps,
+                ..RunLimits::default()
+            },
+            ..umn
+        };
+        assert!(check_run_length(&limit(14_081), 1.408).is_ok());
+        assert!(check_run_length(&limit(14_079), 1.408).is_err());
     }
 }

@@ -33,6 +33,7 @@ use crate::analysis::CertifySettings;
 use crate::input::{InputError, InputLog, checks, h0_m_per_n, parse_json};
 use crate::kinematics::TaskSpace;
 use crate::model::{Chain, Compensator, Gains};
+use crate::settings::MAX_H0_VALUES;
 use crate::sim::{Environment, SimOptions, WallRanges};
 use crate::trajectory::BuiltTrajectory;
 use dto::{CompensatorDto, StudyDto};
@@ -47,9 +48,23 @@ pub struct H0Values {
     pub compare_m_per_n: Vec<f64>,
 }
 
+/// The message for a list of more than [`MAX_H0_VALUES`] values.
+fn too_many_h0(n: usize) -> String {
+    format!(
+        "{n} H0 values (the proposed one included): at most {MAX_H0_VALUES} are compared, so that every run gets a line of its own in the tables and figures"
+    )
+}
+
 impl H0Values {
     /// The study's `compensator.proposed_h0_m_per_n` and `compare_h0_m_per_n`.
     fn from_dto(path: &Path, c: &CompensatorDto) -> Result<Self, InputError> {
+        if c.compare_h0_m_per_n.len() >= MAX_H0_VALUES {
+            return Err(InputError::new(
+                path,
+                Some("compensator.compare_h0_m_per_n"),
+                too_many_h0(1 + c.compare_h0_m_per_n.len()),
+            ));
+        }
         let proposed_m_per_n = h0_m_per_n(path, "compensator.proposed_h0_m_per_n", c.proposed_h0_m_per_n)?;
         let compare_m_per_n = c
             .compare_h0_m_per_n
@@ -69,6 +84,9 @@ impl H0Values {
         let Some((first, rest)) = h0_m_per_n.split_first() else {
             return Ok(None);
         };
+        if h0_m_per_n.len() > MAX_H0_VALUES {
+            return Err(InputError::new("--h0", None, too_many_h0(h0_m_per_n.len())));
+        }
         for &h in h0_m_per_n {
             checks::h0_m_per_n("--h0", h).map_err(|e| InputError::new("--h0", None, e.message))?;
         }

@@ -20,7 +20,7 @@ use crate::input::InputError;
 use crate::input::checks::FieldError;
 use crate::settings::{PAPER_FRICTION_VELOCITY_SCALE_M_PER_S, PAPER_SENSOR_LOWPASS_HZ};
 use crate::sim::verdict::VerdictOptions;
-use crate::sim::{Environment, JacobianAt, SimOptions, WallRanges};
+use crate::sim::{Environment, JacobianAt, RunLimits, SimOptions, WallRanges};
 use nalgebra::Vector3;
 use serde::Deserialize;
 use std::path::Path;
@@ -164,6 +164,13 @@ pub struct SimulationDto {
     /// Classifier thresholds.
     #[serde(default)]
     pub verdict: VerdictDto,
+    /// Largest run in RK4 steps; default [`MAX_RK4_STEPS`](crate::settings::MAX_RK4_STEPS).
+    #[serde(default)]
+    pub max_rk4_steps: Option<u64>,
+    /// Largest run in controller periods; default
+    /// [`MAX_CONTROLLER_PERIODS`](crate::settings::MAX_CONTROLLER_PERIODS).
+    #[serde(default)]
+    pub max_controller_periods: Option<u64>,
 }
 
 /// Validates an `environment` object; fields are reported as `{prefix}.field`.
@@ -273,6 +280,13 @@ pub fn options_from_dto(file: &Path, prefix: &str, dto: &SimulationDto) -> Resul
             max_contact_losses: v.max_contact_losses.unwrap_or(d.max_contact_losses),
             divergence_joint_error_rad: v.divergence_joint_error_rad.unwrap_or(d.divergence_joint_error_rad),
             divergence_penetration_m: v.divergence_penetration_m.unwrap_or(d.divergence_penetration_m),
+        },
+        limits: {
+            let d = RunLimits::default();
+            RunLimits {
+                max_rk4_steps: dto.max_rk4_steps.unwrap_or(d.max_rk4_steps),
+                max_controller_periods: dto.max_controller_periods.unwrap_or(d.max_controller_periods),
+            }
         },
     };
     o.validate().map_err(|e| e.in_object(file, prefix))?;

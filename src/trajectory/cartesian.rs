@@ -521,6 +521,16 @@ fn build_cartesian(
     let speed = fields.positive("speed_m_per_s", *common.speed_m_per_s, "m/s")?;
     let (spacing, segments) = knot_segments(fields, length_m, common.knot_spacing_m)?;
     let duration_s = length_m / speed;
+    // Found here, where the speed enters, rather than as a bad knot time inside the spline.
+    if !duration_s.is_finite() || duration_s > crate::settings::MAX_TRAJECTORY_TIME_S {
+        return Err(fields.err(
+            "speed_m_per_s",
+            format!(
+                "{speed} m/s over the path's {length_m:.6} m lasts {duration_s:e} s: expected a motion of at most {:e} s",
+                crate::settings::MAX_TRAJECTORY_TIME_S
+            ),
+        ));
+    }
 
     let arm = Planar2R::detect(chain, fields.task);
     let (ik, solver) = ik_method(fields, chain, arm, common)?;

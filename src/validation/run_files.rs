@@ -8,9 +8,17 @@ use crate::study::Study;
 use crate::validation::closed_loop::{H0Sweep, RunSummary};
 use std::path::{Path, PathBuf};
 
-/// The folder of the run at `h0_m_per_n` inside `out`.
+/// The folder of the run at `h0_m_per_n` inside `out`: `sim_h0_0.0003` in plain decimals, or
+/// `sim_h0_1e-300` in exponent form where plain decimals would make a name too long for the
+/// file system. Both forms round-trip, so distinct H0 never share a folder.
 pub fn run_dir(out: &Path, h0_m_per_n: f64) -> PathBuf {
-    out.join(format!("sim_h0_{h0_m_per_n}"))
+    let plain = format!("{h0_m_per_n}");
+    let name = if plain.len() <= 12 {
+        plain
+    } else {
+        format!("{h0_m_per_n:e}")
+    };
+    out.join(format!("sim_h0_{name}"))
 }
 
 /// The `summary.json` of one run (schema `gaincert.simulation.v1`).
@@ -83,4 +91,36 @@ pub fn single_run_text(r: &RunSummary, dir: &Path) -> String {
         dir.join("summary.json").display()
     );
     t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn run_folders_stay_short_and_distinct() {
+        let name = |h: f64| {
+            run_dir(Path::new("o"), h)
+                .file_name()
+                .unwrap()
+                .to_str()
+                .unwrap()
+                .to_owned()
+        };
+        assert_eq!(name(0.0003), "sim_h0_0.0003");
+        assert_eq!(name(0.0), "sim_h0_0");
+        assert_eq!(name(1e-300), "sim_h0_1e-300");
+        for h in [
+            1e-300,
+            1.2345678901234567e-300,
+            f64::MIN_POSITIVE,
+            1e300,
+            0.000123456789012345,
+        ] {
+            let n = name(h);
+            assert!(n.len() <= 40, "{n}");
+            // The name round-trips to the same H0, so two values never share a folder.
+            assert_eq!(n["sim_h0_".len()..].parse::<f64>().unwrap(), h, "{n}");
+        }
+    }
 }

@@ -22,10 +22,10 @@ pub fn png_from_rgb(tmp_dir: &Path, tag: &str, w: u32, h: u32, rgb: &[u8]) -> Re
 
 fn with_tmp_png(tmp_dir: &Path, tag: &str, f: impl FnOnce(&Path) -> Res) -> Result<Vec<u8>, String> {
     std::fs::create_dir_all(tmp_dir).map_err(|e| format!("cannot create {}: {e}", tmp_dir.display()))?;
-    let tmp = tmp_dir.join(format!(".{tag}.{}.render.png", std::process::id()));
-    let r = f(&tmp).and_then(|_| std::fs::read(&tmp).map_err(|e| format!("cannot read {}: {e}", tmp.display())));
-    let _ = std::fs::remove_file(&tmp);
-    r
+    let tmp = crate::output::temporary::sibling_of(&tmp_dir.join(format!("{tag}.render.png")))
+        .map_err(|e| format!("cannot create a temporary file in {}: {e}", tmp_dir.display()))?;
+    f(tmp.path()).map_err(|e| format!("cannot write {}: {e}", tmp.path().display()))?;
+    std::fs::read(tmp.path()).map_err(|e| format!("cannot read {}: {e}", tmp.path().display()))
 }
 
 /// Renders a plot as SVG and PNG. `tmp_dir` receives (and loses) temporary PNG files.
