@@ -8,7 +8,8 @@ use std::path::Path;
 
 /// Top-level modules by layer, lowest first. A module may use only modules of lower layers.
 const LAYERS: &[&[&str]] = &[
-    &["settings", "input", "output"],
+    &["settings"],
+    &["input", "output"],
     &["model"],
     &["linalg"],
     &["kinematics"],

@@ -1,0 +1,4 @@
+//! Fuzz target `urdf`: see fuzz/entries.rs and fuzz/README.md.
+#![no_main]
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| gaincert_fuzz::urdf(data));
