@@ -370,7 +370,7 @@ fn corrupt_files_among_good_ones_are_each_reported_and_exit_2() {
         let lb: f64 = r[col("inf_sigma_min_s_lower_bound_m_per_n")].parse().unwrap();
         assert!(lb > 0.0 && r[col("error")].is_empty(), "{r:?}");
     }
-    let stdout = text(&o.stdout);
+    let (stdout, stderr) = (text(&o.stdout), text(&o.stderr));
     for (id, reason) in bad {
         let r = by_id(id);
         assert_eq!(r[1], "error", "{r:?}");
@@ -380,8 +380,8 @@ fn corrupt_files_among_good_ones_are_each_reported_and_exit_2() {
             r[col("error")]
         );
         assert!(
-            stdout.contains(&format!("  {id}: ")),
-            "summary does not list {id}: {stdout}"
+            stderr.contains(&format!("  {id}: ")),
+            "stderr does not list {id}: {stderr}"
         );
     }
     assert!(stdout.contains("7 bad input"), "{stdout}");
