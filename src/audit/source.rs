@@ -164,8 +164,7 @@ pub fn discover(source: &Source) -> Result<Inputs, InputError> {
             path,
             allow_outside_paths,
         } => {
-            let bytes = crate::input::read_bytes(path, crate::settings::MAX_INPUT_FILE_BYTES)?;
-            let text = crate::input::utf8(path, bytes.clone())?;
+            let text = crate::input::read_text(path)?;
             let items = manifest_items(path, &text, *allow_outside_paths);
             if items.is_empty() {
                 return Err(InputError::new(
@@ -174,7 +173,7 @@ pub fn discover(source: &Source) -> Result<Inputs, InputError> {
                     "the manifest has no lines: expected one JSON object per line, {\"id\": …, \"trajectory\": {…}} or {\"id\": …, \"file\": \"…\"}",
                 ));
             }
-            (items, "manifest", sha256_hex(&bytes))
+            (items, "manifest", sha256_hex(text.as_bytes()))
         }
     };
     make_unique(&mut items);

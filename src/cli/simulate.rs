@@ -7,7 +7,7 @@ use crate::input::InputError;
 use crate::output;
 use crate::report::summary::sweep_table;
 use crate::sim::{RunVerdict, SimSetup, Start};
-use crate::study::Study;
+use crate::study::{H0Values, Study};
 use crate::validation::RunRole;
 use crate::validation::certificate::certify_scenario;
 use crate::validation::closed_loop::{sim_setup, sweep_h0};
@@ -16,16 +16,8 @@ use crate::validation::sampled::{Criterion, apply_criterion};
 use std::path::PathBuf;
 
 pub(super) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
-    for (i, &h) in a.h0.iter().enumerate() {
-        if !(h.is_finite() && h >= 0.0) {
-            return Err(InputError::new(
-                "--h0",
-                None,
-                format!("value {}: expected a compensator gain H0 ≥ 0 in m/N, got {h}", i + 1),
-            )
-            .into());
-        }
-    }
+    // The checks every `--h0` list gets (each value, and how many).
+    H0Values::from_list(&a.h0)?;
     let study = Study::load(&a.study)?;
     let scenario = study.scenario();
     let start = start(&a, &sim_setup(&scenario)?)?;

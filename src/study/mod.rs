@@ -87,8 +87,9 @@ impl H0Values {
         if h0_m_per_n.len() > MAX_H0_VALUES {
             return Err(InputError::new("--h0", None, too_many_h0(h0_m_per_n.len())));
         }
-        for &h in h0_m_per_n {
-            checks::h0_m_per_n("--h0", h).map_err(|e| InputError::new("--h0", None, e.message))?;
+        for (i, &h) in h0_m_per_n.iter().enumerate() {
+            checks::h0_m_per_n("--h0", h)
+                .map_err(|e| InputError::new("--h0", None, format!("value {}: {}", i + 1, e.message)))?;
         }
         Ok(Some(Self {
             proposed_m_per_n: *first,
