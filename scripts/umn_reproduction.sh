@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Regenerates the "UMN reproduction" tables of README.md: the paper's default study and one
-# variant per modelling option (specs/umn/variants), each simulated for the paper's four H0.
+# variant per modelling option (specs/umn/variant_*.json), each simulated for the paper's four H0.
 # Usage: scripts/umn_reproduction.sh > /tmp/umn.md   (then paste between the README markers;
 # tests/simulate_cli.rs checks that every table in README.md equals the binary's output).
 set -euo pipefail
@@ -9,7 +9,7 @@ cargo build --release --quiet
 bin=target/release/gaincert
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
-for study in specs/umn/study.json specs/umn/variants/*.json; do
+for study in specs/umn/study.json specs/umn/variant_*.json; do
   echo "#### \`$study\`"
   echo
   # Exit 1 means some run is unstable: expected here, the table says which.

@@ -37,6 +37,8 @@ pub mod settings;
 pub mod sim;
 /// Study files: their DTOs, loading, and the immutable [`study::Scenario`] a command judges.
 pub mod study;
+/// Stability charts over a grid of one or two study parameters (`gaincert sweep`).
+pub mod sweep;
 /// Commanded trajectories: joint splines from Cartesian primitives, CSV and ROS files.
 pub mod trajectory;
 /// The certificate of a scenario and its closed-loop validation (analysis and simulation

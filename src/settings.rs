@@ -125,3 +125,20 @@ pub const SAMPLED_SOLVER_MAX_ITER: u32 = 200;
 /// Instants of the free-motion check of a trajectory without commanded contact (both ends
 /// included).
 pub const SAMPLED_FREE_MOTION_POINTS: usize = 5;
+
+/// Default interval of a run's full-resolution time series (s): resolves the contact
+/// transient (a stiff wall's impact lasts a few ms) at a size a figure can draw.
+pub const RECORD_INTERVAL_S: f64 = 1e-3;
+
+/// Most records of one run's full-resolution time series (about 30 MB on the 7-joint Panda);
+/// the default interval is coarsened to stay within it, an explicit one is refused.
+pub const MAX_RECORDED_ROWS: u64 = 100_000;
+/// Most values on one axis of `gaincert sweep` (`A:B:N` with N at most this).
+pub const SWEEP_MAX_AXIS_VALUES: usize = 200;
+/// Most cells of one `gaincert sweep` (each a closed-loop run and a monodromy matrix: about
+/// 10 ms of one core on the UMN arm, so 10 000 cells take under a minute on two cores).
+pub const SWEEP_MAX_CELLS: usize = 10_000;
+/// `gaincert sweep` computes the sampled-data certificate's H0 boundary once per value of the
+/// non-H0 axis when that axis has at most this many values (each costs seconds: about 4.5 s on
+/// UMN), and otherwise only at the study's own point.
+pub const SWEEP_MAX_SAMPLED_VALUES: usize = 5;

@@ -17,7 +17,7 @@ const LAYERS: &[&[&str]] = &[
     &["analysis", "sim"],
     &["study"],
     &["validation"],
-    &["optimize", "check", "audit", "corpus"],
+    &["optimize", "check", "audit", "corpus", "sweep"],
     &["report"],
     &["cli"],
 ];

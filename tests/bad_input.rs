@@ -410,6 +410,36 @@ fn cases() -> Vec<BadCase> {
             &["study.json", "compensator.tau_h_s"],
         ),
         case(
+            "study_robot_outside_its_folder",
+            |d| study(d, |v| v["robot"]["file"] = json!("../robot.json")),
+            &[CERTIFY],
+            &["study.json", "robot.file", "--allow-outside-paths"],
+        ),
+        case(
+            "study_gains_absolute_path",
+            |d| study(d, |v| v["gains"] = json!("/etc/hostname")),
+            &[CERTIFY],
+            &["study.json", "`gains`", "--allow-outside-paths"],
+        ),
+        case(
+            "study_trajectory_file_outside_its_folder",
+            |d| study(d, |v| v["trajectory"] = json!({"kind": "joint_csv", "path": "sub/../../traj.csv"})),
+            &[SIMULATE],
+            &["study.json", "trajectory.path", "--allow-outside-paths"],
+        ),
+        case(
+            "study_environment_without_simulation_certify",
+            |d| study(d, |v| drop(v.as_object_mut().unwrap().remove("simulation"))),
+            &[CERTIFY],
+            &["study.json", "`simulation`", "missing"],
+        ),
+        case(
+            "study_simulation_without_environment",
+            |d| study(d, |v| drop(v.as_object_mut().unwrap().remove("environment"))),
+            &[CHECK, &["--gains", "gains.json"]],
+            &["study.json", "`environment`", "missing"],
+        ),
+        case(
             "study_wrong_schema",
             |d| study(d, |v| v["schema"] = json!("gaincert.study.v9")),
             &[CERTIFY],
@@ -859,7 +889,7 @@ fn cases() -> Vec<BadCase> {
             "urdf_unknown_joint_type",
             |d| urdf_study(d, ARM_URDF.replace("type=\"revolute\"", "type=\"helical\"")),
             &[CERTIFY],
-            &["arm.urdf", "helical"],
+            &["arm.urdf:18:29", "helical"],
         ),
         case(
             "urdf_nan_origin",
@@ -983,6 +1013,18 @@ fn cases() -> Vec<BadCase> {
             &[CHECK, &["--gains", "prop.json"]],
             &["prop.json:2:", "joint1"],
         ),
+        case(
+            "study_gains_json_duplicate_key",
+            |d| {
+                umn(d);
+                d.write(
+                    "gains.json",
+                    "{\"kp\": {\"joint1\": 315.0, \"joint3\": 111.0, \"joint1\": 3150.0},\n \"kv\": {\"joint1\": 35.0, \"joint3\": 13.1}}",
+                );
+            },
+            &[CERTIFY],
+            &["gains.json:1:", "kp", "joint1", "twice"],
+        ),
         // ---- joint CSV ----------------------------------------------------------------------
         case("csv_empty", |d| csv_study(d, ""), &[CERTIFY], &["traj.csv"]),
         case("csv_header_only", |d| csv_study(d, "t,joint1,joint3\n"), &[CERTIFY], &["traj.csv"]),
@@ -991,6 +1033,18 @@ fn cases() -> Vec<BadCase> {
             |d| csv_study(d, "t,joint1,joint3\n0,0.1,-1\n0.5,0.2,-1\n0.4,0.3,-1\n"),
             &[CERTIFY],
             &["traj.csv:4", "`t`"],
+        ),
+        case(
+            "csv_beyond_joint_limits",
+            |d| csv_study(d, "t,joint3,joint1\n0,-1.5,0.5\n1,-3.1,0.52\n2,-1.55,0.55\n"),
+            &[CERTIFY],
+            &["traj.csv:3:", "`joint3`", "limits"],
+        ),
+        case(
+            "ros_yaml_beyond_joint_limits",
+            |d| ros_study(d, "traj.yaml", ROS_YAML.replace("[0.7, -1.2]", "[3.2, -1.2]")),
+            &[CERTIFY],
+            &["traj.yaml", "points[1].positions[0]", "joint1", "limits"],
         ),
         case(
             "csv_time_1e308",
@@ -1105,7 +1159,7 @@ fn cases() -> Vec<BadCase> {
             "ros_yaml_time_beyond_1e6_s",
             |d| ros_study(d, "traj.yaml", ROS_YAML.replace("{sec: 2, nanosec: 0}", "{sec: 2000000000, nanosec: 0}")),
             &[CERTIFY],
-            &["traj.yaml", "time of point 2", "1e6 s"],
+            &["traj.yaml", "points[2].time_from_start", "1e6 s"],
         ),
         case(
             "ros_yaml_no_points",
@@ -1266,7 +1320,7 @@ fn cases() -> Vec<BadCase> {
             "check_ros2_duplicate_key",
             |d| ros2_gains(d, format!("{CONTROLLERS_YAML}      joint1: {{p: 380.0, d: 38.4}}\n")),
             &[CHECK, &["--gains", "prop.yaml"]],
-            &["prop.yaml:13:", "joint1"],
+            &["prop.yaml:13:", "joint1", "each key may appear once"],
         ),
         case(
             "check_ros2_nan_gain",
@@ -1403,6 +1457,18 @@ fn cases() -> Vec<BadCase> {
             &[OPTIMIZE, &["--kp-min", "50,joint9=80", "--kp-max", "2000"]],
             &["--kp-min", "joint9"],
         ),
+        case(
+            "optimize_kp_min_zero",
+            umn,
+            &[OPTIMIZE, &["--kp-min", "0", "--kp-max", "2000"]],
+            &["--kp-min: expected a finite gain > 0"],
+        ),
+        case(
+            "optimize_target_indefinite",
+            umn,
+            &[OPTIMIZE, BOUNDS, &["--objective", "target", "--target-compliance", "-1e-3,1e-3"]],
+            &["--target-compliance", "semi-definite"],
+        ),
         case("optimize_margin_negative", umn, &[OPTIMIZE, BOUNDS, &["--margin", "-2"]], &["--margin"]),
         case(
             "optimize_target_wrong_size",
@@ -1419,6 +1485,8 @@ fn cases() -> Vec<BadCase> {
         case("optimize_unknown_objective", umn, &[OPTIMIZE, BOUNDS, &["--objective", "cheapest"]], &["--objective", "cheapest"]),
         // ---- scan ---------------------------------------------------------------------------
         case("scan_grid_1e6", umn, &[SCAN, &["--box", "--grid", "1000000"]], &["--grid", "--max-rows"]),
+        case("scan_grid_negative", umn, &[SCAN, &["--box", "--grid", "-1"]], &["'-1'", "--grid"]),
+        case("scan_max_rows_negative", umn, &[SCAN, BOX3, &["--max-rows", "-1"]], &["'-1'", "--max-rows"]),
         case("scan_grid_0", umn, &[SCAN, &["--box", "--grid", "0"]], &["--grid"]),
         case("scan_random_0", umn, &[SCAN, &["--box", "--random", "0", "--seed", "1"]], &["--random"]),
         case("scan_random_without_seed", umn, &[SCAN, &["--box", "--random", "5"]], &["--seed"]),
@@ -1545,6 +1613,19 @@ fn cases() -> Vec<BadCase> {
             },
             &[AUDIT, MANIFEST],
             &["manifest.jsonl:1", "--allow-outside-paths"],
+        )
+        .outputs(AUDIT_OUT),
+        case(
+            "audit_manifest_spec_parent_path",
+            |d| {
+                umn(d);
+                d.write(
+                    "manifest.jsonl",
+                    "{\"id\": \"up\", \"trajectory\": {\"kind\": \"joint_csv\", \"path\": \"../traj.csv\"}}\n",
+                );
+            },
+            &[AUDIT, MANIFEST],
+            &["manifest.jsonl", "path", "--allow-outside-paths"],
         )
         .outputs(AUDIT_OUT),
         case(
@@ -1723,6 +1804,9 @@ fn cases() -> Vec<BadCase> {
         case("audit_shard_0_of_2", umn, &[AUDIT, GEN, &["--shard", "0/2"]], &["--shard", "0/2"]),
         case("audit_shard_malformed", umn, &[AUDIT, GEN, &["--shard", "2"]], &["--shard"]),
         case("audit_jobs_0", umn, &[AUDIT, GEN, &["--jobs", "0"]], &["--jobs"]),
+        case("audit_jobs_negative", umn, &[AUDIT, GEN, &["--jobs", "-1"]], &["'-1'", "--jobs"]),
+        case("audit_generate_negative", umn, &[AUDIT, &["--generate", "-1", "--seed", "1"]], &["'-1'", "--generate"]),
+        case("merge_worst_negative", two_shards, &[&["merge", "s1.csv", "s2.csv", "--out", "m.csv", "--worst", "-1"]], &["'-1'", "--worst"]),
         case("audit_tolerance_negative", umn, &[AUDIT_CMD, GEN, OUT, &["--tolerance", "-1"]], &["--tolerance"]),
         case("audit_h0_negative", umn, &[AUDIT, GEN, &["--h0", "-1e-4"]], &["--h0"]),
         case("audit_initial_samples_0", umn, &[AUDIT_CMD, GEN, OUT, &["--initial-samples", "0"]], &["--initial-samples"]),
@@ -1870,6 +1954,8 @@ fn cases() -> Vec<BadCase> {
             &["none.json"],
         ),
         // ---- corpus -------------------------------------------------------------------------
+        case("corpus_count_negative", |_| {}, &[&["corpus", "--count", "-1", "--out", "corpus"]], &["'-1'", "--count"]),
+        case("corpus_only_negative", |_| {}, &[&["corpus", "--only", "-1", "--out", "corpus"]], &["'-1'", "--only"]),
         case("corpus_count_0", |_| {}, &[&["corpus", "--count", "0", "--out", "corpus"]], &["--count"]),
         case("corpus_count_too_large", |_| {}, &[&["corpus", "--count", "10001", "--out", "corpus"]], &["--count"]),
         case("corpus_only_not_a_number", |_| {}, &[&["corpus", "--only", "1,x", "--out", "corpus"]], &["--only"]),

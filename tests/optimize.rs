@@ -706,9 +706,15 @@ fn ill_posed_requests_give_typed_errors() {
     assert!(matches!(is_input(&bad_target, &samples), OptimizeError::Target(_)));
     let asym = Request {
         target: Some(TargetCompliance::Full(vec![vec![1e-3, 1e-4], vec![0.0, 1e-3]])),
-        ..target
+        ..target.clone()
     };
     assert!(matches!(is_input(&asym, &samples), OptimizeError::Target(_)));
+    // Symmetric but indefinite: eigenvalues 1e-3 ± 2e-3, one of them negative.
+    let indefinite = Request {
+        target: Some(TargetCompliance::Full(vec![vec![1e-3, 2e-3], vec![2e-3, 1e-3]])),
+        ..target.clone()
+    };
+    assert!(matches!(is_input(&indefinite, &samples), OptimizeError::Target(m) if m.contains("semi-definite")));
     let stray = Request {
         target: Some(TargetCompliance::Diagonal(vec![1e-3; 2])),
         ..ok.clone()

@@ -25,6 +25,12 @@ fn repo(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
 }
 
+/// The paper's figures as the UMN study's `reference` records them.
+fn umn_paper() -> PaperComparison {
+    let study = Study::load(&repo("specs/umn/study.json")).expect("UMN study loads");
+    PaperComparison::from_reference(study.reference.as_ref().expect("the UMN study has a reference"))
+}
+
 /// The paper's wall for the UMN study (x = 0.53 m, k_e = 80000 N/m, μ = 0.4).
 fn umn_env() -> Environment {
     Environment {
@@ -253,7 +259,7 @@ const SECTIONS: [&str; 12] = [
 #[test]
 fn umn_report_has_every_section_figure_and_the_certificate_numbers() {
     let u = umn();
-    let paper = PaperComparison::kazerouni_kim_umn();
+    let paper = umn_paper();
     let dir = tempfile::tempdir().unwrap();
     let files = write_report(&umn_input(u, &paper, true), dir.path()).expect("report written");
     let html = std::fs::read_to_string(&files.index_html).unwrap();
@@ -397,7 +403,7 @@ fn umn_report_has_every_section_figure_and_the_certificate_numbers() {
 #[test]
 fn report_is_deterministic_and_says_when_validation_was_not_run() {
     let u = umn();
-    let paper = PaperComparison::kazerouni_kim_umn();
+    let paper = umn_paper();
     let (d1, d2) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let f1 = write_report(&umn_input(u, &paper, false), d1.path()).unwrap();
     let f2 = write_report(&umn_input(u, &paper, false), d2.path()).unwrap();
@@ -688,20 +694,20 @@ fn headless_chromium_renders_every_figure_without_console_errors() {
     // The UMN report with validation (library), and the UMN and Panda reports as the CLI
     // writes them (the committed ones are made so).
     let u = umn();
-    let paper = PaperComparison::kazerouni_kim_umn();
+    let paper = umn_paper();
     let dir = tempfile::tempdir().unwrap();
     let lib = dir.path().join("lib-umn");
     let files = write_report(&umn_input(u, &paper, true), &lib).unwrap();
     chromium_check(exe, &files.index_html, 6, "lib-umn");
     keep(&lib, "chromium");
     for (study, tag, paper) in [
-        ("specs/umn/study.json", "umn", Some("kazerouni-kim-umn")),
-        ("specs/panda/study.json", "panda", None),
+        ("specs/umn/study.json", "umn", true),
+        ("specs/panda/study.json", "panda", false),
     ] {
         let out = dir.path().join(tag);
         let mut args = vec!["report", study, "--out", out.to_str().unwrap()];
-        if let Some(p) = paper {
-            args.extend(["--paper", p]);
+        if paper {
+            args.push("--paper");
         } else {
             // The Panda's sampled-data section takes minutes; the layout is what is checked here.
             args.extend(["--criterion", "eq19"]);
@@ -717,8 +723,8 @@ fn headless_chromium_renders_every_figure_without_console_errors() {
 
 #[test]
 fn paper_outcomes_are_the_published_ones() {
-    let p = PaperComparison::kazerouni_kim_umn();
-    assert_eq!(p.sigma_band_m_per_n, [0.00032, 0.0021]);
+    let p = umn_paper();
+    assert_eq!(p.sigma_band_m_per_n, Some([0.00032, 0.0021]));
     assert_eq!(p.force_reductions, vec![(0.0003, 0.20), (0.0005, 0.30)]);
     let v: Vec<RunVerdict> = p.outcomes.iter().map(|o| o.1).collect();
     assert_eq!(
@@ -779,7 +785,7 @@ fn numbers_from_the_certificates_validation_section_are_quoted_from_it() {
         runs: runs.clone(),
         ..Default::default()
     };
-    let paper = PaperComparison::kazerouni_kim_umn();
+    let paper = umn_paper();
     let scenario = u.study.scenario();
     let input = ReportInput {
         scenario: &scenario,
@@ -908,7 +914,6 @@ fn cli_report_regenerates_the_umn_reproduction_with_validation() {
         "--out",
         out.to_str().unwrap(),
         "--paper",
-        "kazerouni-kim-umn",
     ];
     let o = gaincert(&args);
     assert!(
@@ -992,7 +997,7 @@ fn cli_report_regenerates_the_umn_reproduction_with_validation() {
     // The paper table and the command that regenerates the report.
     assert!(html.contains("id=\"paper\"") && html.contains("Kazerouni &amp; Kim"));
     assert!(html.contains(&format!(
-        "gaincert report specs/umn/study.json --out {} --paper kazerouni-kim-umn",
+        "gaincert report specs/umn/study.json --out {} --paper",
         out.display()
     )));
 

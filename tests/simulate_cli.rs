@@ -77,12 +77,29 @@ fn zero_filter_time_constant_is_bad_input() {
     bad(&c.simulate(&["--h0", "0"]), &["study.json", "compensator.tau_h_s"]);
 }
 
+/// `environment` and `simulation` come together: half an implementation would silently fall
+/// back to eq. (19); neither is the paper's analysis alone.
 #[test]
-fn validate_without_environment_is_bad_input() {
+fn half_an_implementation_is_bad_input_and_none_is_eq19() {
     let c = Case::new(|v| {
         v.as_object_mut().unwrap().remove("environment");
     });
     let (s, o) = (c.study(), c.out());
+    for extra in [&[][..], &["--validate"][..]] {
+        let mut args = vec!["certify", s.to_str().unwrap(), "--out", o.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        bad(&run(&args), &["study.json", "environment", "missing"]);
+    }
+    let c = Case::new(|v| {
+        let o = v.as_object_mut().unwrap();
+        o.remove("environment");
+        o.remove("simulation");
+    });
+    let (s, o) = (c.study(), c.out());
+    let r = run(&["certify", s.to_str().unwrap(), "--out", o.to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(0), "{}", stderr(&r));
+    let out = String::from_utf8_lossy(&r.stdout);
+    assert!(out.contains("criterion: eq19"), "{out}");
     let r = run(&[
         "certify",
         s.to_str().unwrap(),
@@ -90,10 +107,7 @@ fn validate_without_environment_is_bad_input() {
         "--out",
         o.to_str().unwrap(),
     ]);
-    bad(&r, &["study.json", "environment", "missing"]);
-    // Certification alone does not need it.
-    let r = run(&["certify", s.to_str().unwrap(), "--out", o.to_str().unwrap()]);
-    assert_eq!(r.status.code(), Some(0), "{}", stderr(&r));
+    bad(&r, &["study.json", "environment"]);
 }
 
 #[test]
@@ -206,10 +220,13 @@ fn sliding_start_from_the_command_line() {
 fn readme_reproduction_tables_are_the_binarys_output() {
     let readme = std::fs::read_to_string("README.md").unwrap();
     let mut studies = vec![PathBuf::from("specs/umn/study.json")];
-    let mut variants: Vec<PathBuf> = std::fs::read_dir("specs/umn/variants")
+    let mut variants: Vec<PathBuf> = std::fs::read_dir("specs/umn")
         .unwrap()
         .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("variant_"))
+        })
         .collect();
     variants.sort();
     assert!(variants.len() >= 5, "expected the modelling-option variants");

@@ -322,7 +322,7 @@ fn spec(json: &str) -> TrajectoryDto {
 fn build_umn(json: &str) -> Result<gaincert::trajectory::BuiltTrajectory, InputError> {
     build(
         &spec(json),
-        Path::new("."),
+        &gaincert::input::Folder::working_directory(),
         &umn(),
         &TaskSpace::PlanarXy,
         &mut InputLog::default(),
@@ -507,7 +507,7 @@ fn joint_limits_along_the_path_are_enforced_with_time_and_joint() {
     // Elbow angle along the arc: cos ρ = (r² − l1² − l2²)/(2 l1 l2) ⇒ |ρ| ≈ 1.64 rad > 1.
     let e = build(
         &spec(&umn_arc_json(r#", "elbow": "negative""#)),
-        Path::new("."),
+        &gaincert::input::Folder::working_directory(),
         &chain,
         &TaskSpace::PlanarXy,
         &mut InputLog::default(),
@@ -599,7 +599,7 @@ fn panda_line_with_dls() {
     );
     let built = build(
         &spec(&json),
-        Path::new("."),
+        &gaincert::input::Folder::working_directory(),
         &chain,
         &TaskSpace::Translation,
         &mut InputLog::default(),
@@ -633,7 +633,14 @@ fn panda_3d_arc_with_dls_in_the_full_task() {
     let task = TaskSpace::Full {
         characteristic_length_m: 0.5,
     };
-    let built = build(&spec(&json), Path::new("."), &chain, &task, &mut InputLog::default()).unwrap();
+    let built = build(
+        &spec(&json),
+        &gaincert::input::Folder::working_directory(),
+        &chain,
+        &task,
+        &mut InputLog::default(),
+    )
+    .unwrap();
     let duration = r * (2.0 * PI / 3.0) / 0.2;
     assert!((built.trajectory.t_end_s() - duration).abs() < 1e-12);
     check_tip_follows(&chain, &built.trajectory, 0.2, |t| {
@@ -656,7 +663,7 @@ fn panda_errors() {
         let json = format!("{{{base}, {extra}}}");
         build(
             &spec(&json),
-            Path::new("."),
+            &gaincert::input::Folder::working_directory(),
             &chain,
             &TaskSpace::Translation,
             &mut InputLog::default(),
@@ -700,7 +707,7 @@ fn panda_errors() {
     );
     let e = build(
         &spec(&json),
-        Path::new("."),
+        &gaincert::input::Folder::working_directory(),
         &chain,
         &TaskSpace::Translation,
         &mut InputLog::default(),
@@ -710,7 +717,7 @@ fn panda_errors() {
     let json = json.replace("[0.1, 1, 0]", "[0.6, 0.8, 0]");
     let e = build(
         &spec(&json),
-        Path::new("."),
+        &gaincert::input::Folder::working_directory(),
         &chain,
         &TaskSpace::Translation,
         &mut InputLog::default(),
@@ -720,7 +727,7 @@ fn panda_errors() {
     let json = json.replace(r#", "plane_u": [1, 0, 0]"#, "");
     let e = build(
         &spec(&json),
-        Path::new("."),
+        &gaincert::input::Folder::working_directory(),
         &chain,
         &TaskSpace::Translation,
         &mut InputLog::default(),
@@ -916,7 +923,8 @@ fn ros_errors_name_the_field() {
 
 #[test]
 fn build_loads_files_relative_to_the_base_dir() {
-    let base = data("");
+    // The folder of a (notional) study file in the data folder.
+    let base = gaincert::input::Folder::of(&data("study.json"), "study", false);
     let mut log = InputLog::default();
     let s: TrajectoryDto = serde_json::from_str(r#"{"kind": "ros", "path": "ros_cubic.yaml"}"#).unwrap();
     let b = build(&s, &base, &umn(), &TaskSpace::PlanarXy, &mut log).unwrap();
@@ -930,4 +938,12 @@ fn build_loads_files_relative_to_the_base_dir() {
     let s: TrajectoryDto = serde_json::from_str(r#"{"kind": "joint_csv", "path": "ros_cubic.yaml"}"#).unwrap();
     let e = build(&s, &base, &umn(), &TaskSpace::PlanarXy, &mut log).unwrap_err();
     assert_eq!(e.field.as_deref(), Some("trajectory.path"));
+    // A file outside the folder is refused unless allowed, before anything is read.
+    let s: TrajectoryDto =
+        serde_json::from_str(r#"{"kind": "joint_csv", "path": "../trajectories/umn_ok.csv"}"#).unwrap();
+    let e = build(&s, &base, &umn(), &TaskSpace::PlanarXy, &mut log).unwrap_err();
+    assert_eq!(e.field.as_deref(), Some("trajectory.path"));
+    assert!(e.message.contains("--allow-outside-paths"), "{e}");
+    let open = gaincert::input::Folder::of(&data("study.json"), "study", true);
+    assert!(build(&s, &open, &umn(), &TaskSpace::PlanarXy, &mut log).is_ok());
 }

@@ -108,7 +108,7 @@ impl<'a> Auditor<'a> {
                         }
                         .to_string()
                     } else {
-                        relative_error(e, base)
+                        relative_error(e, base.dir())
                     }
                 }),
             ItemKind::Generated { index } => match &self.generator {

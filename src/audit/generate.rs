@@ -26,7 +26,6 @@ use crate::trajectory::{self, BuiltTrajectory, JointTrajectory, TrajectoryDto};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
-use std::path::Path;
 
 /// Fraction of each joint range kept free at both ends for the start configuration.
 pub const LIMIT_MARGIN: f64 = 0.05;
@@ -258,7 +257,13 @@ impl<'a> Generator<'a> {
                     continue;
                 };
                 let mut log = InputLog::default();
-                if let Ok(trajectory) = trajectory::build(&spec, Path::new(""), self.chain, &self.task, &mut log) {
+                if let Ok(trajectory) = trajectory::build(
+                    &spec,
+                    &crate::input::Folder::working_directory(),
+                    self.chain,
+                    &self.task,
+                    &mut log,
+                ) {
                     return Generated {
                         drawn,
                         kind: drawn,
@@ -304,7 +309,7 @@ mod tests {
     }
 
     fn check(study_path: &str, count: u64) {
-        let study = Study::load(Path::new(study_path)).unwrap();
+        let study = Study::load(std::path::Path::new(study_path)).unwrap();
         let chain = &study.chain;
         let g = Generator::new(chain, study.task, 11);
         let other = Generator::new(chain, study.task, 12);

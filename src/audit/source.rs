@@ -3,8 +3,7 @@
 //! Nothing is loaded here beyond the manifest's lines: files are read by the workers, so a bad
 //! file becomes a bad row, not a failed audit.
 
-use crate::input::InputError;
-use crate::input::{parse_json, sha256_hex};
+use crate::input::{Folder, InputError, parse_json, sha256_hex};
 use crate::trajectory::TrajectoryDto;
 use serde::Deserialize;
 use std::collections::HashSet;
@@ -60,8 +59,8 @@ pub enum ItemKind {
     Spec {
         /// The spec.
         spec: Box<TrajectoryDto>,
-        /// The manifest's folder.
-        base: PathBuf,
+        /// The manifest's folder, in which the spec's file references resolve.
+        base: Folder,
         /// Name of the manifest and line, for error messages.
         origin: String,
     },
@@ -246,7 +245,7 @@ fn manifest_items(path: &Path, text: &str, allow_outside_paths: bool) -> Vec<Ite
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "manifest".into());
-    let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let folder = Folder::of(path, "manifest", allow_outside_paths);
     let mut items = Vec::new();
     for (i, line) in text.lines().enumerate() {
         if line.trim().is_empty() {
@@ -278,21 +277,15 @@ fn manifest_items(path: &Path, text: &str, allow_outside_paths: bool) -> Vec<Ite
                     match (dto.trajectory, dto.file) {
                         (Some(spec), None) => ItemKind::Spec {
                             spec: Box::new(spec),
-                            base: base.clone(),
+                            base: folder.clone(),
                             origin: origin.clone(),
                         },
-                        (None, Some(f)) if !allow_outside_paths && leaves_its_folder(Path::new(&f)) => {
-                            ItemKind::Bad(relocate(InputError::new(
-                                shown,
-                                Some("file"),
-                                format!(
-                                    "{f:?} leaves the manifest's folder (an absolute path or one climbing out with `..`): give a path inside it, or pass --allow-outside-paths"
-                                ),
-                            )))
-                        }
-                        (None, Some(f)) => ItemKind::File {
-                            path: base.join(&f),
-                            base: base.clone(),
+                        (None, Some(f)) => match folder.resolve(&f) {
+                            Ok(path) => ItemKind::File {
+                                path,
+                                base: folder.dir().to_path_buf(),
+                            },
+                            Err(why) => ItemKind::Bad(relocate(InputError::new(shown, Some("file"), why))),
                         },
                         (Some(_), Some(_)) => ItemKind::Bad(relocate(InputError::new(
                             shown,
@@ -335,25 +328,6 @@ fn manifest_items(path: &Path, text: &str, allow_outside_paths: bool) -> Vec<Ite
     items
 }
 
-/// Whether a relative path names something outside its folder, judged from its components
-/// alone: absolute, or with more `..` than folders before them at some point.
-fn leaves_its_folder(p: &Path) -> bool {
-    use std::path::Component;
-    let mut depth: usize = 0;
-    for c in p.components() {
-        match c {
-            Component::Prefix(_) | Component::RootDir => return true,
-            Component::ParentDir => match depth.checked_sub(1) {
-                Some(d) => depth = d,
-                None => return true,
-            },
-            Component::Normal(_) => depth += 1,
-            Component::CurDir => {}
-        }
-    }
-    false
-}
-
 /// Re-roots an error's file relative to `base`, so rows do not depend on where the inputs were
 /// mounted (shards on different machines merge to the same bytes).
 pub fn relative_error(e: InputError, base: &Path) -> String {
@@ -367,22 +341,6 @@ pub fn relative_error(e: InputError, base: &Path) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn paths_leaving_the_folder_are_told_apart_from_those_inside() {
-        for p in ["a.csv", "d/a.csv", "./d/../a.csv", "d/e/../../a.csv"] {
-            assert!(!leaves_its_folder(Path::new(p)), "{p}");
-        }
-        for p in [
-            "/etc/passwd",
-            "../a.csv",
-            "../../../etc/passwd",
-            "d/../../a.csv",
-            "d/e/../../../a.csv",
-        ] {
-            assert!(leaves_its_folder(Path::new(p)), "{p}");
-        }
-    }
 
     #[test]
     fn a_manifest_file_outside_its_folder_is_a_bad_input_unless_allowed() {

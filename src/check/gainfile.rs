@@ -7,13 +7,13 @@
 
 use super::ros2::{self, ControllerDto, GainEntry, Pos};
 use crate::input::InputError;
-use crate::input::{parse_json, sha256_hex};
+use crate::input::sha256_hex;
 use crate::model::gains::{self, Gains, GainsError};
 use crate::model::{Chain, JointKind};
-use serde::de::{self, MapAccess, Visitor};
-use serde::{Deserialize, Serialize};
+
+use serde::Serialize;
 use std::collections::BTreeMap;
-use std::fmt;
+
 use std::path::{Path, PathBuf};
 
 /// Which format the gain file is in.
@@ -122,48 +122,7 @@ pub fn load(path: &Path, chain: &Chain, controller: Option<&str>) -> Result<Gain
     })
 }
 
-/// Named gains that reject a repeated key (serde_json would keep the last one silently); the
-/// values are read again by the model's loader.
-struct UniqueMap;
-
-impl<'de> Deserialize<'de> for UniqueMap {
-    fn deserialize<D: de::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        struct V;
-        impl<'de> Visitor<'de> for V {
-            type Value = UniqueMap;
-            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-                f.write_str("an object of joint names to gains")
-            }
-            fn visit_map<A: MapAccess<'de>>(self, mut m: A) -> Result<UniqueMap, A::Error> {
-                let mut seen = std::collections::BTreeSet::new();
-                while let Some(k) = m.next_key::<String>()? {
-                    m.next_value::<f64>()?;
-                    if !seen.insert(k.clone()) {
-                        return Err(de::Error::custom(format!("joint `{k}` appears twice")));
-                    }
-                }
-                Ok(UniqueMap)
-            }
-        }
-        d.deserialize_map(V)
-    }
-}
-
-/// The gaincert gains file with duplicate detection (the model's DTO, stricter).
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct StrictGainsDto {
-    #[serde(default)]
-    #[allow(dead_code)] // free text, read to accept it
-    comment: Option<String>,
-    #[allow(dead_code)] // validated again by the model's loader
-    kp: UniqueMap,
-    #[allow(dead_code)]
-    kv: UniqueMap,
-}
-
 fn load_json(path: &Path, text: &str, chain: &Chain) -> Result<(Gains, BTreeMap<String, Pos>), InputError> {
-    parse_json::<StrictGainsDto>(path, text)?;
     let g = gains::load_json(path, text, chain)?;
     let entries = chain
         .joints

@@ -203,6 +203,11 @@ pub fn parse(path: &Path, text: &str) -> Result<ParamFile, InputError> {
             if let Some(i) = msg.rfind(" at line ") {
                 msg.truncate(i);
             }
+            // serde-saphyr's advice names its own option, which a user cannot set.
+            if let Some(i) = msg.find(", set DuplicateKeyPolicy") {
+                msg.truncate(i);
+                msg.push_str(" (each key may appear once in a mapping)");
+            }
             let mut field: Vec<String> = ctx.path.borrow().clone();
             if !last.is_empty() && last != "value" && field.last() != Some(&last) {
                 field.push(last.clone());

@@ -5,7 +5,6 @@ use crate::audit::{self, AuditConfig, Shard, Source, Summary, summary};
 use crate::input::InputError;
 use crate::output::atomic_write;
 use crate::settings;
-use crate::study::Study;
 use crate::validation::sampled::Criterion;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -25,14 +24,14 @@ pub struct AuditArgs {
     /// A JSON Lines manifest: {"id": …, "trajectory": {…}} or {"id": …, "file": "…"} per line.
     #[arg(long, value_name = "FILE.jsonl")]
     pub manifest: Option<PathBuf>,
-    /// Read manifest `file` paths that leave the manifest's folder (absolute or `..`).
-    #[arg(long, requires = "manifest")]
-    pub allow_outside_paths: bool,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub load: super::StudyLoadArgs,
     /// N random reachable trajectories (lines, arcs, joint segments) from --seed.
-    #[arg(long, value_name = "N", requires = "seed")]
+    #[arg(long, value_name = "N", requires = "seed", allow_hyphen_values = true)]
     pub generate: Option<u64>,
     /// Seed of --generate.
-    #[arg(long, value_name = "S", requires = "generate")]
+    #[arg(long, value_name = "S", requires = "generate", allow_hyphen_values = true)]
     pub seed: Option<u64>,
     /// The compensator gain H0 to certify (m/N); default: the study's proposed H0.
     #[arg(long, value_name = "H", allow_hyphen_values = true)]
@@ -44,29 +43,29 @@ pub struct AuditArgs {
     #[arg(long)]
     pub resume: bool,
     /// Largest audit file --resume reads back, in MiB (default 256).
-    #[arg(long, value_name = "MIB")]
+    #[arg(long, value_name = "MIB", allow_hyphen_values = true)]
     pub max_input_mb: Option<u64>,
     /// Audit only shard K of N (1 ≤ K ≤ N), chosen by a hash of each input's id.
     #[arg(long, value_name = "K/N")]
     pub shard: Option<String>,
     /// Worker threads (default: one per core).
-    #[arg(long, value_name = "J")]
+    #[arg(long, value_name = "J", allow_hyphen_values = true)]
     pub jobs: Option<usize>,
     /// Relative tolerance of each certificate's refinement.
     #[arg(long, default_value_t = settings::AUDIT_TOLERANCE, allow_hyphen_values = true)]
     pub tolerance: f64,
     /// Uniform samples per trajectory before refinement.
-    #[arg(long, default_value_t = settings::AUDIT_INITIAL_SAMPLES)]
+    #[arg(long, default_value_t = settings::AUDIT_INITIAL_SAMPLES, allow_hyphen_values = true)]
     pub initial_samples: usize,
     /// Sample budget per trajectory (the bound holds when it is reached; only its tightness is
     /// then short of the tolerance).
-    #[arg(long, default_value_t = settings::AUDIT_MAX_SAMPLES)]
+    #[arg(long, default_value_t = settings::AUDIT_MAX_SAMPLES, allow_hyphen_values = true)]
     pub max_samples: usize,
     /// Histogram of the certified H0 (default: next to --out, `<name>.h0.svg`).
     #[arg(long, value_name = "FILE.svg")]
     pub histogram: Option<PathBuf>,
     /// Worst trajectories listed in the summary.
-    #[arg(long, value_name = "N", default_value_t = 10)]
+    #[arg(long, value_name = "N", default_value_t = 10, allow_hyphen_values = true)]
     pub worst: usize,
     /// What decides pass/fail: `sampled` (default for studies with `environment` and
     /// `simulation`: the sampled-data certificate of each trajectory's commanded contact),
@@ -85,13 +84,13 @@ pub struct MergeArgs {
     #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
     /// Largest audit file read, in MiB (default 256).
-    #[arg(long, value_name = "MIB")]
+    #[arg(long, value_name = "MIB", allow_hyphen_values = true)]
     pub max_input_mb: Option<u64>,
     /// Histogram of the certified H0 (default: next to --out, `<name>.h0.svg`).
     #[arg(long, value_name = "FILE.svg")]
     pub histogram: Option<PathBuf>,
     /// Worst trajectories listed in the summary.
-    #[arg(long, value_name = "N", default_value_t = 10)]
+    #[arg(long, value_name = "N", default_value_t = 10, allow_hyphen_values = true)]
     pub worst: usize,
 }
 
@@ -148,7 +147,7 @@ fn config(a: &AuditArgs, h0: f64, criterion: Criterion, out: PathBuf) -> Result<
         (Some(d), None, None, None) => Source::Directory(d.clone()),
         (None, Some(m), None, None) => Source::Manifest {
             path: m.clone(),
-            allow_outside_paths: a.allow_outside_paths,
+            allow_outside_paths: a.load.allow_outside_paths,
         },
         (None, None, Some(count), Some(seed)) => Source::Generate { count, seed },
         // clap's group and `requires` admit only the three forms above.
@@ -213,7 +212,7 @@ fn print_progress(r: &audit::AuditReport, shard: Shard) {
 }
 
 pub(super) fn run(a: AuditArgs) -> anyhow::Result<Outcome> {
-    let study = Study::load(&a.study)?;
+    let study = a.load.load(&a.study)?;
     let h0 = crate::input::checks::h0_m_per_n("--h0", a.h0.unwrap_or(study.h0.proposed_m_per_n))
         .map_err(|e| InputError::new("--h0", None, e.message))?;
     let out = a

@@ -4,14 +4,13 @@ use super::{CertifyArgs, Outcome};
 use crate::analysis::samples::samples_table;
 use crate::output;
 use crate::report::summary;
-use crate::study::Study;
 use crate::validation::certificate::certify_scenario;
 use crate::validation::closed_loop::validate;
 use crate::validation::sampled::{Criterion, apply_criterion};
 use std::path::PathBuf;
 
 pub(super) fn run(a: CertifyArgs) -> anyhow::Result<Outcome> {
-    let study = Study::load(&a.study)?;
+    let study = a.load.load(&a.study)?;
     let scenario = study.scenario().with_h0_list(&a.h0)?;
     let (pc, mut cert) = certify_scenario(&scenario);
     let criterion = a.criterion.unwrap_or_else(|| Criterion::default_for(&scenario));

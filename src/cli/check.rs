@@ -4,7 +4,6 @@ use super::Outcome;
 use crate::check::format::{self, Format};
 use crate::check::{self as gate, CheckOptions, baseline, gainfile};
 use crate::input::InputError;
-use crate::study::Study;
 use std::path::PathBuf;
 
 /// `gaincert check --study STUDY.json --gains FILE [options]`.
@@ -13,6 +12,9 @@ pub struct CheckArgs {
     /// The study file (robot, trajectories, compensator).
     #[arg(long, value_name = "STUDY.json")]
     pub study: PathBuf,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub load: super::StudyLoadArgs,
     /// The proposed gain file: gaincert JSON (.json) or ros2_control YAML (.yaml, .yml).
     #[arg(long, value_name = "FILE")]
     pub gains: PathBuf,
@@ -87,7 +89,7 @@ fn check(a: CheckArgs) -> Result<(String, bool), InputError> {
         criterion: a.criterion,
     };
     opts.validate_values()?;
-    let study = Study::load(&a.study)?;
+    let study = a.load.load(&a.study)?;
     let gf = gainfile::load(&a.gains, &study.chain, a.controller.as_deref())?;
     let baseline = a.baseline.as_deref().map(baseline::load).transpose()?;
     let report = gate::run(&study, &gf, &CheckOptions { baseline, ..opts })?;

@@ -14,14 +14,14 @@ pub const MAX_STUDIES: usize = 10_000;
 #[derive(Debug, clap::Args)]
 pub struct CorpusArgs {
     /// Studies to generate and evaluate (1 to 10 000).
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = 200, allow_hyphen_values = true)]
     pub count: usize,
     /// The generator's seed.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_hyphen_values = true)]
     pub seed: u64,
     /// Only these studies of the corpus (0-based indices, comma-separated; study i is the same
     /// whatever --count), e.g. to re-run one a full corpus refuted; replaces --count.
-    #[arg(long, value_name = "I,J,…", value_delimiter = ',')]
+    #[arg(long, value_name = "I,J,…", value_delimiter = ',', allow_hyphen_values = true)]
     pub only: Vec<u64>,
     /// Output folder: studies/ (the generated study files), corpus.json (every row and the
     /// summary), corpus.md (the acceptance table, also printed).

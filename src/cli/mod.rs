@@ -10,6 +10,7 @@ mod optimize;
 mod report;
 mod scan;
 mod simulate;
+mod sweep;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -59,6 +60,39 @@ pub enum Command {
     /// studies (planar 2R/3R arms, random gains, periods, walls, friction and options): exit 1
     /// if a certified H0 is unstable in simulation from steady sliding.
     Corpus(corpus::CorpusArgs),
+    /// Stability chart over a grid of one or two study parameters (H0, wall stiffness,
+    /// friction, controller period, gain scale): simulated verdict, ρ of the sampled loop and
+    /// eq. (19) per cell; writes sweep.csv, sweep.json, chart.svg and chart.png.
+    Sweep(sweep::SweepArgs),
+}
+
+/// How a command loads its study: flattened into every command that reads one.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct StudyLoadArgs {
+    /// Follow file references in the study (and an audit manifest) that leave its folder: an
+    /// absolute path or one climbing out with `..`.
+    #[arg(long)]
+    pub allow_outside_paths: bool,
+    /// Change one value of the study before it is read: a dotted key and a JSON value (or a
+    /// plain string), e.g. `--set environment.stiffness_n_per_m=40000`; repeatable. Validated as
+    /// the file would be, and recorded in the inputs and their SHA-256.
+    #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
+    pub set: Vec<String>,
+}
+
+impl StudyLoadArgs {
+    /// Loads the study at `path` as the flags ask.
+    pub fn load(&self, path: &std::path::Path) -> Result<crate::study::Study, crate::input::InputError> {
+        let options = crate::study::LoadOptions {
+            allow_outside_paths: self.allow_outside_paths,
+            overrides: self
+                .set
+                .iter()
+                .map(|s| crate::study::Override::parse(s))
+                .collect::<Result<_, _>>()?,
+        };
+        crate::study::Study::load_with(path, &options)
+    }
 }
 
 /// `gaincert certify STUDY.json [--h0 H ...] [--json] [--out DIR]`.
@@ -66,6 +100,9 @@ pub enum Command {
 pub struct CertifyArgs {
     /// The study file.
     pub study: PathBuf,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub load: StudyLoadArgs,
     /// H0 values (m/N) replacing the study's: the first is the proposed one (decides the exit
     /// code), the others are compared.
     #[arg(long = "h0", num_args = 1.., value_name = "H", allow_negative_numbers = true)]
@@ -97,6 +134,9 @@ pub struct CertifyArgs {
 pub struct SimulateArgs {
     /// The study file (needs `environment` and `simulation`).
     pub study: PathBuf,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub load: StudyLoadArgs,
     /// Compensator gains H0 (m/N); several run in parallel and print a table.
     #[arg(long = "h0", value_name = "H", num_args = 1.., required = true, allow_negative_numbers = true)]
     pub h0: Vec<f64>,
@@ -121,6 +161,11 @@ pub struct SimulateArgs {
     /// With `--start sliding`: the start instant (s, inside the commanded trajectory).
     #[arg(long, value_name = "S", allow_hyphen_values = true)]
     pub sliding_at_s: Option<f64>,
+    /// What timeseries.csv records: `period` (the controller samples), `step` (every RK4
+    /// step) or an interval in s, a multiple of the integration step (default 0.001: the impact
+    /// transient between samples shows). The verdict always reads the controller samples.
+    #[arg(long, value_name = "period|step|DT", value_parser = parse_record, allow_hyphen_values = true)]
+    pub record: Option<crate::sim::Record>,
     /// Which certificate the runs are marked with: `eq19` (default) or, computing the
     /// sampled-data certificate for these H0 as `certify` does, `sampled` or `both` (the tables
     /// then get a `sampled` column).
@@ -168,13 +213,19 @@ pub struct ScanArgs {
     #[arg(long = "box")]
     pub joint_box: bool,
     /// Grid with N points per joint.
-    #[arg(long, value_name = "N", requires = "joint_box")]
+    #[arg(long, value_name = "N", requires = "joint_box", allow_hyphen_values = true)]
     pub grid: Option<u64>,
     /// N uniform random configurations (with --seed).
-    #[arg(long, value_name = "N", requires = "joint_box", requires = "seed")]
+    #[arg(
+        long,
+        value_name = "N",
+        requires = "joint_box",
+        requires = "seed",
+        allow_hyphen_values = true
+    )]
     pub random: Option<u64>,
     /// Seed of --random.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
     pub seed: Option<u64>,
     /// Branch and bound: a guaranteed lower bound of σmin(S) over the box.
     #[arg(long, requires = "joint_box")]
@@ -183,14 +234,14 @@ pub struct ScanArgs {
     #[arg(long, default_value_t = 1e-3, allow_hyphen_values = true)]
     pub tolerance: f64,
     /// Box budget of --bound.
-    #[arg(long, default_value_t = 2_000_000)]
+    #[arg(long, default_value_t = 2_000_000, allow_hyphen_values = true)]
     pub max_boxes: usize,
     /// Per-configuration rows: `.csv` or `.jsonl`.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
     /// Most configurations evaluated (and rows written), checked before the scan starts
     /// (default 10 000 000).
-    #[arg(long, value_name = "N", default_value_t = crate::settings::MAX_SCAN_ROWS)]
+    #[arg(long, value_name = "N", default_value_t = crate::settings::MAX_SCAN_ROWS, allow_hyphen_values = true)]
     pub max_rows: u64,
     /// Print the summary as JSON.
     #[arg(long)]
@@ -240,12 +291,28 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
         Command::Merge(a) => audit::merge(a),
         Command::Report(a) => report::run(a),
         Command::Corpus(a) => corpus::run(a),
+        Command::Sweep(a) => sweep::run(a),
     }
 }
 
 /// Whether an error is bad input (exit 2 either way; kept for messages).
 pub fn is_input_error(e: &anyhow::Error) -> bool {
     e.downcast_ref::<crate::input::InputError>().is_some()
+}
+
+/// `period`, `step` or an interval in s (finite, > 0).
+fn parse_record(s: &str) -> Result<crate::sim::Record, String> {
+    use crate::sim::Record;
+    match s {
+        "period" => Ok(Record::Period),
+        "step" => Ok(Record::Step),
+        _ => s
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite() && *x > 0.0)
+            .map(|interval_s| Record::Interval { interval_s })
+            .ok_or_else(|| format!("expected `period`, `step` or an interval in s > 0, got `{s}`")),
+    }
 }
 
 /// `x,y,z`: three finite numbers (m), separated by commas.

@@ -16,6 +16,9 @@ pub struct OptimizeArgs {
     /// The study file: robot, current gains (the reference Kp0, Kv0), trajectory, compensator;
     /// `environment` and `simulation` for the closed-loop validation.
     pub study: PathBuf,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub load: super::StudyLoadArgs,
     /// The compensator gain H0 to certify (m/N), > 0.
     #[arg(long = "certify-h0", value_name = "H", allow_hyphen_values = true)]
     pub certify_h0: f64,
@@ -27,7 +30,7 @@ pub struct OptimizeArgs {
     #[arg(long, value_enum, default_value_t = ObjectiveArg::Stiffest)]
     pub objective: ObjectiveArg,
     /// C* for `--objective target` (m/N, task frame): m values (the diagonal) or m² (row by row).
-    #[arg(long, value_name = "C,…", value_delimiter = ',', allow_negative_numbers = true)]
+    #[arg(long, value_name = "C,…", value_delimiter = ',', allow_hyphen_values = true)]
     pub target_compliance: Vec<f64>,
     /// Joint compliance structure.
     #[arg(long, value_enum, default_value_t = StructureArg::Diagonal)]
@@ -95,14 +98,21 @@ pub enum StructureArg {
 /// `KP` or `JOINT=KP` values of a bound flag.
 fn joint_values(flag: &str, items: &[String]) -> Result<JointValues, InputError> {
     let mut v = JointValues::default();
+    // Kp_min = 0 would leave the compliance, and the certifiable H0, unbounded.
     let number = |s: &str| {
-        s.trim().parse::<f64>().map_err(|_| {
-            InputError::new(
-                flag,
-                None,
-                format!("expected a gain in N·m/rad or JOINT=GAIN, got `{s}`"),
-            )
-        })
+        s.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite() && *x > 0.0)
+            .ok_or_else(|| {
+                InputError::new(
+                    flag,
+                    None,
+                    format!(
+                        "expected a finite gain > 0 in N·m/rad (N/m for prismatic joints) or JOINT=GAIN, got `{s}`"
+                    ),
+                )
+            })
     };
     for item in items {
         match item.split_once('=') {
@@ -284,7 +294,7 @@ pub(super) fn run(a: OptimizeArgs) -> anyhow::Result<Outcome> {
         joint_values("--kp-min", &a.kp_min)?,
         joint_values("--kp-max", &a.kp_max)?,
     );
-    let study = Study::load(&a.study)?;
+    let study = a.load.load(&a.study)?;
     let opts = pipeline_options(&a, &study, checked, kp)?;
     let name = study.name.clone();
     let report = match pipeline::run(&study, &opts) {

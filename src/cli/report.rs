@@ -6,7 +6,7 @@ use crate::analysis::certify::PathCertificate;
 use crate::report::document::PaperComparison;
 use crate::report::generate::{GeneratedReport, ReportOptions, ValidationMode, generate_report, report_certificate};
 use crate::sim::SimRun;
-use crate::study::{Scenario, Study};
+use crate::study::Scenario;
 use crate::validation::certificate::Certificate;
 use anyhow::Context;
 use std::io::IsTerminal;
@@ -17,6 +17,9 @@ use std::path::{Path, PathBuf};
 pub struct ReportArgs {
     /// The study file.
     pub study: PathBuf,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub load: super::StudyLoadArgs,
     /// Output folder for index.html, report.md, certificate.json and the figures (SVG and PNG)
     /// (default: out/<study name>/report).
     #[arg(long, value_name = "DIR")]
@@ -25,9 +28,10 @@ pub struct ReportArgs {
     /// compared.
     #[arg(long = "h0", num_args = 1.., value_name = "H", allow_negative_numbers = true)]
     pub h0: Vec<f64>,
-    /// Published figures to set beside gaincert's (table 7).
-    #[arg(long, value_enum, value_name = "NAME")]
-    pub paper: Option<PaperArg>,
+    /// Set the study's `reference` (published σ band, force reductions and outcomes) beside
+    /// gaincert's figures (table 7); the study must have one.
+    #[arg(long)]
+    pub paper: bool,
     /// Do not run the closed-loop validation even if the study has `environment` and
     /// `simulation` sections (the report then says validation was not run).
     #[arg(long)]
@@ -36,14 +40,6 @@ pub struct ReportArgs {
     /// `environment` and `simulation`), `eq19` (default otherwise) or `both`.
     #[arg(long, value_enum)]
     pub criterion: Option<crate::validation::sampled::Criterion>,
-}
-
-/// Published results the report can compare with.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum PaperArg {
-    /// Kazerouni & Kim, Part II: the UMN direct-drive arm (study specs/umn).
-    #[value(name = "kazerouni-kim-umn")]
-    KazerouniKimUmn,
 }
 
 /// Whether to show progress bars: on a terminal, and not when `CI` is set.
@@ -103,7 +99,7 @@ fn print_written(g: &GeneratedReport) {
 }
 
 pub(super) fn run(a: ReportArgs) -> anyhow::Result<Outcome> {
-    let study = Study::load(&a.study)?;
+    let study = a.load.load(&a.study)?;
     let scenario = study.scenario().with_h0_list(&a.h0)?;
     let out = a
         .out
@@ -115,9 +111,7 @@ pub(super) fn run(a: ReportArgs) -> anyhow::Result<Outcome> {
         } else {
             ValidationMode::IfConfigured
         },
-        paper: a.paper.map(|p| match p {
-            PaperArg::KazerouniKimUmn => PaperComparison::kazerouni_kim_umn(),
-        }),
+        paper: paper(&a, &study)?,
         command: Some(command_line()),
         progress: progress_wanted(),
         criterion: a.criterion,
@@ -148,4 +142,22 @@ pub(super) fn write_for_certify(
     // stderr: `certify --json` keeps stdout for the certificate.
     eprintln!("wrote report {}", g.files.index_html.display());
     Ok(())
+}
+
+/// `--paper`: the comparison with the study's reference outcomes.
+fn paper(a: &ReportArgs, study: &crate::study::Study) -> Result<Option<PaperComparison>, crate::input::InputError> {
+    if !a.paper {
+        return Ok(None);
+    }
+    let r = study.reference.as_ref().ok_or_else(|| {
+        crate::input::InputError::new(
+            "--paper",
+            None,
+            format!(
+                "the study {} has no `reference` section: nothing published to compare with",
+                study.path.display()
+            ),
+        )
+    })?;
+    Ok(Some(PaperComparison::from_reference(r)))
 }

@@ -22,7 +22,12 @@ pub(super) fn run(a: ScanArgs) -> anyhow::Result<Outcome> {
         tip_link: a.tip.clone(),
         tip_offset_m: a.tip_offset_m,
     };
-    let chain = load_robot(Path::new("--robot"), Path::new(""), &robot, &mut log)?;
+    let chain = load_robot(
+        Path::new("--robot"),
+        &crate::input::Folder::working_directory(),
+        &robot,
+        &mut log,
+    )?;
     let gains = load_gains(&a.gains, &chain, &mut log)?;
     let task = task_space(&a)?;
     let prob = SensitivityProblem {

@@ -7,7 +7,7 @@ use crate::input::InputError;
 use crate::output;
 use crate::report::summary::sweep_table;
 use crate::sim::{RunVerdict, SimSetup, Start};
-use crate::study::{H0Values, Study};
+use crate::study::H0Values;
 use crate::validation::RunRole;
 use crate::validation::certificate::certify_scenario;
 use crate::validation::closed_loop::{sim_setup, sweep_h0};
@@ -18,7 +18,8 @@ use std::path::PathBuf;
 pub(super) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
     // The checks every `--h0` list gets (each value, and how many).
     H0Values::from_list(&a.h0)?;
-    let study = Study::load(&a.study)?;
+    let mut study = a.load.load(&a.study)?;
+    record(&a, &mut study)?;
     let scenario = study.scenario();
     let start = start(&a, &sim_setup(&scenario)?)?;
     let (_, mut cert) = certify_scenario(&scenario);
@@ -52,6 +53,19 @@ pub(super) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
         .iter()
         .any(|r| r.role != RunRole::Baseline && r.verdict == RunVerdict::Unstable);
     Ok(if unstable { Outcome::Fail } else { Outcome::Pass })
+}
+
+/// `--record` into the study's simulation options, checked against its step and duration
+/// (a study without simulation options is refused by the setup, naming the section).
+fn record(a: &SimulateArgs, study: &mut crate::study::Study) -> Result<(), InputError> {
+    let (Some(r), Some(o)) = (a.record, study.simulation.as_mut()) else {
+        return Ok(());
+    };
+    let t = &study.trajectory.trajectory;
+    r.every_steps(o.integration_step_s, t.t_end_s() - t.t_start_s())
+        .map_err(|why| InputError::new("--record", None, why))?;
+    o.record = r;
+    Ok(())
 }
 
 /// The runs' start from `--start` and `--sliding-at-s`.

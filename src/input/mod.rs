@@ -4,8 +4,10 @@
 pub mod checks;
 
 pub use checks::{FieldError, is_h0};
-use serde::de::DeserializeOwned;
+use serde::de::{self, DeserializeOwned, MapAccess, Visitor};
+use serde::{Deserialize, Deserializer};
 use sha2::{Digest, Sha256};
+use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -23,11 +25,11 @@ pub struct InputError {
 }
 
 impl InputError {
-    /// An error about a whole file or a field of it.
+    /// An error about a whole file or a field of it (an empty field: the whole file or flag).
     pub fn new(file: impl Into<PathBuf>, field: Option<&str>, message: impl Into<String>) -> Self {
         Self {
             file: file.into(),
-            field: field.map(str::to_owned),
+            field: field.filter(|f| !f.is_empty()).map(str::to_owned),
             line_col: None,
             message: message.into(),
         }
@@ -162,6 +164,114 @@ pub fn h0_m_per_n(file: &Path, field: &str, v: f64) -> Result<f64, InputError> {
     checks::h0_m_per_n(field, v).map_err(|e| e.in_file(file))
 }
 
+/// The folder a file's relative references (a study's robot, gains and trajectory files, a
+/// manifest's entries) are resolved in. References that leave it (an absolute path, or one
+/// climbing out with `..`) are refused unless allowed, so a study or manifest from elsewhere
+/// cannot make gaincert read files outside its own folder.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Folder {
+    dir: PathBuf,
+    /// What the folder holds, for messages ("study", "manifest").
+    of_what: &'static str,
+    allow_outside: bool,
+}
+
+impl Folder {
+    /// The folder of `file`, a `of_what` ("study", "manifest").
+    pub fn of(file: &Path, of_what: &'static str, allow_outside: bool) -> Self {
+        Self {
+            dir: file.parent().map(Path::to_path_buf).unwrap_or_default(),
+            of_what,
+            allow_outside,
+        }
+    }
+
+    /// The working directory, unrestricted: for paths typed on the command line or specs with
+    /// no file of their own.
+    pub fn working_directory() -> Self {
+        Self {
+            dir: PathBuf::new(),
+            of_what: "command line",
+            allow_outside: true,
+        }
+    }
+
+    /// The folder itself.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// `reference` resolved in the folder, or why it is refused (for the caller's field).
+    pub fn resolve(&self, reference: &str) -> Result<PathBuf, String> {
+        if !self.allow_outside && leaves_its_folder(Path::new(reference)) {
+            return Err(format!(
+                "{reference:?} leaves the {}'s folder (an absolute path or one climbing out with `..`): give a path inside it, or pass --allow-outside-paths",
+                self.of_what
+            ));
+        }
+        Ok(self.dir.join(reference))
+    }
+}
+
+/// Whether a relative path names something outside its folder, judged from its components
+/// alone: absolute, or with more `..` than folders before them at some point.
+fn leaves_its_folder(p: &Path) -> bool {
+    use std::path::Component;
+    let mut depth: usize = 0;
+    for c in p.components() {
+        match c {
+            Component::Prefix(_) | Component::RootDir => return true,
+            Component::ParentDir => match depth.checked_sub(1) {
+                Some(d) => depth = d,
+                None => return true,
+            },
+            Component::Normal(_) => depth += 1,
+            Component::CurDir => {}
+        }
+    }
+    false
+}
+
+/// A JSON object whose keys must be unique: serde_json keeps the last of repeated keys
+/// silently, so a gains file's second `"joint1"` would override the first unseen.
+struct UniqueKeys<T>(BTreeMap<String, T>);
+
+impl<'de, T: Deserialize<'de>> Deserialize<'de> for UniqueKeys<T> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V<T>(std::marker::PhantomData<T>);
+        impl<'de, T: Deserialize<'de>> Visitor<'de> for V<T> {
+            type Value = UniqueKeys<T>;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("an object of joint names to values")
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut m: A) -> Result<Self::Value, A::Error> {
+                let mut out = BTreeMap::new();
+                while let Some(k) = m.next_key::<String>()? {
+                    let v = m.next_value::<T>()?;
+                    if out.contains_key(&k) {
+                        return Err(de::Error::custom(format!("joint `{k}` appears twice")));
+                    }
+                    out.insert(k, v);
+                }
+                Ok(UniqueKeys(out))
+            }
+        }
+        d.deserialize_map(V(std::marker::PhantomData))
+    }
+}
+
+/// `deserialize_with` for a map by joint name that refuses a repeated key.
+pub fn unique_keys<'de, D: Deserializer<'de>, T: Deserialize<'de>>(d: D) -> Result<BTreeMap<String, T>, D::Error> {
+    UniqueKeys::deserialize(d).map(|u| u.0)
+}
+
+/// [`unique_keys`] for an optional map (absent or `null`: `None`).
+pub fn unique_keys_opt<'de, D: Deserializer<'de>, T: Deserialize<'de>>(
+    d: D,
+) -> Result<Option<BTreeMap<String, T>>, D::Error> {
+    Option::<UniqueKeys<T>>::deserialize(d).map(|o| o.map(|u| u.0))
+}
+
 /// SHA-256 of bytes, lower-case hex.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     let d = Sha256::digest(bytes);
@@ -219,6 +329,65 @@ impl InputLog {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_empty_field_names_the_whole_file_or_flag() {
+        let e = InputError::new(
+            "--characteristic-length-m",
+            Some(""),
+            "expected a finite number > 0, got -1",
+        );
+        assert_eq!(e.field, None);
+        assert_eq!(
+            e.to_string(),
+            "--characteristic-length-m: expected a finite number > 0, got -1"
+        );
+    }
+
+    #[test]
+    fn repeated_keys_are_refused_by_name() {
+        #[derive(Deserialize)]
+        struct Named {
+            #[serde(deserialize_with = "unique_keys")]
+            kp: BTreeMap<String, f64>,
+        }
+        let ok: Named = parse_json(Path::new("g.json"), r#"{"kp": {"a": 1, "b": 2}}"#).unwrap();
+        assert_eq!(ok.kp.len(), 2);
+        let e = parse_json::<Named>(Path::new("g.json"), "{\"kp\": {\"a\": 1,\n \"a\": 2}}")
+            .err()
+            .unwrap();
+        assert_eq!(
+            (e.field.as_deref(), e.line_col.map(|p| p.0)),
+            (Some("kp"), Some(2)),
+            "{e}"
+        );
+        assert!(e.message.contains("`a` appears twice"), "{e}");
+    }
+
+    #[test]
+    fn paths_leaving_the_folder_are_told_apart_from_those_inside() {
+        for p in ["a.csv", "d/a.csv", "./d/../a.csv", "d/e/../../a.csv"] {
+            assert!(!leaves_its_folder(Path::new(p)), "{p}");
+        }
+        for p in [
+            "/etc/passwd",
+            "../a.csv",
+            "../../../etc/passwd",
+            "d/../../a.csv",
+            "d/e/../../../a.csv",
+        ] {
+            assert!(leaves_its_folder(Path::new(p)), "{p}");
+        }
+        let study = Folder::of(Path::new("/s/study.json"), "study", false);
+        assert_eq!(study.resolve("d/a.csv"), Ok(PathBuf::from("/s/d/a.csv")));
+        let why = study.resolve("../robot.json").unwrap_err();
+        assert!(
+            why.contains("study's folder") && why.contains("--allow-outside-paths"),
+            "{why}"
+        );
+        let allowed = Folder::of(Path::new("/s/study.json"), "study", true);
+        assert_eq!(allowed.resolve("../robot.json"), Ok(PathBuf::from("/s/../robot.json")));
+    }
 
     #[test]
     fn reading_is_capped_and_refuses_what_is_not_a_regular_file() {

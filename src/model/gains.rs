@@ -51,9 +51,11 @@ pub struct GainsDto {
     /// Free text.
     #[serde(default)]
     pub comment: Option<String>,
-    /// Kp by joint name.
+    /// Kp by joint name (each joint once).
+    #[serde(deserialize_with = "crate::input::unique_keys")]
     pub kp: BTreeMap<String, f64>,
-    /// Kv by joint name.
+    /// Kv by joint name (each joint once).
+    #[serde(deserialize_with = "crate::input::unique_keys")]
     pub kv: BTreeMap<String, f64>,
 }
 

@@ -113,6 +113,31 @@ pub struct Joint {
     pub body: Inertial,
 }
 
+impl Joint {
+    /// The unit of the joint's position: `rad` (revolute) or `m` (prismatic).
+    pub fn unit(&self) -> &'static str {
+        match self.kind {
+            JointKind::Revolute => "rad",
+            JointKind::Prismatic => "m",
+        }
+    }
+
+    /// Why position `q` (rad or m) is outside the joint's limits, or `None` if it is within
+    /// them (or the joint has none).
+    pub fn limit_violation(&self, q: f64) -> Option<String> {
+        let l = self.limits?;
+        (!(q >= l.lower && q <= l.upper)).then(|| {
+            format!(
+                "joint `{}` at {q} {} is outside its limits [{}, {}]",
+                self.name,
+                self.unit(),
+                l.lower,
+                l.upper
+            )
+        })
+    }
+}
+
 /// An immutable serial chain from a base frame (the world frame) to a tip point.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Chain {

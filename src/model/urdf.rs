@@ -392,5 +392,23 @@ fn xml_error(path: &Path, text: &str, urdf_msg: &str) -> InputError {
             Ok(_) => {}
         }
     }
-    InputError::new(path, None, format!("malformed URDF: {}", one_line(urdf_msg)))
+    let e = InputError::new(path, None, format!("malformed URDF: {}", one_line(urdf_msg)));
+    match unknown_value_position(text, urdf_msg) {
+        Some((line, column)) => e.at(line, column),
+        None => e,
+    }
+}
+
+/// Where the value urdf-rs names in "unknown variant `X`" first stands as an attribute value
+/// (`"X"` or `'X'`): urdf-rs reports it without a position.
+fn unknown_value_position(text: &str, urdf_msg: &str) -> Option<(usize, usize)> {
+    let rest = &urdf_msg[urdf_msg.find("unknown variant `")? + "unknown variant `".len()..];
+    let value = &rest[..rest.find('`')?];
+    let off = [format!("\"{value}\""), format!("'{value}'")]
+        .iter()
+        .filter_map(|q| text.find(q.as_str()))
+        .min()?;
+    let line = text[..off].matches('\n').count() + 1;
+    let column = text[..off].chars().rev().take_while(|&c| c != '\n').count() + 1;
+    Some((line, column))
 }

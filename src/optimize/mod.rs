@@ -415,7 +415,7 @@ fn validate(n: usize, r: &Request, names: Option<&[String]>) -> Result<(Vec<f64>
     compliance_bounds(n, r, names)
 }
 
-/// C* as an m × m matrix: finite, symmetric.
+/// C* as an m × m matrix: finite, symmetric, positive semi-definite.
 fn target_matrix(t: &TargetCompliance, m: usize) -> Result<DMatrix<f64>, OptimizeError> {
     let c = match t {
         TargetCompliance::Diagonal(d) => {
@@ -443,7 +443,15 @@ fn target_matrix(t: &TargetCompliance, m: usize) -> Result<DMatrix<f64>, Optimiz
     if (&c - c.transpose()).amax() > 1e-12 * scale {
         return Err(OptimizeError::Target("expected a symmetric matrix".into()));
     }
-    Ok((&c + c.transpose()) * 0.5)
+    let c = (&c + c.transpose()) * 0.5;
+    // A compliance maps forces to displacements along them: no direction may give way backwards.
+    let min_eigenvalue = c.symmetric_eigenvalues().min();
+    if min_eigenvalue < -1e-12 * scale {
+        return Err(OptimizeError::Target(format!(
+            "expected a positive semi-definite compliance (every eigenvalue ≥ 0 m/N), got an eigenvalue of {min_eigenvalue:e} m/N"
+        )));
+    }
+    Ok(c)
 }
 
 /// Synthesises gains over the trajectory samples `samples_q` (joint positions, chain order),

@@ -18,6 +18,9 @@ pub fn certificate_text(c: &Certificate) -> String {
         c.tool_version, c.study, c.robot.name, c.task_space
     );
     let _ = writeln!(s, "inputs sha256 {}", c.inputs_sha256);
+    for f in c.inputs.iter().filter(|f| f.path.starts_with("--set ")) {
+        let _ = writeln!(s, "  with {}", f.path);
+    }
     let _ = writeln!(
         s,
         "trajectory: {} over [{:.4}, {:.4}] s",

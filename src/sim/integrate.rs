@@ -388,6 +388,8 @@ pub(crate) struct LoopWs {
     /// When set, each period's integration appends f_n at the start of every step (N): the
     /// force between samples, which the samples alone do not show.
     pub normal_trace: Option<Vec<f64>>,
+    /// When set, the run's full-resolution time series, fed at every step.
+    pub recorder: Option<super::run::Recorder>,
 }
 
 impl LoopWs {
@@ -396,6 +398,7 @@ impl LoopWs {
             plant: PlantWs::new(),
             ctrl: CtrlWs::new(),
             normal_trace: None,
+            recorder: None,
         }
     }
 }
@@ -531,7 +534,11 @@ impl ClosedLoop<'_> {
         let mut x = StageState::<N>::load(&st.x, ms);
         for s in 0..self.substeps {
             let held = if s < self.delay_steps { &st.held_prev } else { &out.held };
+            let start = ws.recorder.is_some().then_some(x);
             let info = rk4_step_n::<N, L>(&self.plant, &mut ws.plant, &mut x, held, self.h);
+            if let (Some(rec), Some(x0)) = (&mut ws.recorder, start) {
+                rec.step(t_k + s as f64 * self.h, &x0.q, &x0.qd, &info, &held.tau, out);
+            }
             if let Some(trace) = &mut ws.normal_trace {
                 trace.push(info.normal_n);
             }

@@ -44,7 +44,7 @@ mod setup;
 mod step_estimate;
 
 pub use environment::{Environment, WallRanges};
-pub use options::{JacobianAt, RunLimits, SimOptions};
+pub use options::{JacobianAt, Record, RunLimits, SimOptions};
 pub use run::{SimRun, Start, SweepPoint, TimeSeries, force_reduction, free_motion, simulate, simulate_with, sweep};
 pub use setup::SimSetup;
 pub use step_estimate::{STEP_WARNING_THRESHOLD, StepEstimate, step_estimate};

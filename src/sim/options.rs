@@ -50,6 +50,66 @@ pub struct SimOptions {
     /// serialised with it.
     #[serde(skip)]
     pub limits: RunLimits,
+    /// How densely a run's full-resolution time series is recorded (an output choice, not part
+    /// of the model).
+    #[serde(skip)]
+    pub record: Record,
+}
+
+/// How densely a run records its time series (`simulate --record`). The verdict always reads
+/// the controller samples; this chooses what `timeseries.csv` and the report's force figure
+/// show, so that the impact transient between samples is seen.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Record {
+    /// The controller samples only.
+    Period,
+    /// Every RK4 step.
+    Step,
+    /// Every `interval_s` (a multiple of the integration step).
+    Interval {
+        /// The interval (s).
+        interval_s: f64,
+    },
+}
+
+impl Default for Record {
+    fn default() -> Self {
+        Record::Interval {
+            interval_s: crate::settings::RECORD_INTERVAL_S,
+        }
+    }
+}
+
+impl Record {
+    /// RK4 steps between records for step `h_s`, or `None` for the controller samples only; an interval that is not a multiple of h is an error naming
+    /// `field`. The default interval is coarsened, if needed, so that a run of `duration_s`
+    /// keeps at most [`crate::settings::MAX_RECORDED_ROWS`] records.
+    pub fn every_steps(&self, h_s: f64, duration_s: f64) -> Result<Option<usize>, String> {
+        let every = match *self {
+            Record::Period => return Ok(None),
+            Record::Step => 1,
+            Record::Interval { interval_s } => match integer_ratio(interval_s, h_s) {
+                Some(k) if k >= 1 && interval_s.is_finite() => k,
+                _ => {
+                    return Err(format!(
+                        "expected `period`, `step` or an interval in s that is a whole multiple of the integration step {h_s} s, got {interval_s}"
+                    ));
+                }
+            },
+        };
+        let rows = duration_s / (every as f64 * h_s);
+        let max = crate::settings::MAX_RECORDED_ROWS as f64;
+        if rows <= max {
+            return Ok(Some(every));
+        }
+        if *self == Record::default() {
+            return Ok(Some((duration_s / (max * h_s)).ceil() as usize));
+        }
+        Err(format!(
+            "{rows:.3e} records over {duration_s} s, more than {max:e}: give a coarser interval"
+        ))
+    }
 }
 
 /// How long one closed-loop run may be, checked before it starts (duration / step), so that a
@@ -96,6 +156,7 @@ impl SimOptions {
             model_mismatch_c: 1.0,
             verdict: VerdictOptions::default(),
             limits: RunLimits::default(),
+            record: Record::default(),
         }
     }
 

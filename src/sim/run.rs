@@ -1,9 +1,9 @@
 //! Running the closed loop: one run ([`simulate`]) with its [`TimeSeries`] and verdict, a
 //! parallel H0 × k_e [`sweep`], and the chain's [`free_motion`].
 
-use super::controller::{ControlOut, Held};
+use super::controller::{ControlOut, Held, MAX_TASK};
 use super::dynamics::RigidBodyModel;
-use super::integrate::{self, LoopState, LoopWs, PeriodLog, Plant};
+use super::integrate::{self, LoopState, LoopWs, PeriodLog, Plant, StageInfo};
 use super::step_estimate::{friction_step_warning, step_estimate, step_warnings};
 use super::verdict::{self, Metrics, RunVerdict, VerdictReport};
 use super::{Environment, SimError, SimOptions, SimSetup};
@@ -124,6 +124,73 @@ impl TimeSeries {
     }
 }
 
+/// The full-resolution time series of a run, fed by the integrator at every RK4 step: a
+/// record every `every` steps (counted from the commanded start, so records fall on a fixed
+/// grid) of the state at the step's start with the controller's held outputs; its
+/// `normal_force_max_n` and `contact_losses` cover the steps until the next record, as the
+/// per-period ones cover a period.
+#[derive(Debug, Clone)]
+pub(crate) struct Recorder {
+    every: usize,
+    /// Index of the next step from the commanded start.
+    step: usize,
+    in_contact: bool,
+    /// Commanded penetration at the last controller sample (m).
+    commanded_penetration_m: f64,
+    series: TimeSeries,
+}
+
+impl Recorder {
+    fn new(n: usize, m: usize, every: usize, first_step: usize, steps: usize) -> Self {
+        Self {
+            every,
+            step: first_step,
+            in_contact: false,
+            commanded_penetration_m: 0.0,
+            series: TimeSeries::with_capacity(n, m, steps / every + 2),
+        }
+    }
+
+    /// One step starting at `t_s` from (θ, θ̇) with contact `info`, under torque `tau` and the
+    /// controller's outputs `out`.
+    #[inline]
+    pub(crate) fn step(
+        &mut self,
+        t_s: f64,
+        q: &[f64],
+        qd: &[f64],
+        info: &StageInfo,
+        tau: &[f64; crate::model::MAX_JOINTS],
+        out: &ControlOut,
+    ) {
+        let s = &mut self.series;
+        let (n, m) = (s.dof, s.task_dim.min(MAX_TASK));
+        let touching = info.normal_n > 0.0;
+        let loss = u32::from(self.in_contact && !touching);
+        if self.step % self.every == 0 {
+            s.t_s.push(t_s);
+            s.q.extend_from_slice(&q[..n]);
+            s.qd.extend_from_slice(&qd[..n]);
+            s.q_desired.extend_from_slice(&out.q_des[..n]);
+            s.delta_x_task_m.extend_from_slice(&out.delta_x[..m]);
+            s.tau.extend_from_slice(&tau[..n]);
+            s.commanded_penetration_m.push(self.commanded_penetration_m);
+            s.push_period(
+                info.tip_m.as_slice(),
+                info.normal_n,
+                info.tangential_world_n.norm(),
+                info.normal_n,
+                loss,
+            );
+        } else if let (Some(max), Some(losses)) = (s.normal_force_max_n.last_mut(), s.contact_losses.last_mut()) {
+            *max = max.max(info.normal_n);
+            *losses += loss;
+        }
+        self.in_contact = touching;
+        self.step += 1;
+    }
+}
+
 /// One simulation run.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SimRun {
@@ -133,8 +200,12 @@ pub struct SimRun {
     pub environment: Environment,
     /// The options used.
     pub options: SimOptions,
-    /// The time series.
+    /// The time series at the controller samples (what the verdict reads).
     pub series: TimeSeries,
+    /// The full-resolution time series ([`SimOptions::record`]), when it is finer than the
+    /// controller samples and the run recorded it.
+    #[serde(skip)]
+    pub record: Option<TimeSeries>,
     /// Verdict and metrics.
     pub report: VerdictReport,
     /// Warnings (integration step, setup).
@@ -142,6 +213,11 @@ pub struct SimRun {
 }
 
 impl SimRun {
+    /// The time series to show (the CSV, the force figure): the full-resolution one when
+    /// recorded, else the controller samples.
+    pub fn recorded(&self) -> &TimeSeries {
+        self.record.as_ref().unwrap_or(&self.series)
+    }
     /// The verdict.
     pub fn verdict(&self) -> RunVerdict {
         self.report.verdict
@@ -168,7 +244,7 @@ pub fn force_reduction(baseline: &SimRun, run: &SimRun) -> Option<f64> {
 /// An invalid H0 (negative or not finite) gives a run with no samples and a divergent verdict
 /// naming the problem; validate H0 at the input boundary.
 pub fn simulate(setup: &SimSetup, h0_m_per_n: f64) -> SimRun {
-    simulate_in(setup, setup.environment(), h0_m_per_n, Start::Impact)
+    simulate_in(setup, setup.environment(), h0_m_per_n, Start::Impact, true)
 }
 
 /// How a run meets the wall.
@@ -230,18 +306,20 @@ impl Start {
 pub fn simulate_with(setup: &SimSetup, stiffness_n_per_m: f64, h0_m_per_n: f64, start: Start) -> SimRun {
     let mut env = *setup.environment();
     env.stiffness_n_per_m = stiffness_n_per_m;
-    simulate_in(setup, &env, h0_m_per_n, start)
+    simulate_in(setup, &env, h0_m_per_n, start, true)
 }
 
-/// [`simulate`] against the wall `env` (a sweep point's stiffness on the setup's wall).
-fn simulate_in(setup: &SimSetup, env: &Environment, h0: f64, start: Start) -> SimRun {
+/// [`simulate`] against the wall `env` (a sweep point's stiffness on the setup's wall); with
+/// `record`, the full-resolution series too when the options ask for one.
+fn simulate_in(setup: &SimSetup, env: &Environment, h0: f64, start: Start, record: bool) -> SimRun {
     let o = setup.options();
     let transient = o.verdict.transient_s(setup.compensator().tau_h_s);
-    let run = |series, report, warnings| SimRun {
+    let run = |series, record, report, warnings| SimRun {
         h0_m_per_n: h0,
         environment: *env,
         options: *o,
         series,
+        record,
         report,
         warnings,
     };
@@ -254,7 +332,7 @@ fn simulate_in(setup: &SimSetup, env: &Environment, h0: f64, start: Start) -> Si
     if let Err(e) = SimError::check_h0(h0) {
         let msg = e.to_string();
         let (series, report) = not_run(Some(&msg));
-        return run(series, report, vec![msg]);
+        return run(series, None, report, vec![msg]);
     }
     let est = step_estimate(setup, env);
     let mut warnings = step_warnings(o, &est);
@@ -273,12 +351,12 @@ fn simulate_in(setup: &SimSetup, env: &Environment, h0: f64, start: Start) -> Si
                     // No steady sliding to start from: nothing to judge.
                     let (series, report) = not_run(None);
                     warnings.push(format!("no steady sliding state at t = {at_s} s: {e}"));
-                    return run(series, report, warnings);
+                    return run(series, None, report, warnings);
                 }
             }
         }
     };
-    let trace = Trace::record(setup, env, h0, from);
+    let trace = Trace::record(setup, env, h0, from, record);
     warnings.extend(friction_step_warning(o, trace.log.max_friction_viscosity, &est));
     let rec = trace.series.force_record(
         trace.log.first_contact_s,
@@ -287,12 +365,14 @@ fn simulate_in(setup: &SimSetup, env: &Environment, h0: f64, start: Start) -> Si
         trace.fault.as_deref(),
     );
     let report = verdict::classify(&rec, &o.verdict, transient);
-    run(trace.series, report, warnings)
+    run(trace.series, trace.fine, report, warnings)
 }
 
 /// A run's time series and what the classifier needs besides it.
 struct Trace {
     series: TimeSeries,
+    /// The full-resolution series, when recorded.
+    fine: Option<TimeSeries>,
     log: PeriodLog,
     max_joint_error_rad: f64,
     fault: Option<String>,
@@ -302,7 +382,7 @@ impl Trace {
     /// Runs the closed loop with H0 = `h0` against `env` from the commanded start, or from
     /// `from` (a sample index and the loop state there), period by period, until the end of
     /// the command or the first fault or divergence.
-    fn record(setup: &SimSetup, env: &Environment, h0: f64, from: Option<(usize, LoopState)>) -> Self {
+    fn record(setup: &SimSetup, env: &Environment, h0: f64, from: Option<(usize, LoopState)>, record: bool) -> Self {
         let n = setup.chain().dof();
         let o = setup.options();
         let periods = setup.periods();
@@ -311,8 +391,14 @@ impl Trace {
         let t0 = cmd.t_start_s();
         let (k0, mut st) = from.unwrap_or((0, setup.initial_state()));
         let mut ws = LoopWs::new();
+        let substeps = lp.substeps;
+        ws.recorder = setup
+            .record_every_steps()
+            .filter(|&every| record && every < substeps)
+            .map(|every| Recorder::new(n, setup.task().dim(), every, k0 * substeps, periods * substeps));
         let mut tr = Trace {
             series: TimeSeries::with_capacity(n, setup.task().dim(), periods + 1),
+            fine: None,
             log: PeriodLog::default(),
             max_joint_error_rad: 0.0,
             fault: None,
@@ -325,6 +411,9 @@ impl Trace {
             }
             let cmd_pen = env.penetration_m(&ws.ctrl.fr.tip_m());
             tr.series.push_sample(t_k, &st.x, &out, cmd_pen);
+            if let Some(rec) = &mut ws.recorder {
+                rec.commanded_penetration_m = cmd_pen;
+            }
             for i in 0..n {
                 tr.max_joint_error_rad = tr.max_joint_error_rad.max((st.x[i] - out.q_des[i]).abs());
             }
@@ -344,6 +433,9 @@ impl Trace {
                 (info, tr.log.normal_max_n.max(info.normal_n), tr.log.losses)
             } else {
                 let info = lp.plant.contact_at(&mut ws.plant, &st.x);
+                if let Some(rec) = &mut ws.recorder {
+                    rec.step(t_k, &st.x[..n], &st.x[n..2 * n], &info, &out.held.tau, &out);
+                }
                 (info, info.normal_n, 0)
             };
             tr.series.push_period(
@@ -363,6 +455,7 @@ impl Trace {
                 break;
             }
         }
+        tr.fine = ws.recorder.take().map(|r| r.series);
         tr
     }
 }
@@ -398,7 +491,7 @@ pub fn sweep(setup: &SimSetup, h0s_m_per_n: &[f64], stiffnesses_n_per_m: &[f64])
         .map(|&(k, h0)| {
             let mut env = *setup.environment();
             env.stiffness_n_per_m = k;
-            let run = simulate_in(setup, &env, h0, Start::Impact);
+            let run = simulate_in(setup, &env, h0, Start::Impact, false);
             SweepPoint {
                 h0_m_per_n: h0,
                 stiffness_n_per_m: k,

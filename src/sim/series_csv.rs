@@ -5,8 +5,8 @@ use crate::output::CsvTable;
 
 impl TimeSeries {
     /// A run's time series as a table: t, θ and θ̇ by joint name, the world tip position, the
-    /// contact forces, the compensator output Δx and the joint torques, one row per controller
-    /// sample.
+    /// contact forces (with the largest normal force until the next row, at integration-step
+    /// resolution), the compensator output Δx and the joint torques, one row per record.
     pub fn csv_table(&self, joint_names: &[&str]) -> CsvTable {
         let (n, m) = (self.dof, self.task_dim);
         let mut t = CsvTable::with_capacity(self.len() * (20 + 25 * (3 * n + m)));
@@ -23,6 +23,7 @@ impl TimeSeries {
             "world_tip_z_m",
             "normal_force_n",
             "tangential_force_n",
+            "normal_force_max_n",
         ]);
         for i in 0..m {
             t.cell(&format!("delta_x{i}_m"));
@@ -36,7 +37,9 @@ impl TimeSeries {
             t.numbers(&self.q[k * n..(k + 1) * n]);
             t.numbers(&self.qd[k * n..(k + 1) * n]);
             t.numbers(&self.tip_world_m[k * 3..k * 3 + 3]);
-            t.number(self.normal_force_n[k]).number(self.tangential_force_n[k]);
+            t.number(self.normal_force_n[k])
+                .number(self.tangential_force_n[k])
+                .number(self.normal_force_max_n[k]);
             t.numbers(&self.delta_x_task_m[k * m..(k + 1) * m]);
             t.numbers(&self.tau[k * n..(k + 1) * n]);
             t.end_row();

@@ -26,6 +26,8 @@ pub struct SimSetup<'a> {
     model: RigidBodyModel,
     /// The path part of the step estimate on `environment`.
     path_inertia: PathInertia,
+    /// RK4 steps between full-resolution records (`None`: the controller samples only).
+    record_every_steps: Option<usize>,
 }
 
 impl<'a> SimSetup<'a> {
@@ -48,6 +50,13 @@ impl<'a> SimSetup<'a> {
             return Err(SimError::TimeSpan(t0, t1));
         }
         check_run_length(&options, t1 - t0)?;
+        let record_every_steps = options
+            .record
+            .every_steps(options.integration_step_s, t1 - t0)
+            .map_err(|msg| SimError::Option {
+                object: "simulation",
+                error: FieldError::new("record", msg),
+            })?;
         let n = chain.dof();
         let model = RigidBodyModel::new(chain, Vector3::from(options.gravity_world_m_per_s2));
         let (mut q, mut qd, mut qdd) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
@@ -68,7 +77,14 @@ impl<'a> SimSetup<'a> {
             options,
             model,
             path_inertia,
+            record_every_steps,
         })
+    }
+
+    /// RK4 steps between the full-resolution records of a run (`None`: the controller samples
+    /// only), from the options' [`Record`](super::Record).
+    pub fn record_every_steps(&self) -> Option<usize> {
+        self.record_every_steps
     }
 
     /// The chain.

@@ -56,6 +56,27 @@ pub struct ReferenceDto {
     pub source: String,
     /// One entry per H0.
     pub runs: Vec<ReferenceRunDto>,
+    /// The published band of the singular values of S along the path (m/N), if given.
+    #[serde(default)]
+    pub sigma_s_band_m_per_n: Option<[f64; 2]>,
+    /// Why each comparison may differ, shown under the report's table.
+    #[serde(default)]
+    pub notes: Option<ReferenceNotesDto>,
+}
+
+/// Why the model and the reference may differ, per comparison.
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceNotesDto {
+    /// About the σ(S) band.
+    #[serde(default)]
+    pub sigma: Option<String>,
+    /// About the force reductions.
+    #[serde(default)]
+    pub force: Option<String>,
+    /// About the outcomes.
+    #[serde(default)]
+    pub outcome: Option<String>,
 }
 
 /// One reference outcome.

@@ -4,15 +4,17 @@
 
 use super::dto::{CertificateDto, NamedTrajectoryDto, RobotRefDto, TaskSpaceDto};
 use crate::analysis::CertifySettings;
-use crate::input::{InputError, InputLog, positive};
+use crate::input::{Folder, InputError, InputLog, positive};
 use crate::kinematics::TaskSpace;
 use crate::model::{Chain, Gains, gains, robot_json, urdf};
 use crate::trajectory::{self, BuiltTrajectory, TrajectoryDto};
 use std::path::Path;
 
 /// Loads the robot a study (or the `scan` command) names.
-pub fn load_robot(study: &Path, dir: &Path, r: &RobotRefDto, log: &mut InputLog) -> Result<Chain, InputError> {
-    let file = dir.join(&r.file);
+pub fn load_robot(study: &Path, folder: &Folder, r: &RobotRefDto, log: &mut InputLog) -> Result<Chain, InputError> {
+    let file = folder
+        .resolve(&r.file)
+        .map_err(|why| InputError::new(study, Some("robot.file"), why))?;
     let ext = file
         .extension()
         .and_then(|e| e.to_str())
@@ -120,13 +122,13 @@ pub(super) fn certificate_settings(
 /// Builds a study trajectory; an error without a file is the study's own.
 pub(super) fn build_trajectory(
     path: &Path,
-    dir: &Path,
+    folder: &Folder,
     spec: &TrajectoryDto,
     chain: &Chain,
     task: &TaskSpace,
     log: &mut InputLog,
 ) -> Result<BuiltTrajectory, InputError> {
-    trajectory::build(spec, dir, chain, task, log).map_err(|e| {
+    trajectory::build(spec, folder, chain, task, log).map_err(|e| {
         if e.file.as_os_str().is_empty() {
             InputError {
                 file: path.to_path_buf(),
@@ -141,7 +143,7 @@ pub(super) fn build_trajectory(
 /// The further named trajectories; names must be unique and not `trajectory`.
 pub(super) fn additional_trajectories(
     path: &Path,
-    dir: &Path,
+    folder: &Folder,
     named: &[NamedTrajectoryDto],
     chain: &Chain,
     task: &TaskSpace,
@@ -156,7 +158,7 @@ pub(super) fn additional_trajectories(
                 format!("trajectory name {:?} is used twice", t.name),
             ));
         }
-        let built = build_trajectory(path, dir, &t.trajectory, chain, task, log).map_err(|e| {
+        let built = build_trajectory(path, folder, &t.trajectory, chain, task, log).map_err(|e| {
             if e.file == path {
                 rename_trajectory_field(e, &format!("additional_trajectories[{i}].trajectory"))
             } else {

@@ -21,16 +21,18 @@
 
 pub mod dto;
 mod load;
+mod overrides;
 mod reference;
 mod scenario;
 pub mod simulation;
 
 pub use load::{load_gains, load_robot, task_space};
-pub use reference::{Reference, ReferenceOutcome, ReferenceRun};
+pub use overrides::Override;
+pub use reference::{Reference, ReferenceNotes, ReferenceOutcome, ReferenceRun};
 pub use scenario::Scenario;
 
 use crate::analysis::CertifySettings;
-use crate::input::{InputError, InputLog, checks, h0_m_per_n, parse_json};
+use crate::input::{Folder, InputError, InputLog, checks, h0_m_per_n};
 use crate::kinematics::TaskSpace;
 use crate::model::{Chain, Compensator, Gains};
 use crate::settings::MAX_H0_VALUES;
@@ -143,13 +145,35 @@ pub struct Study {
     pub inputs: InputLog,
 }
 
+/// How a study is loaded.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LoadOptions {
+    /// Follow file references that leave the study's folder (an absolute path or `..`); by
+    /// default they are refused, naming the field.
+    pub allow_outside_paths: bool,
+    /// `--set KEY=VALUE` changes applied to the study's JSON before it is parsed, in order.
+    pub overrides: Vec<Override>,
+}
+
 impl Study {
-    /// Loads and validates a study file and everything it names.
+    /// Loads and validates a study file and everything it names, with the default
+    /// [`LoadOptions`].
     pub fn load(path: &Path) -> Result<Self, InputError> {
+        Self::load_with(path, &LoadOptions::default())
+    }
+
+    /// Loads and validates a study file and everything it names. An error in a value an
+    /// override changed names the override (`--set KEY=VALUE`) instead of the file.
+    pub fn load_with(path: &Path, options: &LoadOptions) -> Result<Self, InputError> {
+        Self::load_inner(path, options).map_err(|e| overrides::blame(path, &options.overrides, e))
+    }
+
+    fn load_inner(path: &Path, options: &LoadOptions) -> Result<Self, InputError> {
         let mut log = InputLog::default();
         let text = log.read(path)?;
-        let dto: StudyDto = parse_json(path, &text)?;
-        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        overrides::record(&mut log, &options.overrides);
+        let dto: StudyDto = overrides::parse_with(path, &text, &options.overrides)?;
+        let folder = Folder::of(path, "study", options.allow_outside_paths);
         if dto.schema != "gaincert.study.v1" {
             return Err(InputError::new(
                 path,
@@ -157,17 +181,19 @@ impl Study {
                 format!("expected \"gaincert.study.v1\", got {:?}", dto.schema),
             ));
         }
-        let chain = load_robot(path, &dir, &dto.robot, &mut log)?;
-        let gains_path = dir.join(&dto.gains);
+        let chain = load_robot(path, &folder, &dto.robot, &mut log)?;
+        let gains_path = folder
+            .resolve(&dto.gains)
+            .map_err(|why| InputError::new(path, Some("gains"), why))?;
         let gains = load_gains(&gains_path, &chain, &mut log)?;
         let task = task_space(path, dto.task_space)?;
         let h0 = H0Values::from_dto(path, &dto.compensator)?;
         let compensator = Compensator::new(dto.compensator.tau_h_s, &dto.compensator.directions, task.dim())
             .map_err(|e| e.in_object(path, "compensator"))?;
         let (settings, singular_distance_rad) = load::certificate_settings(path, dto.certificate)?;
-        let trajectory = load::build_trajectory(path, &dir, &dto.trajectory, &chain, &task, &mut log)?;
+        let trajectory = load::build_trajectory(path, &folder, &dto.trajectory, &chain, &task, &mut log)?;
         let additional_trajectories =
-            load::additional_trajectories(path, &dir, &dto.additional_trajectories, &chain, &task, &mut log)?;
+            load::additional_trajectories(path, &folder, &dto.additional_trajectories, &chain, &task, &mut log)?;
         let environment = dto
             .environment
             .as_ref()
@@ -182,6 +208,12 @@ impl Study {
             .as_ref()
             .map(|o| simulation::options_from_dto(path, "simulation", o))
             .transpose()?;
+        // Both or neither: half an implementation would fall back to eq. (19) unnoticed.
+        match (&environment, &simulation) {
+            (Some(_), None) => return Err(half_implementation(path, "simulation", "environment")),
+            (None, Some(_)) => return Err(half_implementation(path, "environment", "simulation")),
+            _ => {}
+        }
         let reference = dto
             .reference
             .as_ref()
@@ -219,4 +251,17 @@ impl Study {
             .chain(self.additional_trajectories.iter().map(|(n, t)| (n.as_str(), t)))
             .collect()
     }
+}
+
+/// A study that gives `present` but not `missing`: `environment` and `simulation` together
+/// describe the loop as implemented (the sampled-data certificate and the closed-loop
+/// validation need both).
+fn half_implementation(path: &Path, missing: &str, present: &str) -> InputError {
+    InputError::new(
+        path,
+        Some(missing),
+        format!(
+            "missing: the study gives `{present}` but not `{missing}`; the two together describe the loop as implemented (the sampled-data certificate and the closed-loop validation need both): give both, or neither for the eq. (19) analysis alone"
+        ),
+    )
 }

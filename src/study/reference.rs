@@ -16,13 +16,29 @@ pub enum ReferenceOutcome {
     Unstable,
 }
 
-/// Validated reference outcomes.
+/// Validated reference outcomes: the one source of a study's published figures, for
+/// `simulate`'s table and the report's comparison (`report --paper`).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Reference {
     /// Citation.
     pub source: String,
     /// (H0 m/N, outcome, force reduction % if reported), in file order.
     pub runs: Vec<ReferenceRun>,
+    /// The published σ(S) band along the path (m/N), low ≤ high, if given.
+    pub sigma_s_band_m_per_n: Option<[f64; 2]>,
+    /// Why the σ band, the force reductions and the outcomes may differ from the model.
+    pub notes: ReferenceNotes,
+}
+
+/// Why the model and a reference may differ, per comparison (each optional).
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct ReferenceNotes {
+    /// About the σ(S) band.
+    pub sigma: Option<String>,
+    /// About the force reductions.
+    pub force: Option<String>,
+    /// About the outcomes.
+    pub outcome: Option<String>,
 }
 
 /// One validated reference outcome.
@@ -71,8 +87,30 @@ pub(super) fn reference_from_dto(path: &Path, dto: &ReferenceDto) -> Result<Refe
             force_reduction_percent: r.force_reduction_percent,
         });
     }
+    let band = dto
+        .sigma_s_band_m_per_n
+        .map(|[lo, hi]| {
+            let field = "reference.sigma_s_band_m_per_n";
+            if lo.is_finite() && hi.is_finite() && 0.0 < lo && lo <= hi {
+                Ok([lo, hi])
+            } else {
+                Err(InputError::new(
+                    path,
+                    Some(field),
+                    format!("expected [low, high] with 0 < low ≤ high (m/N), got [{lo}, {hi}]"),
+                ))
+            }
+        })
+        .transpose()?;
+    let notes = dto.notes.as_ref().map_or_else(ReferenceNotes::default, |n| ReferenceNotes {
+        sigma: n.sigma.clone(),
+        force: n.force.clone(),
+        outcome: n.outcome.clone(),
+    });
     Ok(Reference {
         source: dto.source.clone(),
         runs,
+        sigma_s_band_m_per_n: band,
+        notes,
     })
 }

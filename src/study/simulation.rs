@@ -20,7 +20,7 @@ use crate::input::InputError;
 use crate::input::checks::FieldError;
 use crate::settings::{PAPER_FRICTION_VELOCITY_SCALE_M_PER_S, PAPER_SENSOR_LOWPASS_HZ};
 use crate::sim::verdict::VerdictOptions;
-use crate::sim::{Environment, JacobianAt, RunLimits, SimOptions, WallRanges};
+use crate::sim::{Environment, JacobianAt, Record, RunLimits, SimOptions, WallRanges};
 use nalgebra::Vector3;
 use serde::Deserialize;
 use std::path::Path;
@@ -288,6 +288,7 @@ pub fn options_from_dto(file: &Path, prefix: &str, dto: &SimulationDto) -> Resul
                 max_controller_periods: dto.max_controller_periods.unwrap_or(d.max_controller_periods),
             }
         },
+        record: Record::default(),
     };
     o.validate().map_err(|e| e.in_object(file, prefix))?;
     Ok(o)

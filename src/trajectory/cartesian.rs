@@ -10,14 +10,14 @@
 //! above [`MAX_TIP_DEVIATION_M`] is an error.
 
 use super::{JointTrajectory, load_file};
-use crate::input::{InputError, InputLog};
+use crate::input::{Folder, InputError, InputLog};
 use crate::kinematics::ik::{Elbow, Planar2R, pseudo_inverse_velocity, solve_dls};
 use crate::kinematics::{Jacobian, TaskSpace, jacobian};
-use crate::model::{Chain, JointKind};
+use crate::model::Chain;
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Largest accepted deviation of the spline's tip from the primitive at segment midpoints (m).
 pub const MAX_TIP_DEVIATION_M: f64 = 1e-6;
@@ -53,7 +53,7 @@ pub enum TrajectoryDto {
         #[serde(default)]
         elbow: Option<Elbow>,
         /// DLS start configuration by joint name (rad or m): required unless planar 2R.
-        #[serde(default)]
+        #[serde(default, deserialize_with = "crate::input::unique_keys_opt")]
         ik_seed_rad: Option<BTreeMap<String, f64>>,
         /// Largest knot spacing along the path (m), default 0.001.
         #[serde(default)]
@@ -74,7 +74,7 @@ pub enum TrajectoryDto {
         #[serde(default)]
         elbow: Option<Elbow>,
         /// DLS start configuration by joint name (rad or m): required unless planar 2R.
-        #[serde(default)]
+        #[serde(default, deserialize_with = "crate::input::unique_keys_opt")]
         ik_seed_rad: Option<BTreeMap<String, f64>>,
         /// Largest knot spacing along the path (m), default 0.001.
         #[serde(default)]
@@ -170,22 +170,21 @@ impl Primitive {
     }
 }
 
-/// Builds the joint trajectory of a spec. Paths in `joint_csv`/`ros` are relative to
-/// `base_dir`. Errors about the spec's own fields carry the field (`trajectory.radius_m`, …)
+/// Builds the joint trajectory of a spec. Paths in `joint_csv`/`ros` resolve in `folder`. Errors about the spec's own fields carry the field (`trajectory.radius_m`, …)
 /// and an **empty** `file`: the caller names the study file (or use [`build_for_study`]).
 /// Errors inside a referenced trajectory file name that file.
 pub fn build(
     spec: &TrajectoryDto,
-    base_dir: &Path,
+    folder: &Folder,
     chain: &Chain,
     task: &TaskSpace,
     log: &mut InputLog,
 ) -> Result<BuiltTrajectory, InputError> {
-    build_inner(spec, Path::new(""), base_dir, chain, task, log)
+    build_inner(spec, Path::new(""), folder, chain, task, log)
 }
 
-/// [`build`] for a spec read from `study_file`: relative paths are resolved against the study
-/// file's directory, and errors about the spec's fields name `study_file`.
+/// [`build`] for a spec read from `study_file`: relative paths resolve in the study file's
+/// folder (and may not leave it), and errors about the spec's fields name `study_file`.
 pub fn build_for_study(
     spec: &TrajectoryDto,
     study_file: &Path,
@@ -193,14 +192,20 @@ pub fn build_for_study(
     task: &TaskSpace,
     log: &mut InputLog,
 ) -> Result<BuiltTrajectory, InputError> {
-    let base = study_file.parent().unwrap_or(Path::new(""));
-    build_inner(spec, study_file, base, chain, task, log)
+    build_inner(
+        spec,
+        study_file,
+        &Folder::of(study_file, "study", false),
+        chain,
+        task,
+        log,
+    )
 }
 
 fn build_inner(
     spec: &TrajectoryDto,
     file: &Path,
-    base_dir: &Path,
+    folder: &Folder,
     chain: &Chain,
     task: &TaskSpace,
     log: &mut InputLog,
@@ -209,7 +214,7 @@ fn build_inner(
     let (path, common) = match spec {
         TrajectoryDto::JointCsv { path, .. } | TrajectoryDto::Ros { path, .. } => {
             let csv = matches!(spec, TrajectoryDto::JointCsv { .. });
-            return load_referenced(&fields, path, csv, base_dir, chain, log);
+            return load_referenced(&fields, path, csv, folder, chain, log);
         }
         TrajectoryDto::Arc {
             center_m,
@@ -474,7 +479,7 @@ fn load_referenced(
     fields: &Fields,
     path: &str,
     csv: bool,
-    base_dir: &Path,
+    folder: &Folder,
     chain: &Chain,
     log: &mut InputLog,
 ) -> Result<BuiltTrajectory, InputError> {
@@ -501,7 +506,7 @@ fn load_referenced(
             ),
         ));
     }
-    let full: PathBuf = base_dir.join(path);
+    let full = folder.resolve(path).map_err(|why| fields.err("path", why))?;
     let trajectory = load_file(&full, chain, log)?;
     Ok(BuiltTrajectory {
         trajectory,
@@ -714,19 +719,12 @@ fn ik_knot(
         solve_dls(chain, fields.task, target, q).map_err(|e| fail(e.to_string()))?;
     }
     for (j, joint) in chain.joints.iter().enumerate() {
-        if let Some(l) = joint.limits
-            && !(q[j] >= l.lower && q[j] <= l.upper)
-        {
+        if let Some(why) = joint.limit_violation(q[j]) {
             return Err(fields.err(
                 "",
                 format!(
-                    "at t = {t:.6} s (target point {} m) the IK puts joint `{}` at {:.6} {}, outside its limits [{}, {}]",
-                    fields.fmt_point(target),
-                    joint.name,
-                    q[j],
-                    if joint.kind == JointKind::Revolute { "rad" } else { "m" },
-                    l.lower,
-                    l.upper
+                    "at t = {t:.6} s (target point {} m) the IK puts {why}",
+                    fields.fmt_point(target)
                 ),
             ));
         }

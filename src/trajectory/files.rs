@@ -182,8 +182,12 @@ pub fn parse_csv(path: &Path, text: &str, chain: &Chain) -> Result<JointTrajecto
             .at(line, csv_column(text, byte, 0)));
         }
         let mut q = Vec::with_capacity(chain.dof());
-        for &c in &col_of {
-            q.push(cell(c)?);
+        for (j, &c) in col_of.iter().enumerate() {
+            let v = cell(c)?;
+            if let Some(why) = chain.joints[j].limit_violation(v) {
+                return Err(InputError::new(path, Some(&header[c]), why).at(line, csv_column(text, byte, c)));
+            }
+            q.push(v);
         }
         times.push(t);
         rows.push(q);
@@ -363,6 +367,16 @@ pub fn from_ros(path: &Path, dto: RosTrajectoryDto, chain: &Chain) -> Result<Joi
                 format!("time {t} s is not after the previous point's {prev} s: times must be strictly increasing"),
             ));
         }
+        if !super::poly::time_in_range(times.last().copied(), t) {
+            return Err(err(
+                format!("points[{i}].time_from_start"),
+                format!(
+                    "time {t:e} s: expected at most {:e} s and at least {:e} s after the previous point",
+                    settings::MAX_TRAJECTORY_TIME_S,
+                    settings::MIN_TRAJECTORY_STEP_S
+                ),
+            ));
+        }
         times.push(t);
         let take = |what: &str, v: Option<&Vec<f64>>, want: bool, out: &mut Vec<Vec<f64>>| -> Result<(), InputError> {
             let field = format!("points[{i}].{what}");
@@ -392,6 +406,11 @@ pub fn from_ros(path: &Path, dto: RosTrajectoryDto, chain: &Chain) -> Result<Joi
                                 format!("{field}[{k}]"),
                                 format!("expected a finite number, got {x}"),
                             ));
+                        }
+                        if what == "positions"
+                            && let Some(why) = chain.joints[j].limit_violation(x)
+                        {
+                            return Err(err(format!("{field}[{k}]"), why));
                         }
                         row[j] = x;
                     }

@@ -38,6 +38,8 @@ pub fn run_summary_json(study: &Study, s: &RunSummary, run: &SimRun) -> serde_js
         "actual_path": s.actual_path,
         "environment": run.environment,
         "options": run.options,
+        "record": run.options.record,
+        "timeseries_rows": run.recorded().len(),
         "warnings": run.warnings,
     });
     // Impact runs keep the document they always had.
@@ -61,7 +63,7 @@ pub fn sweep_json(study: &Study, sweep: &H0Sweep) -> serde_json::Value {
 /// Writes one run's `timeseries.csv` and `summary.json` into `dir`; returns the summary.
 pub fn write_run(study: &Study, s: &RunSummary, run: &SimRun, dir: &Path) -> Result<serde_json::Value, OutputError> {
     let summary = run_summary_json(study, s, run);
-    run.series
+    run.recorded()
         .csv_table(&study.chain.joint_names())
         .write_to(&dir.join("timeseries.csv"))?;
     output::write_json(&dir.join("summary.json"), &summary)?;

@@ -320,11 +320,11 @@ fn force_panel(cx: &Ctx, r: &SimRun) -> ForcePanel {
         title_colour: verdict_rgb(r.verdict()),
         colour: colour::h0(h0_index(cx.cert, cx.val, r.h0_m_per_n)),
         points: r
-            .series
+            .recorded()
             .t_s
             .iter()
             .copied()
-            .zip(r.series.normal_force_n.iter().copied())
+            .zip(r.recorded().normal_force_n.iter().copied())
             .collect(),
         steady_s: m.steady_window_s,
         mean_n: m.mean_steady_normal_force_n,

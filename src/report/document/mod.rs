@@ -39,7 +39,7 @@ pub struct ReportInput<'a> {
     pub path: &'a PathCertificate,
     /// Closed-loop validation, when it was run.
     pub validation: Option<&'a ValidationData>,
-    /// Published figures to compare with (table 7), e.g. [`PaperComparison::kazerouni_kim_umn`].
+    /// Published figures to compare with (table 7), e.g. [`PaperComparison::from_reference`].
     pub paper: Option<&'a PaperComparison>,
     /// The command that regenerates this report (shown in the report).
     pub command: Option<&'a str>,
@@ -86,51 +86,47 @@ pub struct StiffnessCurve {
     pub points: Vec<(f64, f64)>,
 }
 
-/// A paper's published figures for the same study (table 7).
+/// A paper's published figures for the same study (table 7), from the study's `reference`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PaperComparison {
     /// Citation.
     pub source: String,
-    /// The published band of the singular values of S along the path (m/N).
-    pub sigma_band_m_per_n: [f64; 2],
+    /// The published band of the singular values of S along the path (m/N), if given.
+    pub sigma_band_m_per_n: Option<[f64; 2]>,
     /// Published relative reductions of the contact force against H0 = 0: (H0 m/N, fraction).
     pub force_reductions: Vec<(f64, f64)>,
     /// Published outcomes: (H0 m/N, verdict).
     pub outcomes: Vec<(f64, RunVerdict)>,
     /// Why the σ band may differ.
-    pub sigma_note: String,
+    pub sigma_note: Option<String>,
     /// Why the force reductions may differ.
-    pub force_note: String,
+    pub force_note: Option<String>,
     /// Why the outcomes may differ.
-    pub outcome_note: String,
+    pub outcome_note: Option<String>,
 }
 
 impl PaperComparison {
-    /// Kazerouni & Kim, Part II, the UMN direct-drive arm (study `specs/umn`): σ band
-    /// 0.00032–0.0021 m/N, force reductions about 20 % (H0 = 0.0003) and 30 % (0.0005) against
-    /// H0 = 0, outcomes stable, stable, stable, unstable for H0 = 0, 0.0003, 0.0005, 0.0015.
-    pub fn kazerouni_kim_umn() -> Self {
+    /// The comparison with a study's reference outcomes: its σ band, force reductions and
+    /// outcomes, with its notes.
+    pub fn from_reference(r: &crate::study::Reference) -> Self {
         Self {
-            source: "Kazerouni & Kim, Stability of the Robot Compliant Motion Control, Part II (UMN direct-drive arm)"
-                .into(),
-            sigma_band_m_per_n: [0.00032, 0.0021],
-            force_reductions: vec![(0.0003, 0.20), (0.0005, 0.30)],
-            outcomes: vec![
-                (0.0, RunVerdict::Stable),
-                (0.0003, RunVerdict::Stable),
-                (0.0005, RunVerdict::Stable),
-                (0.0015, RunVerdict::Unstable),
-            ],
-            sigma_note: "The paper gives gains, path and wall but no link lengths or masses: specs/umn/robot.json \
-                         chooses them, calibrated to this band, so agreement here is by construction, not a prediction."
-                .into(),
-            force_note: "robot.json's geometry was also calibrated to the paper's static force reductions; gaincert \
-                         reports the mean normal force over the H0 = 0 run's steady sliding window, the paper's \
-                         figures are read from its force plots (\"about\")."
-                .into(),
-            outcome_note: "The paper's outcomes are experiments (Figs. 5–8); gaincert gives the eq. (19) certificate, \
-                           which is sufficient only, and the verdict of its simulated model."
-                .into(),
+            source: r.source.clone(),
+            sigma_band_m_per_n: r.sigma_s_band_m_per_n,
+            force_reductions: (r.runs.iter())
+                .filter_map(|run| Some((run.h0_m_per_n, run.force_reduction_percent? / 100.0)))
+                .collect(),
+            outcomes: (r.runs.iter())
+                .map(|run| {
+                    let v = match run.outcome {
+                        crate::study::ReferenceOutcome::Stable => RunVerdict::Stable,
+                        crate::study::ReferenceOutcome::Unstable => RunVerdict::Unstable,
+                    };
+                    (run.h0_m_per_n, v)
+                })
+                .collect(),
+            sigma_note: r.notes.sigma.clone(),
+            force_note: r.notes.force.clone(),
+            outcome_note: r.notes.outcome.clone(),
         }
     }
 }

@@ -12,7 +12,7 @@ type Row = Vec<Vec<Inline>>;
 
 /// Table 7 with its source and notes.
 pub(super) fn paper_table(cx: &Ctx, p: &PaperComparison) -> Vec<Block> {
-    let mut rows = vec![sigma_row(cx, p)];
+    let mut rows: Vec<Row> = p.sigma_band_m_per_n.map(|band| sigma_row(cx, band)).into_iter().collect();
     rows.extend(p.force_reductions.iter().map(|&(h0, red)| force_row(cx, h0, red)));
     rows.extend(p.outcomes.iter().map(|&(h0, v)| outcome_row(cx, h0, v)));
     vec![
@@ -36,9 +36,8 @@ fn rel_pct(a: f64, b: f64) -> String {
 }
 
 /// The σ(S) band.
-fn sigma_row(cx: &Ctx, p: &PaperComparison) -> Row {
+fn sigma_row(cx: &Ctx, [lo, hi]: [f64; 2]) -> Row {
     let c = &cx.c;
-    let [lo, hi] = p.sigma_band_m_per_n;
     let s = &cx.cert.sensitivity;
     vec![
         vec![t("σ(S) band along the path (m/N)")],
@@ -156,11 +155,14 @@ fn outcome_row(cx: &Ctx, h0: f64, paper_v: RunVerdict) -> Row {
 
 /// The notes under the table: why each comparison may differ, and where model and experiment do.
 fn notes(cx: &Ctx, p: &PaperComparison) -> Vec<Vec<Inline>> {
-    let mut notes = vec![
-        vec![b("σ band: "), t(p.sigma_note.clone())],
-        vec![b("Force reductions: "), t(p.force_note.clone())],
-        vec![b("Outcomes: "), t(p.outcome_note.clone())],
-    ];
+    let mut notes: Vec<Vec<Inline>> = [
+        ("σ band: ", &p.sigma_note),
+        ("Force reductions: ", &p.force_note),
+        ("Outcomes: ", &p.outcome_note),
+    ]
+    .into_iter()
+    .filter_map(|(label, note)| Some(vec![b(label), t(note.clone()?)]))
+    .collect();
     let verdicts = sim_verdicts(cx.cert, cx.val);
     let model_vs_paper: Vec<String> = (p.outcomes.iter())
         .filter_map(|&(h0, pv)| {

@@ -233,7 +233,7 @@ mod tests {
             runs,
             ..Default::default()
         };
-        let paper = PaperComparison::kazerouni_kim_umn();
+        let paper = PaperComparison::from_reference(study.reference.as_ref().expect("the UMN study has a reference"));
         let input = ReportInput {
             scenario: &scenario,
             certificate: &cert,

@@ -9,6 +9,7 @@
 //! rendering to SVG and PNG (with the raster embedded in the SVG as base64).
 
 mod axes;
+pub mod chart;
 mod embed;
 mod force;
 mod legend;
