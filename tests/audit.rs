@@ -758,7 +758,7 @@ fn sampled_criterion_certifies_contact_and_passes_free_motion() {
     let mut study: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string("specs/umn/study.json").unwrap()).unwrap();
     let obj = study.as_object_mut().unwrap();
-    for k in ["environment", "simulation", "reference"] {
+    for k in ["environment", "simulation", "reference", "sweep"] {
         obj.remove(k);
     }
     let bare_study = bare.join("study.json");

@@ -1249,7 +1249,15 @@ fn cases() -> Vec<BadCase> {
             &[REPORT],
             &["study.json", "compensator.compare_h0_m_per_n"],
         ),
-        case("report_unknown_paper", umn, &[REPORT, &["--paper", "nobody"]], &["--paper", "nobody"]),
+        case(
+            "report_paper_without_reference",
+            |d| {
+                umn(d);
+                d.edit("study.json", |v| drop(v.as_object_mut().unwrap().remove("reference")));
+            },
+            &[REPORT, &["--paper"]],
+            &["--paper", "reference"],
+        ),
         case(
             "report_bad_gains",
             |d| {
@@ -1821,6 +1829,7 @@ fn cases() -> Vec<BadCase> {
                     let o = v.as_object_mut().unwrap();
                     o.remove("environment");
                     o.remove("simulation");
+                    o.remove("sweep");
                 })
             },
             &[

@@ -52,7 +52,8 @@ fn copy_dir(from: &Path, to: &Path) {
 fn regenerates_byte_for_byte(name: &str) {
     let args = recorded_command(name);
     assert!(
-        args.windows(2).any(|w| w[0] == "--out" && w[1] == format!("reports/{name}")),
+        args.windows(2)
+            .any(|w| w[0] == "--out" && w[1] == format!("reports/{name}")),
         "reports/{name} records {args:?}"
     );
     let scratch = tempfile::tempdir().unwrap();

@@ -164,8 +164,9 @@ fn check_stiffest_closed_form(r: &Value, geo: &Geometry) -> [f64; 2] {
 /// A copy of the UMN study in `dir` that uses `gains` (relative to `dir`).
 fn study_with_gains(dir: &Path, gains: &str) -> String {
     let mut s = read_json(STUDY);
-    let robot = std::fs::canonicalize("specs/umn/robot.json").unwrap();
-    s["robot"]["file"] = Value::String(robot.to_str().unwrap().into());
+    // File references stay inside the study's folder: the robot is copied beside it.
+    std::fs::copy("specs/umn/robot.json", dir.join("robot.json")).unwrap();
+    s["robot"]["file"] = Value::String("robot.json".into());
     s["gains"] = Value::String(gains.into());
     let p = dir.join("study.json");
     std::fs::write(&p, serde_json::to_string_pretty(&s).unwrap()).unwrap();
@@ -516,7 +517,7 @@ fn bad_input_exits_2_with_a_message_naming_the_flag() {
         ),
         (
             base(&["--certify-h0", "0.0005", "--kp-min", "0", "--kp-max", "2000"]),
-            "kp_min",
+            "--kp-min",
         ),
         (
             base(&["--certify-h0", "0.0005", "--kp-min", "abc", "--kp-max", "2000"]),

@@ -95,6 +95,7 @@ fn umn() -> &'static Umn {
                 boundary,
                 spectral_radius,
                 rho_against_stiffness: Vec::new(),
+                sweep: None,
                 notes: vec![
                     "Simulated with the paper's options (T = 6.8 ms, 70 Hz sensor filter, RK4 h = 0.1 ms).".into(),
                 ],
@@ -927,7 +928,8 @@ fn cli_report_regenerates_the_umn_reproduction_with_validation() {
         "no progress bar or noise without a terminal: {}",
         text(&o.stderr)
     );
-    let (html, md, json) = check_cli_report(&out, 6);
+    // Six figures and the study's stability chart.
+    let (html, md, json) = check_cli_report(&out, 7);
 
     // certificate.json is the certificate `certify --validate` computes for the same study (by
     // the same default criterion: the sampled-data certificate, computed by the report itself).
@@ -1069,7 +1071,13 @@ fn cli_report_says_why_validation_was_not_run() {
     let sp = tmp.path().join("study.json");
     std::fs::write(&sp, serde_json::to_string(&s).unwrap()).unwrap();
     let out = tmp.path().join("r");
-    let r = gaincert(&["report", sp.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let r = gaincert(&[
+        "report",
+        sp.to_str().unwrap(),
+        "--allow-outside-paths",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(r.status.success(), "{}", text(&r.stderr));
     assert!(text(&r.stdout).contains("validation not run"), "{}", text(&r.stdout));
     let (html, md, json) = check_cli_report(&out, 5);
@@ -1116,7 +1124,13 @@ fn cli_report_rejects_bad_input_with_the_file_and_field() {
     o["gains"] = Value::from(repo("specs/umn/gains.json").to_str().unwrap());
     let sp = tmp.path().join("study.json");
     std::fs::write(&sp, serde_json::to_string(&s).unwrap()).unwrap();
-    let half = gaincert(&["report", sp.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let half = gaincert(&[
+        "report",
+        sp.to_str().unwrap(),
+        "--allow-outside-paths",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(half.status.code(), Some(2), "{}", text(&half.stderr));
     let err = text(&half.stderr);
     assert!(err.contains("study.json") && err.contains("simulation"), "{err}");
@@ -1150,7 +1164,7 @@ fn certify_report_writes_the_report_of_the_certificate_it_computed() {
     ]);
     // Exit 0 or 1 is the certificate's verdict; 2 would be an error.
     assert!(matches!(o.status.code(), Some(0 | 1)), "{}", text(&o.stderr));
-    let (html, _, _) = check_cli_report(&rep, 6);
+    let (html, _, _) = check_cli_report(&rep, 7);
     assert_eq!(
         std::fs::read(out.join("certificate.json")).unwrap(),
         std::fs::read(rep.join("certificate.json")).unwrap(),
@@ -1172,7 +1186,7 @@ fn certify_report_writes_the_report_of_the_certificate_it_computed() {
     ]);
     assert!(matches!(o.status.code(), Some(0 | 1)), "{}", text(&o.stderr));
     let plain: Value = serde_json::from_str(&std::fs::read_to_string(out2.join("certificate.json")).unwrap()).unwrap();
-    let (_, _, with) = check_cli_report(&rep2, 6);
+    let (_, _, with) = check_cli_report(&rep2, 7);
     assert!(plain.pointer("/validation").is_none() && with.pointer("/validation").is_some());
     assert_eq!(plain["h0"], with["h0"]);
 }

@@ -94,6 +94,7 @@ fn half_an_implementation_is_bad_input_and_none_is_eq19() {
         let o = v.as_object_mut().unwrap();
         o.remove("environment");
         o.remove("simulation");
+        o.remove("sweep");
     });
     let (s, o) = (c.study(), c.out());
     let r = run(&["certify", s.to_str().unwrap(), "--out", o.to_str().unwrap()]);

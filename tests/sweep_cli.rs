@@ -77,7 +77,18 @@ fn bad_input_exits_2_naming_the_flag() {
     bad(&s(&["--friction", "-0.1:0.5:3"]), &["--friction", "μ ≥ 0"]);
     bad(&s(&["--gain-scale", "0:2:3"]), &["--gain-scale", "scale > 0"]);
     bad(&s(&["--h0", "0:1e-3:3", "--log"]), &["--h0", "--log", "A > 0"]);
-    bad(&s(&[]), &["--h0", "--stiffness", "--gain-scale", "one or two"]);
+    bad(
+        &s(&["--set", "sweep=null"]),
+        &["--h0", "--stiffness", "--gain-scale", "one or two"],
+    );
+    bad(
+        &s(&["--set", "sweep.h0_m_per_n=1e-3:0:3"]),
+        &["--set sweep.h0_m_per_n=1e-3:0:3", "reversed"],
+    );
+    bad(
+        &s(&["--set", "sweep.damping=0:1:3"]),
+        &["--set sweep.damping", "damping"],
+    );
     bad(
         &s(&["--h0", "0:1e-3:2", "--stiffness", "1e4:1e5:2", "--friction", "0:1:2"]),
         &["--h0", "--stiffness", "--friction", "3 parameters"],
@@ -102,12 +113,40 @@ fn a_study_without_simulation_sections_is_refused_naming_them() {
     o.remove("environment");
     o.remove("simulation");
     o.remove("reference");
+    let sweep_section = o.remove("sweep").expect("the UMN study has a sweep section");
     let study = dir.path().join("study.json");
     std::fs::write(&study, serde_json::to_string_pretty(&v).unwrap()).unwrap();
     bad(
         &["sweep", study.to_str().unwrap(), "--h0", "0:1e-3:2"],
         &["environment", "missing"],
     );
+    // A `sweep` section asks for simulations too.
+    v.as_object_mut().unwrap().insert("sweep".into(), sweep_section);
+    std::fs::write(&study, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    bad(
+        &["certify", study.to_str().unwrap()],
+        &["study.json", "sweep", "environment"],
+    );
+}
+
+/// Without range flags the study's `sweep` section is the grid, read as the flags would be.
+#[test]
+fn the_study_sweep_section_is_the_default_grid() {
+    let t = tempfile::tempdir().unwrap();
+    let args = [
+        "--set",
+        "sweep.h0_m_per_n=0:0.001:3",
+        "--set",
+        "sweep.stiffness_n_per_m=4e4:8e4:2",
+        "--sampled",
+        "off",
+    ];
+    let from_study = sweep(UMN, &t.path().join("a"), &args, None);
+    let flags = ["--h0", "0:0.001:3", "--stiffness", "4e4:8e4:2", "--sampled", "off"];
+    let from_flags = sweep(UMN, &t.path().join("b"), &flags, None);
+    assert_eq!(from_study["grid"], from_flags["grid"]);
+    assert_eq!(from_study["cells"], from_flags["cells"]);
+    assert_eq!(from_study["cells"].as_array().unwrap().len(), 6);
 }
 
 /// The cell at the study's own H0 has `simulate`'s verdict, and ρ at the spectral bracket's ends

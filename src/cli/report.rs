@@ -12,7 +12,7 @@ use anyhow::Context;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
-/// `gaincert report STUDY.json [--out DIR] [--h0 H ...] [--paper NAME] [--no-validate] [--criterion C]`.
+/// `gaincert report STUDY.json [--out DIR] [--h0 H ...] [--paper] [--no-validate] [--criterion C]`.
 #[derive(Debug, clap::Args)]
 pub struct ReportArgs {
     /// The study file.

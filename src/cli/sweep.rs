@@ -47,8 +47,8 @@ pub struct SweepArgs {
 }
 
 impl SweepArgs {
-    /// The grid of the range flags given.
-    fn grid(&self) -> Result<Grid, crate::input::InputError> {
+    /// The grid of the range flags given; without any, the study's `sweep` section.
+    fn grid(&self, study: &crate::study::Study) -> Result<Grid, crate::input::InputError> {
         let given = [
             (Param::H0, &self.h0),
             (Param::Stiffness, &self.stiffness),
@@ -59,20 +59,23 @@ impl SweepArgs {
         let axes = (given.iter())
             .filter_map(|(p, t)| t.as_ref().map(|t| parse_range(*p, t, self.log)))
             .collect::<Result<Vec<_>, _>>()?;
-        Grid::new(axes)
+        match (&study.sweep, axes.is_empty()) {
+            (Some(g), true) => Ok(g.clone()),
+            _ => Grid::new(axes),
+        }
     }
 }
 
 pub(super) fn run(a: SweepArgs) -> anyhow::Result<Outcome> {
-    let grid = a.grid()?;
     let study = a.load.load(&a.study)?;
+    let grid = a.grid(&study)?;
     let request = SweepRequest {
         grid,
         sampled: a.sampled,
         freeze_time_s: a.freeze_time_s,
         progress: std::io::stderr().is_terminal() && std::env::var_os("CI").is_none(),
     };
-    let result = sweep::run(&study, &request)?;
+    let result = sweep::run(&study.scenario(), &request)?;
     let dir = a
         .out
         .unwrap_or_else(|| PathBuf::from("out").join(&study.name).join("sweep"));

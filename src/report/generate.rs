@@ -17,6 +17,7 @@ use crate::sim::monodromy::{MonodromyOptions, monodromy};
 use crate::sim::path_map::{PathAnalysis, PathGrid};
 use crate::sim::{SimRun, SimSetup, simulate};
 use crate::study::Scenario;
+use crate::sweep::{SampledPolicy, SweepRequest};
 use crate::validation::certificate::{Certificate, certify_scenario};
 use crate::validation::closed_loop::{sim_setup, validate};
 use crate::validation::sampled::{Criterion, apply_criterion};
@@ -305,6 +306,18 @@ pub fn report_certificate(
         pb.set_message("spectral radius along the path against the wall stiffness");
         let (rho_against_stiffness, stiffness_notes) = rho_against_stiffness(&setup, &cert);
         notes.extend(stiffness_notes);
+        pb.set_message("the stability chart of the study's sweep");
+        let sweep = (scenario.study().sweep.as_ref())
+            .map(|grid| {
+                let request = SweepRequest {
+                    grid: grid.clone(),
+                    sampled: SampledPolicy::Auto,
+                    freeze_time_s: None,
+                    progress: false,
+                };
+                crate::sweep::run(scenario, &request)
+            })
+            .transpose()?;
         pb.finish_and_clear();
         if let Some(r) = runs.first() {
             notes.insert(0, settings_note(r));
@@ -318,6 +331,7 @@ pub fn report_certificate(
             boundary: None,
             spectral_radius,
             rho_against_stiffness,
+            sweep,
             notes,
         });
     } else if let Some(why) = &skipped {

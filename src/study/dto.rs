@@ -43,6 +43,38 @@ pub struct StudyDto {
     /// Published or experimental outcomes to compare the simulation with (`simulate` tables).
     #[serde(default)]
     pub reference: Option<ReferenceDto>,
+    /// A stability chart for the report (the ranges of `gaincert sweep`; needs `environment`
+    /// and `simulation`).
+    #[serde(default)]
+    pub sweep: Option<SweepDto>,
+}
+
+/// The `sweep` object: one or two parameter ranges, each `"A:B:N"` (N values from A to B) as
+/// on `gaincert sweep`'s command line.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepDto {
+    /// Free text.
+    #[serde(default)]
+    pub comment: Option<String>,
+    /// H0 range (m/N).
+    #[serde(default)]
+    pub h0_m_per_n: Option<String>,
+    /// Wall stiffness range (N/m).
+    #[serde(default)]
+    pub stiffness_n_per_m: Option<String>,
+    /// Friction coefficient range.
+    #[serde(default)]
+    pub friction_coefficient: Option<String>,
+    /// Controller period range (s).
+    #[serde(default)]
+    pub controller_period_s: Option<String>,
+    /// Range of the factor on Kp and Kv.
+    #[serde(default)]
+    pub gain_scale: Option<String>,
+    /// Space the ranges logarithmically.
+    #[serde(default)]
+    pub log: bool,
 }
 
 /// The `reference` object: outcomes reported elsewhere (a paper, an experiment) for some H0.

@@ -25,6 +25,7 @@ mod overrides;
 mod reference;
 mod scenario;
 pub mod simulation;
+pub mod sweep_grid;
 
 pub use load::{load_gains, load_robot, task_space};
 pub use overrides::Override;
@@ -141,6 +142,9 @@ pub struct Study {
     pub simulation: Option<SimOptions>,
     /// Reference outcomes, if the study has them.
     pub reference: Option<Reference>,
+    /// The stability chart's grid the report shows (and `gaincert sweep` uses without range
+    /// flags), if the study asks for one.
+    pub sweep: Option<sweep_grid::Grid>,
     /// Every file read, with its SHA-256.
     pub inputs: InputLog,
 }
@@ -219,6 +223,14 @@ impl Study {
             .as_ref()
             .map(|r| reference::reference_from_dto(path, r))
             .transpose()?;
+        let sweep = dto.sweep.as_ref().map(|d| sweep_grid::from_dto(path, d)).transpose()?;
+        if sweep.is_some() && simulation.is_none() {
+            return Err(InputError::new(
+                path,
+                Some("sweep"),
+                "a stability chart simulates the loop: the study needs `environment` and `simulation` sections for it",
+            ));
+        }
         Ok(Self {
             path: path.to_path_buf(),
             name: dto.name,
@@ -236,6 +248,7 @@ impl Study {
             wall_ranges,
             simulation,
             reference,
+            sweep,
             inputs: log,
         })
     }

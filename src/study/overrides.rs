@@ -76,7 +76,9 @@ impl Override {
     /// Whether an error about `field` is about this override's value (the key itself, a part
     /// inside the value, or an object the key created).
     fn concerns(&self, field: &str) -> bool {
-        let under = |long: &str, short: &str| long == short || long.starts_with(&format!("{short}.")) || long.starts_with(&format!("{short}["));
+        let under = |long: &str, short: &str| {
+            long == short || long.starts_with(&format!("{short}.")) || long.starts_with(&format!("{short}["))
+        };
         under(field, &self.key) || under(&self.key, field)
     }
 }
@@ -84,7 +86,11 @@ impl Override {
 /// Parses a study's text with its overrides applied. Without overrides this is
 /// [`parse_json`] (errors with line and column); with them, errors in the file's own syntax keep
 /// their position, and errors in the changed values name the `--set` that caused them.
-pub(super) fn parse_with<T: DeserializeOwned>(path: &Path, text: &str, overrides: &[Override]) -> Result<T, InputError> {
+pub(super) fn parse_with<T: DeserializeOwned>(
+    path: &Path,
+    text: &str,
+    overrides: &[Override],
+) -> Result<T, InputError> {
     if overrides.is_empty() {
         return parse_json(path, text);
     }
@@ -95,7 +101,11 @@ pub(super) fn parse_with<T: DeserializeOwned>(path: &Path, text: &str, overrides
     serde_path_to_error::deserialize(v).map_err(|e| {
         let field = e.path().to_string();
         let field = (field != "." && !field.is_empty()).then_some(field);
-        blame(path, overrides, InputError::new(path, field.as_deref(), e.into_inner().to_string()))
+        blame(
+            path,
+            overrides,
+            InputError::new(path, field.as_deref(), e.into_inner().to_string()),
+        )
     })
 }
 
@@ -104,7 +114,13 @@ pub(super) fn blame(study: &Path, overrides: &[Override], e: InputError) -> Inpu
     if e.file != study {
         return e;
     }
-    match (&e.field, overrides.iter().rev().find(|o| e.field.as_deref().is_some_and(|f| o.concerns(f)))) {
+    match (
+        &e.field,
+        overrides
+            .iter()
+            .rev()
+            .find(|o| e.field.as_deref().is_some_and(|f| o.concerns(f))),
+    ) {
         (Some(_), Some(o)) => InputError {
             file: o.culprit().into(),
             line_col: None,
@@ -133,8 +149,14 @@ mod tests {
     #[test]
     fn values_are_json_or_else_strings() {
         let o = Override::parse("environment.stiffness_n_per_m=4e4").unwrap();
-        assert_eq!((o.key.as_str(), &o.value), ("environment.stiffness_n_per_m", &json!(40000.0)));
-        assert_eq!(Override::parse("simulation.jacobian_at=desired").unwrap().value, json!("desired"));
+        assert_eq!(
+            (o.key.as_str(), &o.value),
+            ("environment.stiffness_n_per_m", &json!(40000.0))
+        );
+        assert_eq!(
+            Override::parse("simulation.jacobian_at=desired").unwrap().value,
+            json!("desired")
+        );
         assert_eq!(Override::parse("a.b=[0, 1e-4]").unwrap().value, json!([0, 1e-4]));
         assert_eq!(Override::parse("a=x=y").unwrap().value, json!("x=y"));
         for bad in ["novalue", "=1", "a..b=1", "a.b c=1", ".a=1"] {
@@ -146,8 +168,14 @@ mod tests {
     #[test]
     fn applying_sets_the_value_and_creates_missing_objects() {
         let mut v = json!({"environment": {"stiffness_n_per_m": 8e4}, "name": "umn"});
-        Override::parse("environment.stiffness_n_per_m=1").unwrap().apply(&mut v).unwrap();
-        Override::parse("simulation.torque_delay_s=0.001").unwrap().apply(&mut v).unwrap();
+        Override::parse("environment.stiffness_n_per_m=1")
+            .unwrap()
+            .apply(&mut v)
+            .unwrap();
+        Override::parse("simulation.torque_delay_s=0.001")
+            .unwrap()
+            .apply(&mut v)
+            .unwrap();
         assert_eq!(v["environment"]["stiffness_n_per_m"], json!(1));
         assert_eq!(v["simulation"]["torque_delay_s"], json!(0.001));
         let e = Override::parse("name.first=1").unwrap().apply(&mut v).unwrap_err();
@@ -172,7 +200,10 @@ mod tests {
         let text = r#"{"environment": {"stiffness_n_per_m": 8e4}}"#;
         for (set, field) in [
             ("environment.stifness_n_per_m=1", "environment.stifness_n_per_m"),
-            ("environment.stiffness_n_per_m=\"stiff\"", "environment.stiffness_n_per_m"),
+            (
+                "environment.stiffness_n_per_m=\"stiff\"",
+                "environment.stiffness_n_per_m",
+            ),
         ] {
             let o = [Override::parse(set).unwrap()];
             let e = parse_with::<S>(p, text, &o).unwrap_err();

@@ -102,11 +102,14 @@ pub(super) fn reference_from_dto(path: &Path, dto: &ReferenceDto) -> Result<Refe
             }
         })
         .transpose()?;
-    let notes = dto.notes.as_ref().map_or_else(ReferenceNotes::default, |n| ReferenceNotes {
-        sigma: n.sigma.clone(),
-        force: n.force.clone(),
-        outcome: n.outcome.clone(),
-    });
+    let notes = dto
+        .notes
+        .as_ref()
+        .map_or_else(ReferenceNotes::default, |n| ReferenceNotes {
+            sigma: n.sigma.clone(),
+            force: n.force.clone(),
+            outcome: n.outcome.clone(),
+        });
     Ok(Reference {
         source: dto.source.clone(),
         runs,

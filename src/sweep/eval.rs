@@ -50,6 +50,10 @@ pub(super) fn value_indices(grid: &Grid, c: usize) -> [usize; 5] {
 /// The study's simulation parts, checked once.
 pub(super) struct Base<'s> {
     pub study: &'s Study,
+    /// The scenario's gains (scale 1).
+    pub gains: Gains,
+    /// The scenario's proposed H0 (m/N).
+    pub proposed_h0_m_per_n: f64,
     pub env: Environment,
     pub opts: SimOptions,
 }
@@ -57,7 +61,7 @@ pub(super) struct Base<'s> {
 impl<'s> Base<'s> {
     /// The gains with Kp and Kv of every joint multiplied by `scale`.
     pub(super) fn gains(&self, scale: f64) -> Gains {
-        let g = &self.study.gains;
+        let g = &self.gains;
         Gains {
             kp_nm_per_rad: g.kp_nm_per_rad.iter().map(|k| k * scale).collect(),
             kv_nm_s_per_rad: g.kv_nm_s_per_rad.iter().map(|k| k * scale).collect(),

@@ -14,16 +14,16 @@
 
 pub mod contour;
 mod eval;
-pub mod grid;
 pub mod output;
 mod sampled;
 
+pub use crate::study::sweep_grid as grid;
 pub use grid::{Axis, Grid, Param, parse_range};
 pub use sampled::{SampledBoundary, SampledPolicy};
 
 use crate::input::InputError;
 use crate::sim::{RunVerdict, VerdictReason};
-use crate::study::Study;
+use crate::study::{Scenario, Study};
 use crate::validation::closed_loop::sim_setup;
 use eval::{Base, Values};
 use serde::Serialize;
@@ -192,7 +192,7 @@ impl Progress {
 /// The study's own point: its proposed H0, wall, controller period and gains (scale 1).
 fn own_point(base: &Base) -> Point {
     Point {
-        h0_m_per_n: base.study.h0.proposed_m_per_n,
+        h0_m_per_n: base.proposed_h0_m_per_n,
         stiffness_n_per_m: base.env.stiffness_n_per_m,
         friction_coefficient: base.env.friction_coefficient,
         controller_period_s: base.opts.controller_period_s,
@@ -200,12 +200,14 @@ fn own_point(base: &Base) -> Point {
     }
 }
 
-/// The study's simulation parts; bad input naming the missing section when it has none.
-fn base(study: &Study) -> Result<Base<'_>, InputError> {
-    let scenario = study.scenario();
-    let setup = sim_setup(&scenario)?;
+/// The scenario's simulation parts; bad input naming the missing section when the study has
+/// none.
+fn base<'s>(scenario: &Scenario<'s>) -> Result<Base<'s>, InputError> {
+    let setup = sim_setup(scenario)?;
     Ok(Base {
-        study,
+        study: scenario.study(),
+        gains: scenario.gains().clone(),
+        proposed_h0_m_per_n: scenario.h0().proposed_m_per_n,
         env: *setup.environment(),
         opts: *setup.options(),
     })
@@ -228,9 +230,11 @@ fn check_freeze(study: &Study, t: Option<f64>) -> Result<(), InputError> {
     }
 }
 
-/// Runs the sweep of `request` on `study` (which needs `environment` and `simulation`).
-pub fn run(study: &Study, request: &SweepRequest) -> Result<SweepResult, InputError> {
-    let base = base(study)?;
+/// Runs the sweep of `request` around `scenario` (its gains and proposed H0 are the study's
+/// point; the study needs `environment` and `simulation`).
+pub fn run(scenario: &Scenario, request: &SweepRequest) -> Result<SweepResult, InputError> {
+    let base = base(scenario)?;
+    let study = base.study;
     check_freeze(study, request.freeze_time_s)?;
     let grid = &request.grid;
     let own = own_point(&base);
@@ -251,7 +255,7 @@ pub fn run(study: &Study, request: &SweepRequest) -> Result<SweepResult, InputEr
     Ok(SweepResult {
         study: study.name.clone(),
         tool_version: env!("CARGO_PKG_VERSION"),
-        inputs_sha256: study.inputs.combined_sha256(),
+        inputs_sha256: scenario.inputs().combined_sha256(),
         grid: grid.clone(),
         freeze_instants: (times.into_iter())
             .map(|(t, f)| FreezeInstant {

@@ -1,16 +1,19 @@
-//! The report's "Evidence" section: figures 1–6 (data and captions) and table 7.
+//! The report's "Evidence" section: figures 1–6 (data and captions), table 7 and, when the
+//! study has a `sweep` section, figure 8.
 
 use super::quote::{at, sci};
 use super::runs::{h0_index, h0_text, reason_text, run_at, sorted_runs, verdict_rgb, verdict_word};
 use super::{Block, Ctx, FigureDoc, Inline, ReportError, Tone, b, t};
 use crate::analysis::certify::{PathCertificate, Sample};
 use crate::analysis::metrics::metrics_at;
+use crate::report::plots::chart::SweepChart;
 use crate::report::plots::{
     self, ForcePanel, ForcePlot, Level, MapPlot, MarginPlot, PathPlot, Plot, SigmaPlot, Trace, WallLine, colour,
 };
 use crate::report::workspace::{MapKind, WorkspaceMap, workspace_map};
 use crate::sim::{Environment, SimRun};
 use crate::study::Scenario;
+use crate::sweep::SweepResult;
 
 /// Cells along each axis of the workspace map (figure 5).
 pub const MAP_CELLS: usize = 220;
@@ -80,7 +83,38 @@ pub(super) fn evidence_section(cx: &Ctx) -> Result<Evidence, ReportError> {
             "No published figures are on record for this study: nothing to compare.",
         )])),
     }
+    if let Some(sweep) = cx.val.and_then(|v| v.sweep.as_ref()) {
+        e.heading("fig", 8, "Stability chart of the study's sweep");
+        e.figure(chart_figure(cx, sweep)?);
+    }
     Ok(e)
+}
+
+/// Figure 8: the stability chart of the study's `sweep` section (as `gaincert sweep` draws it).
+fn chart_figure(cx: &Ctx, s: &SweepResult) -> Result<FigureDoc, ReportError> {
+    let axes: Vec<String> = (s.grid.axes.iter())
+        .map(|a| {
+            let (lo, hi) = (a.values[0], a.values[a.values.len() - 1]);
+            let spacing = if a.log { ", log-spaced" } else { "" };
+            format!(
+                "{} from {lo} to {hi} ({} values{spacing})",
+                a.parameter.label(),
+                a.values.len()
+            )
+        })
+        .collect();
+    let c = &s.counts;
+    let caption = vec![t(format!(
+        "The study's `sweep` section: {} ({} cells). Each cell is a closed-loop run from the commanded start at the cell's values, every other parameter at the study's own: {} stable, {} unstable, {} inconclusive. The spectral radius ρ of the sampled loop's one-period map at a frozen sliding state is below 1 in {} cells; eq. (19) certifies {} cells. The legend names the lines and the study's point; `gaincert sweep` with the same study writes the cells as sweep.csv and sweep.json.",
+        axes.join(" × "),
+        s.cells.len(),
+        c.stable,
+        c.unstable,
+        c.inconclusive,
+        c.spectral_radius_below_one,
+        c.eq19_certified
+    ))];
+    figure(cx, (8, "sweep", "Stability chart"), caption, &SweepChart { result: s })
 }
 
 /// Renders figure `number` (file stem `fig<number>-<name>`).

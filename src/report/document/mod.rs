@@ -63,6 +63,8 @@ pub struct ValidationData {
     /// The largest ρ of the one-period maps along the commanded contact against the wall
     /// stiffness, one curve per requested H0 (empty without a sampled-data section).
     pub rho_against_stiffness: Vec<StiffnessCurve>,
+    /// The stability chart of the study's `sweep` section, when it has one.
+    pub sweep: Option<crate::sweep::SweepResult>,
     /// Free-text notes shown with the validation (model options, caveats).
     pub notes: Vec<String>,
 }

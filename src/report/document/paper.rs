@@ -12,7 +12,11 @@ type Row = Vec<Vec<Inline>>;
 
 /// Table 7 with its source and notes.
 pub(super) fn paper_table(cx: &Ctx, p: &PaperComparison) -> Vec<Block> {
-    let mut rows: Vec<Row> = p.sigma_band_m_per_n.map(|band| sigma_row(cx, band)).into_iter().collect();
+    let mut rows: Vec<Row> = p
+        .sigma_band_m_per_n
+        .map(|band| sigma_row(cx, band))
+        .into_iter()
+        .collect();
     rows.extend(p.force_reductions.iter().map(|&(h0, red)| force_row(cx, h0, red)));
     rows.extend(p.outcomes.iter().map(|&(h0, v)| outcome_row(cx, h0, v)));
     vec![

@@ -1,9 +1,11 @@
 //! The sweep's grid: the parameters a sweep can vary, the `A:B:N` ranges of the command line and
 //! the one or two axes they form.
 
+use super::dto::SweepDto;
 use crate::input::InputError;
 use crate::settings::{SWEEP_MAX_AXIS_VALUES, SWEEP_MAX_CELLS};
 use serde::Serialize;
+use std::path::Path;
 
 /// A parameter of the study that a sweep varies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
@@ -242,6 +244,26 @@ impl Grid {
         let nx = self.x().values.len();
         (c % nx, c / nx)
     }
+}
+
+/// The grid of a study's `sweep` section: each range parsed as on the command line, the errors
+/// naming the study's field.
+pub(super) fn from_dto(path: &Path, d: &SweepDto) -> Result<Grid, InputError> {
+    let given = [
+        (Param::H0, &d.h0_m_per_n),
+        (Param::Stiffness, &d.stiffness_n_per_m),
+        (Param::Friction, &d.friction_coefficient),
+        (Param::Period, &d.controller_period_s),
+        (Param::GainScale, &d.gain_scale),
+    ];
+    let axes = (given.iter())
+        .filter_map(|(p, t)| {
+            let field = format!("sweep.{}", p.column());
+            t.as_ref()
+                .map(|t| parse_range(*p, t, d.log).map_err(|e| InputError::new(path, Some(&field), e.message)))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Grid::new(axes).map_err(|e| InputError::new(path, Some("sweep"), e.message))
 }
 
 #[cfg(test)]
