@@ -76,8 +76,14 @@ pub const SAMPLED_STIFFNESS_NODES: usize = 3;
 /// CSV; reading is capped so that a link to `/dev/zero` is refused instead of filling memory.
 pub const MAX_INPUT_FILE_BYTES: u64 = 64 << 20;
 /// Default largest audit file (bytes) that `merge` and `audit --resume` read (`--max-input-mb`
-/// raises it): 256 MiB, about a million rows.
-pub const MAX_AUDIT_FILE_BYTES: u64 = 256 << 20;
+/// raises it): 64 MiB, about 350 000 rows, whose parsed rows stay under [`MAX_AUDIT_ROWS`]' memory.
+pub const MAX_AUDIT_FILE_BYTES: u64 = 64 << 20;
+/// Most rows one audit run, resume or merge holds: every row is kept (with its written line)
+/// until the summary and the sorted write, about 1.6 KB each as measured on the Panda, so that an
+/// audit stays under 1 GB. Larger audits run in shards (`--shard K/N`), each under the limit.
+pub const MAX_AUDIT_ROWS: u64 = 500_000;
+/// Largest `--generate` count: the input list holds an id per trajectory (about 100 bytes).
+pub const MAX_GENERATED_TRAJECTORIES: u64 = 1_000_000;
 /// Default largest closed-loop run, in RK4 steps (`simulation.max_rk4_steps`): 40 s at the UMN
 /// arm's 2 µs per step (its run takes 14 000), longer on more joints.
 pub const MAX_RK4_STEPS: u64 = 20_000_000;

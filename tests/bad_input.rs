@@ -1820,6 +1820,10 @@ fn cases() -> Vec<BadCase> {
         case("audit_initial_samples_0", umn, &[AUDIT_CMD, GEN, OUT, &["--initial-samples", "0"]], &["--initial-samples"]),
         case("audit_max_samples_0", umn, &[AUDIT_CMD, GEN, OUT, &["--max-samples", "0"]], &["--max-samples"]),
         case("audit_generate_without_seed", umn, &[AUDIT, &["--generate", "4"]], &["--seed"]),
+        // Rows are kept in memory until the summary: past the row limit an audit is refused
+        // before it starts, and told to run in shards.
+        case("audit_rows_over_the_limit", umn, &[AUDIT, &["--generate", "600000", "--seed", "1"]], &["--generate", "600000", "--shard"]),
+        case("audit_generate_over_the_limit", umn, &[AUDIT, &["--generate", "2000000", "--seed", "1"]], &["--generate", "1000000"]),
         case("audit_two_sources", umn, &[AUDIT, GEN, MANIFEST], &["--generate", "--manifest"]),
         case("audit_bad_out_extension", umn, &[AUDIT_CMD, FAST, GEN, &["--out", "audit.txt"]], &["audit.txt"]),
         case(

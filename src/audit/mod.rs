@@ -161,6 +161,30 @@ fn meta_differences(file: &AuditMeta, now: &AuditMeta) -> String {
         .join("; ")
 }
 
+/// Where an audit's inputs come from, for messages.
+fn source_label(source: &Source) -> String {
+    match source {
+        Source::Directory(dir) => dir.display().to_string(),
+        Source::Manifest { path, .. } => path.display().to_string(),
+        Source::Generate { .. } => "--generate".into(),
+    }
+}
+
+/// Refuses an audit that would hold more rows than [`crate::settings::MAX_AUDIT_ROWS`] in memory.
+fn check_row_count(culprit: String, rows: u64, remedy: &str) -> Result<(), InputError> {
+    let max = crate::settings::MAX_AUDIT_ROWS;
+    if rows <= max {
+        return Ok(());
+    }
+    Err(InputError::new(
+        culprit,
+        None,
+        format!(
+            "the audit would hold {rows} rows, at most {max} per run (each row is kept in memory until the summary): {remedy}"
+        ),
+    ))
+}
+
 /// Runs (or resumes) an audit of `study`'s gains; returns this shard's rows. Errors are about
 /// the audit itself (its output file, its source); bad trajectories are rows.
 pub fn run(study: &Study, cfg: &AuditConfig) -> Result<AuditReport, InputError> {
@@ -191,6 +215,11 @@ pub fn run(study: &Study, cfg: &AuditConfig) -> Result<AuditReport, InputError> 
     )?;
     let inputs = source::discover(&cfg.source)?;
     let mine: Vec<&Item> = inputs.items.iter().filter(|i| cfg.shard.contains(&i.id)).collect();
+    check_row_count(
+        source_label(&cfg.source),
+        mine.len() as u64,
+        "split it with --shard K/N",
+    )?;
     let meta = AuditMeta {
         schema: row::SCHEMA.into(),
         tool_version: env!("CARGO_PKG_VERSION").into(),
@@ -425,6 +454,11 @@ pub fn merge(files: &[PathBuf], out: &Path, max_audit_file_bytes: u64) -> Result
         }
         let bytes = crate::input::read_bytes(f, max_audit_file_bytes)?;
         let parsed = row::parse_file(f, format, &bytes)?;
+        check_row_count(
+            f.display().to_string(),
+            parsed.meta.inputs,
+            "summarise its shards separately",
+        )?;
         let whole = parsed.meta.unsharded();
         let whole_line = row::unsharded_meta_line(&parsed.meta_line);
         match &base {

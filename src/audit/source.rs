@@ -9,9 +9,6 @@ use serde::Deserialize;
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
-/// Largest `--generate` count (bounds the memory of the input list).
-pub const MAX_GENERATED: u64 = 10_000_000;
-
 /// Where the trajectories come from.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Source {
@@ -112,6 +109,7 @@ pub fn generated_id(index: u64, count: u64) -> String {
 pub fn discover(source: &Source) -> Result<Inputs, InputError> {
     let (mut items, source_name, digest) = match source {
         Source::Generate { count, seed } => {
+            const MAX_GENERATED: u64 = crate::settings::MAX_GENERATED_TRAJECTORIES;
             if *count == 0 || *count > MAX_GENERATED {
                 return Err(InputError::new(
                     "--generate",

@@ -167,7 +167,7 @@ impl Recorder {
         let (n, m) = (s.dof, s.task_dim.min(MAX_TASK));
         let touching = info.normal_n > 0.0;
         let loss = u32::from(self.in_contact && !touching);
-        if self.step % self.every == 0 {
+        if self.step.is_multiple_of(self.every) {
             s.t_s.push(t_s);
             s.q.extend_from_slice(&q[..n]);
             s.qd.extend_from_slice(&qd[..n]);
