@@ -10,7 +10,7 @@ use crate::model::Gains;
 use crate::sim::monodromy::{MonodromyOptions, default_freeze_time_s};
 use crate::sim::path_map::{PathAnalysis, PathCell, PathGrid};
 use crate::sim::{Environment, RunVerdict, SimOptions, SimSetup, Start, VerdictReason, simulate_with};
-use crate::study::Study;
+use crate::study::{Scenario, Study};
 use crate::validation::certificate::certify_scenario;
 use rayon::prelude::*;
 
@@ -48,20 +48,22 @@ pub(super) fn value_indices(grid: &Grid, c: usize) -> [usize; 5] {
 }
 
 /// The study's simulation parts, checked once.
-pub(super) struct Base<'s> {
-    pub study: &'s Study,
-    /// The scenario's gains (scale 1).
-    pub gains: Gains,
-    /// The scenario's proposed H0 (m/N).
-    pub proposed_h0_m_per_n: f64,
+pub(super) struct Base<'a, 's> {
+    /// The scenario swept around: its gains (scale 1) and proposed H0 are the study's point.
+    pub scenario: &'a Scenario<'s>,
     pub env: Environment,
     pub opts: SimOptions,
 }
 
-impl<'s> Base<'s> {
+impl<'s> Base<'_, 's> {
+    /// The study swept.
+    pub(super) fn study(&self) -> &'s Study {
+        self.scenario.study()
+    }
+
     /// The gains with Kp and Kv of every joint multiplied by `scale`.
     pub(super) fn gains(&self, scale: f64) -> Gains {
-        let g = &self.gains;
+        let g = self.scenario.gains();
         Gains {
             kp_nm_per_rad: g.kp_nm_per_rad.iter().map(|k| k * scale).collect(),
             kv_nm_s_per_rad: g.kv_nm_s_per_rad.iter().map(|k| k * scale).collect(),
@@ -90,7 +92,7 @@ impl<'s> Base<'s> {
             friction_coefficient: mu,
             ..self.env
         };
-        let s = self.study;
+        let s = self.study();
         SimSetup::new(
             &s.chain,
             gains,
@@ -126,7 +128,7 @@ pub(super) fn check_periods(periods_s: &[f64], step_s: f64) -> Result<(), InputE
 /// The flag a set-up's failure is blamed on: the swept parameter, else the study.
 fn blame(grid: &Grid, base: &Base) -> String {
     grid.axes.iter().rev().find(|a| a.parameter != Param::H0).map_or_else(
-        || base.study.path.display().to_string(),
+        || base.study().path.display().to_string(),
         |a| a.parameter.flag().to_owned(),
     )
 }

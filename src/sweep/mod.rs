@@ -192,7 +192,7 @@ impl Progress {
 /// The study's own point: its proposed H0, wall, controller period and gains (scale 1).
 fn own_point(base: &Base) -> Point {
     Point {
-        h0_m_per_n: base.proposed_h0_m_per_n,
+        h0_m_per_n: base.scenario.h0().proposed_m_per_n,
         stiffness_n_per_m: base.env.stiffness_n_per_m,
         friction_coefficient: base.env.friction_coefficient,
         controller_period_s: base.opts.controller_period_s,
@@ -202,12 +202,10 @@ fn own_point(base: &Base) -> Point {
 
 /// The scenario's simulation parts; bad input naming the missing section when the study has
 /// none.
-fn base<'s>(scenario: &Scenario<'s>) -> Result<Base<'s>, InputError> {
+fn base<'a, 's>(scenario: &'a Scenario<'s>) -> Result<Base<'a, 's>, InputError> {
     let setup = sim_setup(scenario)?;
     Ok(Base {
-        study: scenario.study(),
-        gains: scenario.gains().clone(),
-        proposed_h0_m_per_n: scenario.h0().proposed_m_per_n,
+        scenario,
         env: *setup.environment(),
         opts: *setup.options(),
     })
@@ -234,7 +232,7 @@ fn check_freeze(study: &Study, t: Option<f64>) -> Result<(), InputError> {
 /// point; the study needs `environment` and `simulation`).
 pub fn run(scenario: &Scenario, request: &SweepRequest) -> Result<SweepResult, InputError> {
     let base = base(scenario)?;
-    let study = base.study;
+    let study = base.study();
     check_freeze(study, request.freeze_time_s)?;
     let grid = &request.grid;
     let own = own_point(&base);

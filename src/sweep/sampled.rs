@@ -77,7 +77,7 @@ fn at(base: &Base, own: &Point, p: &Point) -> Result<Option<f64>, String> {
             "sweep",
         )
         .map_err(|e| e.message)?;
-    let study = &base.study.wall_ranges;
+    let study = &base.study().wall_ranges;
     let ranges = WallRanges {
         stiffness_n_per_m: study
             .stiffness_n_per_m
