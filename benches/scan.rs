@@ -1,7 +1,9 @@
 //! Per-configuration cost of the scan hot path (Jacobian + S + σmin/σmax(S) + σmin(J) +
-//! manipulability) on the 7-DOF Panda and the UMN planar arm, single-threaded.
+//! manipulability) on the 7-DOF Panda and the UMN planar arm, single-threaded, and the local
+//! Lipschitz data a path certificate adds per sample and per segment.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use gaincert::analysis::bounds::{centre_data, lipschitz_over_box};
 use gaincert::analysis::metrics::{SensitivityProblem, evaluate};
 use gaincert::analysis::scan::{JointBox, random_config};
 use gaincert::kinematics::{Jacobian, TaskSpace, jacobian};
@@ -62,6 +64,37 @@ fn bench(c: &mut Criterion) {
                 for q in &qs {
                     jacobian(chain, black_box(q), &mut jac);
                     acc += jac.lin[0].x;
+                }
+                acc
+            })
+        });
+        // The exact data at a box centre and the local constants over a box of ±0.01 rad: the
+        // per-sample and per-segment overheads of the path certificate.
+        g.bench_function(format!("{name}/centre_data"), |b| {
+            let mut jac = Jacobian::default();
+            b.iter(|| {
+                let mut acc = 0.0;
+                for q in &qs {
+                    jacobian(chain, black_box(q), &mut jac);
+                    acc += centre_data(&prob.task, &prob.compliance, &jac).ds[0];
+                }
+                acc
+            })
+        });
+        let centres: Vec<_> = qs
+            .iter()
+            .map(|q| {
+                let mut jac = Jacobian::default();
+                jacobian(chain, q, &mut jac);
+                centre_data(&prob.task, &prob.compliance, &jac)
+            })
+            .collect();
+        let h = vec![0.01; n];
+        g.bench_function(format!("{name}/lipschitz_over_box"), |b| {
+            b.iter(|| {
+                let mut acc = 0.0;
+                for c in &centres {
+                    acc += lipschitz_over_box(chain, &prob.task, &prob.compliance, black_box(c), &h).s[0];
                 }
                 acc
             })

@@ -24,7 +24,7 @@ pub const SINGULAR_DISTANCE_RAD: f64 = 0.01;
 /// trajectories).
 pub const AUDIT_TOLERANCE: f64 = 0.01;
 /// Uniform samples each audited trajectory starts from.
-pub const AUDIT_INITIAL_SAMPLES: usize = 1000;
+pub const AUDIT_INITIAL_SAMPLES: usize = 256;
 /// Sample budget of each audited trajectory.
 pub const AUDIT_MAX_SAMPLES: usize = 16_384;
 

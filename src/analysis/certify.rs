@@ -2,9 +2,11 @@
 //! not only a sample minimum, by Weyl's inequality and adaptive refinement.
 //!
 //! Between two samples t_a < t_b the joints move at most |Δθ_k| ≤ v_k (t − t_a), where v_k is
-//! a rigorous bound on |θ̇_k| over the segment ([`BoundedPath::velocity_bound`]). With the
-//! Lipschitz constants c_k of [`super::bounds`], D = Σ_k c_k v_k (t_b − t_a) bounds the change
-//! of S from either end, so on the segment
+//! a rigorous bound on |θ̇_k| over the segment ([`BoundedPath::velocity_bound`]), so the segment
+//! stays in the joint boxes of half-widths v_k (t_b − t_a) around θ(t_a) and around θ(t_b). With
+//! Lipschitz constants c_k valid over those boxes ([`super::bounds::lipschitz_over_box`], the
+//! smaller of the two), D = Σ_k c_k v_k (t_b − t_a) bounds the change of S from either end, so on
+//! the segment
 //!
 //! σmin(S(t)) ≥ max(σ_a − D·u, σ_b − D·(1−u)) ≥ (σ_a + σ_b − D)/2   (u = (t−t_a)/(t_b−t_a)).
 //!
@@ -14,9 +16,12 @@
 //! above, σmin(J) from below, and the structured gain ‖S⁻¹N‖ from above (see
 //! [`structured_upper`]). Floating-point rounding of the eigenvalue closed forms is covered by
 //! subtracting 64·ε·σmax(S) from every lower bound.
+//!
+//! The same boxes, widened by ρ, give guaranteed joint-space radii around the path
+//! ([`PathCertificate::radius_rad`]): the singular margin and the eq. (19) radius.
 
-use super::bounds::{Lipschitz, lipschitz};
-use super::metrics::{PointMetrics, SensitivityProblem, metrics_at};
+use super::bounds::{CentreData, Lipschitz, centre_data, lipschitz, lipschitz_over_box};
+use super::metrics::{PointMetrics, SensitivityProblem, evaluate_each};
 use crate::model::{Chain, MAX_JOINTS};
 use crate::trajectory::BoundedPath;
 use rayon::prelude::*;
@@ -50,11 +55,16 @@ pub struct Sample {
     pub t_s: f64,
     /// Metrics at θ(t).
     pub m: PointMetrics,
+    /// Exact data at θ(t) for the Lipschitz constants over boxes around it.
+    #[serde(skip)]
+    pub centre: CentreData,
 }
 
 /// Certified bounds over one segment between consecutive samples.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SegmentBounds {
+    /// Whether the local constants of the segment's boxes were used (else the global ones).
+    pub local: bool,
     /// Lower bound of σmin(S) on the segment (m/N; may be negative: no information).
     pub lb_sigma_min_s: f64,
     /// Upper bound of σmax(S) on the segment (m/N).
@@ -72,7 +82,7 @@ pub struct PathCertificate {
     pub samples: Vec<Sample>,
     /// Bounds on each segment between samples k and k+1.
     pub segments: Vec<SegmentBounds>,
-    /// Lipschitz constants used.
+    /// Global Lipschitz constants (each segment uses tighter ones valid over its own boxes).
     pub lipschitz: Lipschitz,
     /// Whether the gaps closed within the tolerance before the budget ran out.
     pub converged: bool,
@@ -145,6 +155,84 @@ impl PathCertificate {
         arg_by(self.samples.iter().map(|s| s.m.manipulability), |a, b| a < b)
     }
 
+    /// Guaranteed joint-space radius (rad, ℓ∞ norm; m for prismatic joints) of the tube around
+    /// the path inside which `protected` stays positive: every θ with ‖θ − θ(t)‖∞ < ρ for some t
+    /// has σmin(J(θ)) > 0 (the singular margin) or σmin(S(θ)) > H0 (eq. 19 still certifies H0).
+    ///
+    /// On segment a–b with certified lower bound L and velocity bounds v, the tube of radius ρ
+    /// lies in the box of half-widths v_k (t_b − t_a) + ρ around either end, where the quantity
+    /// drops by at most C(ρ)·ρ, C the ℓ∞ Lipschitz constant over that box; the segment's radius
+    /// is the largest ρ with C(ρ)·ρ ≤ L, found by bisection ([`radius_around`]). The tube's
+    /// radius is the smallest over the segments; bounds on each segment's radius from above and
+    /// below spare the bisection of segments that cannot hold the minimum.
+    pub fn radius_rad(
+        &self,
+        chain: &Chain,
+        prob: &SensitivityProblem,
+        path: &dyn BoundedPath,
+        protected: Protected,
+    ) -> f64 {
+        let n = chain.dof();
+        if self.segments.is_empty() {
+            return 0.0;
+        }
+        let swept = |i: usize| {
+            let mut h = [0.0; MAX_JOINTS];
+            path.velocity_bound(self.samples[i].t_s, self.samples[i + 1].t_s, &mut h[..n]);
+            let dt = self.samples[i + 1].t_s - self.samples[i].t_s;
+            h[..n].iter_mut().for_each(|hk| *hk *= dt);
+            h
+        };
+        let (a, b) = (&self.samples[..self.segments.len()], &self.samples[1..]);
+        let global = protected.constant(&self.lipschitz);
+        let lower = |i: usize| protected.lower(&self.segments[i]);
+        if (0..self.segments.len()).any(|i| lower(i) <= 0.0) {
+            return 0.0;
+        }
+        // Any valid constant over a box is at least the exact derivative norm at its centre (less
+        // its rounding allowance), so U = min_i L_i / min(Σ_k ‖∂_k‖ at either end) bounds the
+        // tube's radius from above, and L_i / C_global bounds segment i's from below: only
+        // segments with L_i / C_global < U can hold the minimum.
+        let at_least = |i: usize| {
+            let c = protected
+                .centre_norm(&a[i].centre, n)
+                .min(protected.centre_norm(&b[i].centre, n));
+            c * (1.0 - 1e-12)
+        };
+        let upper = (0..self.segments.len())
+            .map(|i| lower(i) / at_least(i))
+            .fold(f64::INFINITY, f64::min);
+        // Candidates with a valid radius each (the lower end of the bracket), smallest first;
+        // bisect them in that order until the next one's valid radius is no smaller than the
+        // smallest bisected radius.
+        let mut candidates: Vec<(f64, usize, [f64; MAX_JOINTS])> = (0..self.segments.len())
+            .filter(|&i| lower(i) / global < upper)
+            .map(|i| {
+                let h = swept(i);
+                let ends = [&a[i].centre, &b[i].centre];
+                (radius_around(chain, prob, &ends, &h[..n], lower(i), protected, 0), i, h)
+            })
+            .collect();
+        candidates.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+        let mut best = f64::INFINITY;
+        for (valid, i, h) in candidates {
+            if valid >= best {
+                break;
+            }
+            let ends = [&a[i].centre, &b[i].centre];
+            best = best.min(radius_around(
+                chain,
+                prob,
+                &ends,
+                &h[..n],
+                lower(i),
+                protected,
+                RADIUS_BISECTIONS,
+            ));
+        }
+        best
+    }
+
     /// Relative gap between the sample minimum and the certified bound of σmin(S).
     pub fn gap_relative(&self) -> f64 {
         let (_, best) = self.argmin_sigma_min_s();
@@ -152,6 +240,118 @@ impl PathCertificate {
             (best - self.lower_bound_sigma_min_s()) / best
         } else {
             0.0
+        }
+    }
+}
+
+/// Bisection steps of [`radius_around`]: the radius to 2⁻¹² of its bracket.
+const RADIUS_BISECTIONS: usize = 12;
+
+/// The largest ρ (rad, ℓ∞) with C(ρ)·ρ ≤ `lower`, C(ρ) the ℓ∞ Lipschitz constant of the
+/// protected quantity over the box of half-widths `swept_h` + ρ around the configurations of
+/// `centres` (the smallest of their constants: each box covers the tube). `lower` is a
+/// certified lower bound of the protected margin on the swept set, so within ρ of it the margin
+/// stays ≥ 0.
+///
+/// C is nondecreasing in ρ, so ρ lies in [L/C(L/C(0)), L/C(0)]; the lower end of the bracket
+/// after `bisections` steps is returned (always a valid radius). ∞ when the quantity cannot
+/// change (all constants zero); 0 when `lower` ≤ 0 or a constant is NaN.
+pub fn radius_around(
+    chain: &Chain,
+    prob: &SensitivityProblem,
+    centres: &[&CentreData],
+    swept_h: &[f64],
+    lower: f64,
+    protected: Protected,
+    bisections: usize,
+) -> f64 {
+    if lower <= 0.0 {
+        return 0.0;
+    }
+    let n = swept_h.len();
+    let constant = |rho: f64| -> f64 {
+        let mut h = [0.0; MAX_JOINTS];
+        for k in 0..n {
+            h[k] = swept_h[k] + rho;
+        }
+        centres
+            .iter()
+            .map(|d| protected.constant(&lipschitz_over_box(chain, &prob.task, &prob.compliance, d, &h[..n])))
+            .fold(f64::INFINITY, f64::min)
+    };
+    let at_zero = constant(0.0);
+    if at_zero.is_nan() {
+        return 0.0; // no information: claim nothing
+    }
+    if at_zero <= 0.0 {
+        return f64::INFINITY;
+    }
+    let mut hi = lower / at_zero;
+    let mut lo = lower / constant(hi);
+    for _ in 0..bisections {
+        let mid = 0.5 * (lo + hi);
+        if constant(mid) * mid <= lower {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
+/// The quantity a joint-space radius keeps positive ([`PathCertificate::radius_rad`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Protected {
+    /// σmin(J) > 0: no kinematic singularity (the singular margin).
+    SigmaMinJ,
+    /// σmin(S) > H0: eq. (19) still certifies H0 (m/N).
+    SigmaMinS {
+        /// The compensator gain H0 (m/N).
+        h0_m_per_n: f64,
+    },
+}
+
+/// The local joint-space radius around one sample: [`radius_around`] its configuration alone.
+pub fn sample_radius_rad(chain: &Chain, prob: &SensitivityProblem, s: &Sample, protected: Protected) -> f64 {
+    let lower = match protected {
+        Protected::SigmaMinJ => s.m.sigma_min_j,
+        Protected::SigmaMinS { h0_m_per_n } => s.m.sigma_min_s - h0_m_per_n - rounding(s.m.sigma_max_s),
+    };
+    let h = [0.0; MAX_JOINTS];
+    radius_around(
+        chain,
+        prob,
+        &[&s.centre],
+        &h[..chain.dof()],
+        lower,
+        protected,
+        RADIUS_BISECTIONS,
+    )
+}
+
+impl Protected {
+    /// The certified lower bound of the protected margin on a segment.
+    fn lower(&self, s: &SegmentBounds) -> f64 {
+        match self {
+            Protected::SigmaMinJ => s.lb_sigma_min_j,
+            Protected::SigmaMinS { h0_m_per_n } => s.lb_sigma_min_s - h0_m_per_n,
+        }
+    }
+
+    /// Σ_k of the exact derivative norms at a configuration: a lower bound of any ℓ∞
+    /// Lipschitz constant over a box containing it.
+    fn centre_norm(&self, c: &CentreData, n: usize) -> f64 {
+        match self {
+            Protected::SigmaMinJ => c.dj[..n].iter().sum(),
+            Protected::SigmaMinS { .. } => c.ds[..n].iter().sum(),
+        }
+    }
+
+    /// The ℓ∞ Lipschitz constant of the protected quantity.
+    fn constant(&self, l: &Lipschitz) -> f64 {
+        match self {
+            Protected::SigmaMinJ => l.j_inf_norm(),
+            Protected::SigmaMinS { .. } => l.s_inf_norm(),
         }
     }
 }
@@ -176,17 +376,36 @@ pub fn structured_upper(g_a: f64, g_b: f64, d: f64, lb: f64) -> f64 {
     (g_a * (1.0 + x / lb)).max(g_a).max(g_b)
 }
 
-/// Certified bounds on one segment between samples `a` and `b`.
-pub fn segment_bounds(path: &dyn BoundedPath, lip: &Lipschitz, a: &Sample, b: &Sample) -> SegmentBounds {
-    let mut v = [0.0; MAX_JOINTS];
+/// Certified bounds on one segment between samples `a` and `b`, with the global Lipschitz
+/// constants `global`, or with `local` ones valid over the boxes the segment sweeps around
+/// either end (tighter, and dearer).
+pub fn segment_bounds(
+    chain: &Chain,
+    prob: &SensitivityProblem,
+    path: &dyn BoundedPath,
+    global: &Lipschitz,
+    local: bool,
+    a: &Sample,
+    b: &Sample,
+) -> SegmentBounds {
+    let mut h = [0.0; MAX_JOINTS];
     let n = path.dof();
-    path.velocity_bound(a.t_s, b.t_s, &mut v[..n]);
+    path.velocity_bound(a.t_s, b.t_s, &mut h[..n]);
     let dt = b.t_s - a.t_s;
+    for hk in &mut h[..n] {
+        *hk *= dt;
+    }
+    let over_box = |s: &Sample| lipschitz_over_box(chain, &prob.task, &prob.compliance, &s.centre, &h[..n]);
+    let (la, lb) = if local {
+        (over_box(a), over_box(b))
+    } else {
+        (*global, *global)
+    };
     let mut ds = 0.0;
     let mut dj = 0.0;
     for k in 0..n {
-        ds += lip.s[k] * v[k] * dt;
-        dj += lip.j[k] * v[k] * dt;
+        ds += la.s[k].min(lb.s[k]) * h[k];
+        dj += la.j[k].min(lb.j[k]) * h[k];
     }
     let (ma, mb) = (&a.m, &b.m);
     let eps = rounding(ma.sigma_max_s.max(mb.sigma_max_s));
@@ -207,6 +426,7 @@ pub fn segment_bounds(path: &dyn BoundedPath, lip: &Lipschitz, a: &Sample, b: &S
         .min(ma.sigma_min_j)
         .min(mb.sigma_min_j);
     SegmentBounds {
+        local,
         lb_sigma_min_s: lb,
         ub_sigma_max_s: ub,
         ub_structured: g,
@@ -216,11 +436,23 @@ pub fn segment_bounds(path: &dyn BoundedPath, lip: &Lipschitz, a: &Sample, b: &S
 
 /// Evaluates the metrics at times `ts` in parallel (order preserved; deterministic).
 pub fn sample_path(chain: &Chain, prob: &SensitivityProblem, path: &dyn BoundedPath, ts: &[f64]) -> Vec<Sample> {
-    metrics_at(chain, prob, ts.len(), |k, q| path.position(ts[k], q))
-        .into_iter()
-        .zip(ts)
-        .map(|(m, &t_s)| Sample { t_s, m })
-        .collect()
+    samples_at(chain, prob, ts, |k, q| path.position(ts[k], q))
+}
+
+/// Samples at times `ts`, configuration `k` written into `q` by `config(k, q)` (parallel, in order).
+pub fn samples_at(
+    chain: &Chain,
+    prob: &SensitivityProblem,
+    ts: &[f64],
+    config: impl Fn(usize, &mut [f64]) + Sync,
+) -> Vec<Sample> {
+    evaluate_each(chain, prob, ts.len(), config, |jac, m| {
+        (m, centre_data(&prob.task, &prob.compliance, jac))
+    })
+    .into_iter()
+    .zip(ts)
+    .map(|((m, centre), &t_s)| Sample { t_s, m, centre })
+    .collect()
 }
 
 /// Runs the adaptive certificate over a path. `structured` enables refinement for the
@@ -241,7 +473,7 @@ pub fn certify_path(
     let mut samples = sample_path(chain, prob, path, &ts);
     let mut segments: Vec<SegmentBounds> = samples
         .par_windows(2)
-        .map(|w| segment_bounds(path, &lip, &w[0], &w[1]))
+        .map(|w| segment_bounds(chain, prob, path, &lip, false, &w[0], &w[1]))
         .collect();
     let structured = !prob.directions.is_empty();
     let tol = settings.tolerance;
@@ -257,6 +489,20 @@ pub fn certify_path(
                 || seg.ub_sigma_max_s > (1.0 + tol) * best_hi
                 || (structured && best_g.is_finite() && seg.ub_structured > (1.0 + tol) * best_g)
         };
+        // A flagged segment first gets the local constants; only then is it split.
+        let tighten: Vec<usize> = (0..segments.len())
+            .filter(|&i| !segments[i].local && need(&segments[i]))
+            .collect();
+        if !tighten.is_empty() {
+            let tightened: Vec<SegmentBounds> = tighten
+                .par_iter()
+                .map(|&i| segment_bounds(chain, prob, path, &lip, true, &samples[i], &samples[i + 1]))
+                .collect();
+            for (i, s) in tighten.into_iter().zip(tightened) {
+                segments[i] = s;
+            }
+            continue;
+        }
         let split: Vec<usize> = (0..segments.len())
             .filter(|&i| need(&segments[i]) && samples[i + 1].t_s - samples[i].t_s > min_dt)
             .collect();
@@ -303,7 +549,9 @@ pub fn certify_path(
         segments = jobs
             .into_par_iter()
             .enumerate()
-            .map(|(i, s)| s.unwrap_or_else(|| segment_bounds(path, &lip, &merged[i], &merged[i + 1])))
+            .map(|(i, s)| {
+                s.unwrap_or_else(|| segment_bounds(chain, prob, path, &lip, true, &merged[i], &merged[i + 1]))
+            })
             .collect();
         samples = merged;
     };

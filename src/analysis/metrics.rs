@@ -131,6 +131,17 @@ pub fn metrics_at(
     count: usize,
     config: impl Fn(usize, &mut [f64]) + Sync,
 ) -> Vec<PointMetrics> {
+    evaluate_each(chain, prob, count, config, |_, m| m)
+}
+
+/// As [`metrics_at`], keeping `keep(jacobian, metrics)` of each configuration.
+pub fn evaluate_each<T: Send>(
+    chain: &Chain,
+    prob: &SensitivityProblem,
+    count: usize,
+    config: impl Fn(usize, &mut [f64]) + Sync,
+    keep: impl Fn(&Jacobian, PointMetrics) -> T + Sync,
+) -> Vec<T> {
     let n = chain.dof();
     crate::with_task_dim!(prob.task, M => {
         let proj = prob.projector::<M>();
@@ -140,7 +151,8 @@ pub fn metrics_at(
                 || (Jacobian::default(), [0.0; MAX_JOINTS]),
                 |(jac, q), k| {
                     config(k, &mut q[..n]);
-                    evaluate::<M>(chain, prob, &proj, &q[..n], jac)
+                    let m = evaluate::<M>(chain, prob, &proj, &q[..n], jac);
+                    keep(jac, m)
                 },
             )
             .collect()

@@ -1,7 +1,7 @@
 //! Metrics over configuration sets (`gaincert scan`): given configurations, a grid or seeded
 //! random samples of a joint-space box, and a branch-and-bound lower bound of σmin(S) over a box.
 
-use super::bounds::lipschitz;
+use super::bounds::{centre_data, lipschitz_over_box};
 use super::metrics::{PointMetrics, SensitivityProblem, evaluate};
 use crate::kinematics::Jacobian;
 use crate::model::{Chain, MAX_JOINTS};
@@ -214,6 +214,8 @@ struct Cell {
     lo: [f64; MAX_JOINTS],
     hi: [f64; MAX_JOINTS],
     id: u64,
+    /// The joint with the largest c_k h_k, split next.
+    split: usize,
 }
 
 impl PartialEq for Cell {
@@ -237,11 +239,10 @@ impl Ord for Cell {
 /// Branch and bound for a guaranteed lower bound of σmin(S) over a joint box.
 ///
 /// A box with centre θ_c and half-widths h_k satisfies σmin(S(θ)) ≥ σmin(S(θ_c)) − Σ_k c_k h_k
-/// (Weyl, [`super::bounds`]). The lowest-bound boxes are split in halves along the joint with
-/// the largest c_k h_k, a batch at a time, evaluated in parallel. Each halving of every joint
-/// multiplies the box count by 2ⁿ, so the method is practical for n ≤ 3 at 0.1 % and for n ≤ 4–5
-/// at a few per cent; for 6–7 joints the budget is spent long before the gap closes and the
-/// reported bound is loose (the result says so through `converged`).
+/// (Weyl, [`super::bounds`]), with c_k valid over that box ([`lipschitz_over_box`]), so the
+/// constants shrink with the boxes. Best first: the lowest-bound boxes are split in halves along
+/// the joint with the largest c_k h_k, a batch at a time, evaluated in parallel. The result says
+/// through `converged` whether the gap closed within the budget.
 pub fn branch_and_bound(
     chain: &Chain,
     prob: &SensitivityProblem,
@@ -250,19 +251,21 @@ pub fn branch_and_bound(
     max_boxes: usize,
 ) -> BoxBound {
     let n = chain.dof();
-    let lip = lipschitz(chain, &prob.task, &prob.compliance);
     crate::with_task_dim!(prob.task, M => {
         let proj = prob.projector::<M>();
         let eval = |lo: &[f64; MAX_JOINTS], hi: &[f64; MAX_JOINTS], id: u64, jac: &mut Jacobian| {
             let mut c = [0.0; MAX_JOINTS];
-            let mut rad = 0.0;
+            let mut h = [0.0; MAX_JOINTS];
             for k in 0..n {
                 c[k] = 0.5 * (lo[k] + hi[k]);
-                rad += lip.s[k] * 0.5 * (hi[k] - lo[k]);
+                h[k] = 0.5 * (hi[k] - lo[k]);
             }
             let m = evaluate::<M>(chain, prob, &proj, &c[..n], jac);
+            let lip = lipschitz_over_box(chain, &prob.task, &prob.compliance, &centre_data(&prob.task, &prob.compliance, jac), &h[..n]);
+            let rad: f64 = (0..n).map(|k| lip.s[k] * h[k]).sum();
+            let split = (0..n).max_by(|&a, &b| (lip.s[a] * h[a]).total_cmp(&(lip.s[b] * h[b]))).unwrap_or(0);
             let eps = 64.0 * f64::EPSILON * m.sigma_max_s;
-            Cell { lb: m.sigma_min_s - rad - eps, centre_value: m.sigma_min_s, lo: *lo, hi: *hi, id }
+            Cell { lb: m.sigma_min_s - rad - eps, centre_value: m.sigma_min_s, lo: *lo, hi: *hi, id, split }
         };
         let mut lo0 = [0.0; MAX_JOINTS];
         let mut hi0 = [0.0; MAX_JOINTS];
@@ -290,9 +293,7 @@ pub fn branch_and_bound(
                     heap.push(c);
                     break;
                 }
-                let k = (0..n)
-                    .max_by(|&a, &b| (lip.s[a] * (c.hi[a] - c.lo[a])).total_cmp(&(lip.s[b] * (c.hi[b] - c.lo[b]))))
-                    .unwrap_or(0);
+                let k = c.split;
                 let mid = 0.5 * (c.lo[k] + c.hi[k]);
                 let (mut hi_a, mut lo_b) = (c.hi, c.lo);
                 hi_a[k] = mid;

@@ -9,6 +9,7 @@
 use super::generate::Generator;
 use super::row::{AuditVerdict, Row};
 use super::source::{Item, ItemKind, relative_error};
+use crate::analysis::certify::Protected;
 use crate::analysis::{CertifySettings, PathCertificate, SensitivityProblem, certify_path};
 use crate::input::InputError;
 use crate::input::InputLog;
@@ -123,7 +124,7 @@ impl<'a> Auditor<'a> {
         match self.load(item) {
             Ok(t) => {
                 let pc = certify_path(self.chain, &self.prob, &t.trajectory, &self.settings);
-                let row = row_of(item.id.clone(), &t, &pc, self.h0_m_per_n);
+                let row = row_of(item.id.clone(), self.chain, &self.prob, &t, &pc, self.h0_m_per_n);
                 if !self.criterion.needs_sampled() {
                     return row;
                 }
@@ -200,17 +201,19 @@ pub fn path_length_m(t: &BuiltTrajectory, pc: &PathCertificate) -> f64 {
 /// The row of a certified trajectory for the requested H0 (m/N), as the certificate document
 /// states them: eq. (19) certifies H0 < certified inf σmin(S); the structured bound certifies
 /// H0 · sup‖S⁻¹N‖ < 1.
-pub fn row_of(id: String, t: &BuiltTrajectory, pc: &PathCertificate, h0_m_per_n: f64) -> Row {
+pub fn row_of(
+    id: String,
+    chain: &Chain,
+    prob: &SensitivityProblem,
+    t: &BuiltTrajectory,
+    pc: &PathCertificate,
+    h0_m_per_n: f64,
+) -> Row {
     let lb = pc.lower_bound_sigma_min_s();
     let (imin, _) = pc.argmin_sigma_min_s();
     let gub = pc.upper_bound_structured();
     let max_structured = if gub.is_finite() && gub > 0.0 { 1.0 / gub } else { 0.0 };
-    let j_inf = pc.lipschitz.j_inf_norm();
-    let margin = if j_inf > 0.0 {
-        pc.lower_bound_sigma_min_j() / j_inf
-    } else {
-        f64::INFINITY
-    };
+    let margin = pc.radius_rad(chain, prob, &t.trajectory, Protected::SigmaMinJ);
     let tr = &t.trajectory;
     Row {
         id,

@@ -3,7 +3,7 @@
 //! distances) and the SHA-256 of every input.
 
 use super::RunRole;
-use crate::analysis::certify::{PathCertificate, certify_path};
+use crate::analysis::certify::{PathCertificate, Protected, certify_path};
 use crate::input::InputFile;
 use crate::study::Scenario;
 use crate::trajectory::BuiltTrajectory;
@@ -252,6 +252,7 @@ pub fn build(scenario: &Scenario, traj: &BuiltTrajectory, pc: &PathCertificate) 
     let gub = pc.upper_bound_structured();
     let max_struct = if gub.is_finite() && gub > 0.0 { 1.0 / gub } else { 0.0 };
     let l_inf = pc.lipschitz.s_inf_norm();
+    let problem = scenario.problem();
     let mut requested = Vec::new();
     let h0 = scenario.h0();
     for (h, role) in std::iter::once((h0.proposed_m_per_n, RunRole::Proposed))
@@ -266,7 +267,12 @@ pub fn build(scenario: &Scenario, traj: &BuiltTrajectory, pc: &PathCertificate) 
             certified_structured: h * gub < 1.0,
             margin_structured_m_per_n: max_struct - h,
             radius_rad: if certified && l_inf > 0.0 {
-                (lb - h) / l_inf
+                pc.radius_rad(
+                    chain,
+                    &problem,
+                    &traj.trajectory,
+                    Protected::SigmaMinS { h0_m_per_n: h },
+                )
             } else {
                 0.0
             },
@@ -275,8 +281,7 @@ pub fn build(scenario: &Scenario, traj: &BuiltTrajectory, pc: &PathCertificate) 
     let (ij, jmin) = pc.argmin_sigma_min_j();
     let (im, mmin) = pc.argmin_manipulability();
     let lbj = pc.lower_bound_sigma_min_j();
-    let j_inf = pc.lipschitz.j_inf_norm();
-    let margin_rad = if j_inf > 0.0 { lbj / j_inf } else { f64::INFINITY };
+    let margin_rad = pc.radius_rad(chain, &problem, &traj.trajectory, Protected::SigmaMinJ);
     let proposed = h0.proposed_m_per_n;
     let proposed_certified = proposed < lb;
     let message = if lb <= 0.0 {

@@ -4,8 +4,7 @@
 use super::quote::{at, sci};
 use super::runs::{h0_index, h0_text, reason_text, run_at, sorted_runs, verdict_rgb, verdict_word};
 use super::{Block, Ctx, FigureDoc, Inline, ReportError, Tone, b, t};
-use crate::analysis::certify::{PathCertificate, Sample};
-use crate::analysis::metrics::metrics_at;
+use crate::analysis::certify::{PathCertificate, Protected, Sample, sample_radius_rad, samples_at};
 use crate::report::plots::chart::SweepChart;
 use crate::report::plots::{
     self, ForcePanel, ForcePlot, Level, MapPlot, MarginPlot, PathPlot, Plot, SigmaPlot, Trace, WallLine, colour,
@@ -250,13 +249,9 @@ pub fn actual_path_samples(scenario: &Scenario, run: &SimRun) -> Vec<Sample> {
     if run.series.dof != chain.dof() {
         return Vec::new();
     }
-    metrics_at(chain, &scenario.problem(), run.series.len(), |k, q| {
+    samples_at(chain, &scenario.problem(), &run.series.t_s, |k, q| {
         q.copy_from_slice(run.series.q_at(k))
     })
-    .into_iter()
-    .zip(&run.series.t_s)
-    .map(|(m, &t_s)| Sample { t_s, m })
-    .collect()
 }
 
 /// The actual path of figure 2: its label and σ(S) samples, supplied or evaluated along the run
@@ -417,13 +412,8 @@ fn margin_figure(cx: &Ctx) -> Result<FigureDoc, ReportError> {
     let proposed = cx.cert.h0.proposed;
     let pc = cx.input.path;
     let l_inf = pc.lipschitz.s_inf_norm();
-    let radius = |s: &Sample| {
-        if l_inf > 0.0 {
-            (s.m.sigma_min_s - proposed).max(0.0) / l_inf
-        } else {
-            0.0
-        }
-    };
+    let (chain, prob) = (cx.input.scenario.chain(), cx.input.scenario.problem());
+    let radius = |s: &Sample| sample_radius_rad(chain, &prob, s, Protected::SigmaMinS { h0_m_per_n: proposed });
     let plot = MarginPlot {
         h0: proposed,
         margin: pc.samples.iter().map(|s| (s.t_s, s.m.sigma_min_s - proposed)).collect(),
@@ -436,14 +426,14 @@ fn margin_figure(cx: &Ctx) -> Result<FigureDoc, ReportError> {
     let c = &cx.c;
     let caption = vec![
         t(format!(
-            "Top: the margin σmin(S(t)) − H0 for the proposed H0 = {} m/N at the {} samples of the adaptive refinement, and the certified lower bound on each segment between samples (Weyl's inequality with the Lipschitz constants of σmin(S), Σ_k c_k = {:.4e} m/N per rad); the smallest segment bound is the certified margin ",
+            "Top: the margin σmin(S(t)) − H0 for the proposed H0 = {} m/N at the {} samples of the adaptive refinement, and the certified lower bound on each segment between samples (Weyl's inequality with Lipschitz constants of σmin(S) valid over the joint box each segment sweeps, at most the global Σ_k c_k = {:.4e} m/N per rad); the smallest segment bound is the certified margin ",
             h0_text(proposed),
             pc.samples.len(),
             l_inf
         )),
         sci(at!(c, h0.requested[0].margin_m_per_n)),
         t(
-            " m/N. Bottom: the local joint-space radius max(0, σmin(S(t)) − H0)/Σ_k c_k (ℓ∞, rad) within which eq. (19) still holds around the configuration at t, and the guaranteed radius around the whole trajectory, ",
+            " m/N. Bottom: the local joint-space radius (ℓ∞, rad) within which eq. (19) still holds around the configuration at t — the largest ρ with C(ρ)·ρ ≤ σmin(S(t)) − H0, C(ρ) the Lipschitz constant over the box of half-width ρ, at most Σ_k c_k — and the guaranteed radius around the whole trajectory, ",
         ),
         sci(at!(c, h0.requested[0].radius_rad)),
         t(" rad."),
