@@ -3,7 +3,9 @@
 //! the box, independently of the bound's derivation. The Panda study's guaranteed singular
 //! margin is compared with a singular configuration found by a search.
 
-use gaincert::analysis::bounds::{centre_data, lipschitz, lipschitz_over_box, local_reach_bounds};
+use gaincert::analysis::bounds::{
+    CentreData, Lipschitz, centre_data, lipschitz, lipschitz_over_box, local_reach_bounds,
+};
 use gaincert::analysis::certify::{Protected, certify_path};
 use gaincert::analysis::metrics::{SensitivityProblem, evaluate};
 use gaincert::kinematics::{Jacobian, TaskSpace, jacobian};
@@ -130,6 +132,17 @@ impl Case {
         (c, h)
     }
 
+    /// The chain, problem, box (centre, half-widths), the centre's data and the local constants.
+    fn local_constants(&self) -> (Chain, SensitivityProblem, Vec<f64>, Vec<f64>, CentreData, Lipschitz) {
+        let (chain, prob) = (self.chain(), self.problem());
+        let (centre, h) = self.box_of();
+        let mut jac = Jacobian::default();
+        jacobian(&chain, &centre, &mut jac);
+        let at = centre_data(&prob.task, &prob.compliance, &jac);
+        let local = lipschitz_over_box(&chain, &prob.task, &prob.compliance, &at, &h);
+        (chain, prob, centre, h, at, local)
+    }
+
     fn point(&self, u: &[f64]) -> Vec<f64> {
         let (c, h) = self.box_of();
         (0..c.len()).map(|k| c[k] + u[k] * h[k]).collect()
@@ -151,14 +164,9 @@ proptest! {
     /// local constants holds between any two points of the box.
     #[test]
     fn local_constants_hold_inside_the_box_and_never_exceed_the_global_ones(c in case()) {
-        let chain = c.chain();
-        let prob = c.problem();
+        let (chain, prob, _, h, centre_at, local) = c.local_constants();
         let n = chain.dof();
-        let (centre, h) = c.box_of();
         let mut jac = Jacobian::default();
-        jacobian(&chain, &centre, &mut jac);
-        let centre_at = centre_data(&prob.task, &prob.compliance, &jac);
-        let local = lipschitz_over_box(&chain, &prob.task, &prob.compliance, &centre_at, &h);
         let global = lipschitz(&chain, &prob.task, &prob.compliance);
         for k in 0..n {
             prop_assert!(local.s[k] <= global.s[k] && local.j[k] <= global.j[k], "joint {k}: {local:?} vs {global:?}");
@@ -186,13 +194,9 @@ proptest! {
     /// local constants bound σmin(S) at 64 points against the centre's value.
     #[test]
     fn local_constants_are_never_violated_along_a_line_through_the_box(c in case()) {
-        let chain = c.chain();
-        let prob = c.problem();
+        let (chain, prob, centre, h, _, local) = c.local_constants();
         let n = chain.dof();
-        let (centre, h) = c.box_of();
         let mut jac = Jacobian::default();
-        jacobian(&chain, &centre, &mut jac);
-        let local = lipschitz_over_box(&chain, &prob.task, &prob.compliance, &centre_data(&prob.task, &prob.compliance, &jac), &h);
         let (s0, j0) = sigmas(&chain, &prob, &centre, &mut jac);
         for i in 0..=64 {
             let u = -1.0 + 2.0 * i as f64 / 64.0;

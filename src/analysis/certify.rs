@@ -176,13 +176,7 @@ impl PathCertificate {
         if self.segments.is_empty() {
             return 0.0;
         }
-        let swept = |i: usize| {
-            let mut h = [0.0; MAX_JOINTS];
-            path.velocity_bound(self.samples[i].t_s, self.samples[i + 1].t_s, &mut h[..n]);
-            let dt = self.samples[i + 1].t_s - self.samples[i].t_s;
-            h[..n].iter_mut().for_each(|hk| *hk *= dt);
-            h
-        };
+        let swept = |i: usize| swept_half_widths(path, &self.samples[i], &self.samples[i + 1]);
         let (a, b) = (&self.samples[..self.segments.len()], &self.samples[1..]);
         let global = protected.constant(&self.lipschitz);
         let lower = |i: usize| protected.lower(&self.segments[i]);
@@ -376,6 +370,17 @@ pub fn structured_upper(g_a: f64, g_b: f64, d: f64, lb: f64) -> f64 {
     (g_a * (1.0 + x / lb)).max(g_a).max(g_b)
 }
 
+/// Half-widths v_k (t_b − t_a) of the joint boxes around either end that contain the segment
+/// between samples `a` and `b` (v_k the path's velocity bound over the segment).
+fn swept_half_widths(path: &dyn BoundedPath, a: &Sample, b: &Sample) -> [f64; MAX_JOINTS] {
+    let mut h = [0.0; MAX_JOINTS];
+    let n = path.dof();
+    path.velocity_bound(a.t_s, b.t_s, &mut h[..n]);
+    let dt = b.t_s - a.t_s;
+    h[..n].iter_mut().for_each(|hk| *hk *= dt);
+    h
+}
+
 /// Certified bounds on one segment between samples `a` and `b`, with the global Lipschitz
 /// constants `global`, or with `local` ones valid over the boxes the segment sweeps around
 /// either end (tighter, and dearer).
@@ -388,13 +393,8 @@ pub fn segment_bounds(
     a: &Sample,
     b: &Sample,
 ) -> SegmentBounds {
-    let mut h = [0.0; MAX_JOINTS];
     let n = path.dof();
-    path.velocity_bound(a.t_s, b.t_s, &mut h[..n]);
-    let dt = b.t_s - a.t_s;
-    for hk in &mut h[..n] {
-        *hk *= dt;
-    }
+    let h = swept_half_widths(path, a, b);
     let over_box = |s: &Sample| lipschitz_over_box(chain, &prob.task, &prob.compliance, &s.centre, &h[..n]);
     let (la, lb) = if local {
         (over_box(a), over_box(b))
