@@ -4,7 +4,7 @@
 //! margin is compared with a singular configuration found by a search.
 
 use gaincert::analysis::bounds::{
-    CentreData, Lipschitz, centre_data, lipschitz, lipschitz_over_box, local_reach_bounds,
+    CentreData, Lipschitz, centre_data, lipschitz, lipschitz_over_box, local_reach_bounds, sigma_min_s_second_order,
 };
 use gaincert::analysis::certify::{Protected, certify_path};
 use gaincert::analysis::metrics::{SensitivityProblem, evaluate};
@@ -208,6 +208,87 @@ proptest! {
             prop_assert!((j - j0).abs() <= bj + 1e-9);
         }
     }
+
+    /// The second-order bound of σmin(S) over the box is never above σmin(S) at any sampled
+    /// point of it: the two random points, the box's vertices nearest them, the vertex the
+    /// bound points to and 64 points on a line through the centre.
+    #[test]
+    fn the_second_order_bound_holds_inside_the_box(c in case()) {
+        let (chain, prob) = (c.chain(), c.problem());
+        let (centre, h) = c.box_of();
+        let n = chain.dof();
+        let mut jac = Jacobian::default();
+        jacobian(&chain, &centre, &mut jac);
+        let second = sigma_min_s_second_order(&chain, &prob.task, &prob.compliance, &jac, &h);
+        let bound = second.lower_bound;
+        let sign = |u: &[f64]| -> Vec<f64> { u.iter().map(|x| x.signum()).collect() };
+        let mut points = vec![
+            c.point(&c.u1),
+            c.point(&c.u2),
+            c.point(&sign(&c.u1)),
+            c.point(&sign(&c.u2)),
+            c.point(&second.vertex[..n]),
+        ];
+        points.extend((0..=64).map(|i| {
+            let u = -1.0 + 2.0 * i as f64 / 64.0;
+            (0..n).map(|k| centre[k] + u * c.u1[k] * h[k]).collect::<Vec<f64>>()
+        }));
+        let (s0, _) = sigmas(&chain, &prob, &centre, &mut jac);
+        for q in &points {
+            let (s, _) = sigmas(&chain, &prob, q, &mut jac);
+            // The closed-form eigenvalues' rounding at the sample: a few ε of σmax(S).
+            prop_assert!(bound <= s + 1e-13 * s0.max(1e-6), "bound {bound} > σmin(S) = {s} at {q:?}");
+        }
+    }
+}
+
+/// Around a Panda configuration the second-order bound's gap to the box's sampled minimum is
+/// O(h²): halving the box divides it by about 4. The first-order bound's gap is a h + b h²
+/// (its local constants shrink with the box too), so halving divides it by 2 to 4. Both
+/// bounds stay below the sampled minimum.
+#[test]
+fn the_second_order_bound_closes_quadratically_on_panda_boxes() {
+    let study = Study::load(Path::new("specs/panda/study.json")).unwrap();
+    let scenario = study.scenario();
+    let (chain, prob) = (scenario.chain(), scenario.problem());
+    let q0 = [0.3, -0.4, 0.5, -2.0, 0.2, 1.9, 0.7];
+    let mut jac = Jacobian::default();
+    let (s0, _) = sigmas(chain, &prob, &q0, &mut jac);
+    let gaps = |half: f64| -> (f64, f64) {
+        let h = [half; 7];
+        let mut jac = Jacobian::default();
+        jacobian(chain, &q0, &mut jac);
+        let local = lipschitz_over_box(
+            chain,
+            &prob.task,
+            &prob.compliance,
+            &centre_data(&prob.task, &prob.compliance, &jac),
+            &h,
+        );
+        let first = s0 - (0..7).map(|k| local.s[k] * h[k]).sum::<f64>();
+        let second = sigma_min_s_second_order(chain, &prob.task, &prob.compliance, &jac, &h).lower_bound;
+        // The minimum over the vertices, where the affine model attains its minimum.
+        let sampled = (0..128u32)
+            .map(|v| {
+                let q: Vec<f64> = (0..7)
+                    .map(|k| q0[k] + if v >> k & 1 == 1 { h[k] } else { -h[k] })
+                    .collect();
+                sigmas(chain, &prob, &q, &mut jac).0
+            })
+            .fold(f64::INFINITY, f64::min);
+        println!("±{half} rad: sampled min {sampled:.6e}, first-order bound {first:.6e}, second-order {second:.6e}");
+        assert!(second <= sampled && first <= sampled);
+        (sampled - first, sampled - second)
+    };
+    let (f1, s1) = gaps(0.01);
+    let (f2, s2) = gaps(0.005);
+    println!(
+        "gap ratios on halving: first order {:.2}, second order {:.2}",
+        f1 / f2,
+        s1 / s2
+    );
+    assert!((1.9..4.1).contains(&(f1 / f2)), "first order: {}", f1 / f2);
+    assert!((3.2..5.0).contains(&(s1 / s2)), "second order: {}", s1 / s2);
 }
 
 /// The exact derivative norms at the centre (from the closed-form column partials) equal

@@ -1,7 +1,8 @@
 //! The gain optimiser end to end: closed-form optima of single-configuration planar 2R problems,
 //! random problems re-checked by independent eigensolvers, the UMN arm (the paper's unstable
 //! H0 = 0.0015 and the largest certifiable H0 for Kp in [50, 2000]), the 7-DOF Panda with 1 000
-//! samples, typed errors for ill-posed requests, and agreement of the two LAPACK providers.
+//! samples, typed errors for ill-posed requests, and the programs saved for the comparison of the
+//! two LAPACK providers.
 
 use gaincert::analysis::metrics::{SensitivityProblem, evaluate};
 use gaincert::analysis::{CertifySettings, certify_path};
@@ -762,21 +763,25 @@ fn the_solver_reports_primal_infeasibility() {
 
 // ---- LAPACK providers ----
 
-/// Set by `.ci/run` for its second run (`--features system-lapack`): the other provider's
-/// results must exist, so that the comparison cannot be skipped.
-const REQUIRE_OTHER_PROVIDER: &str = "GAINCERT_REQUIRE_OTHER_PROVIDER";
-
-/// Objectives of problems whose PSD cones reach LAPACK (n ≥ 4), written per provider to the
-/// target directory (`optimize_objectives_{faer,system}.json` in CARGO_TARGET_TMPDIR, the same
-/// for both feature sets): when the other provider's file exists (`cargo test --features
-/// system-lapack` and without, same target dir) the objectives must agree to 1e-6 relative. One
-/// process links one provider (clarabel calls the Fortran symbols), so the comparison is between
-/// two runs; with `GAINCERT_REQUIRE_OTHER_PROVIDER=1` a missing or same-provider file fails.
+/// The optimiser's conic programs whose PSD cones reach LAPACK (n ≥ 4), for the comparison of
+/// the two providers: each is saved in clarabel's JSON format (problem data and the settings
+/// gaincert solves it with) to `CARGO_TARGET_TMPDIR/lapack_programs/`, with the objective and
+/// status this provider reaches on the saved file in `manifest.json`. `crates/lapack-faer/tests/clarabel_sdp.rs`
+/// solves them again with the provider it is built with (`.ci/run`: the system LAPACK) and
+/// requires the objectives to agree to 1e-6 relative. One process links one provider (clarabel
+/// calls the Fortran symbols), so the comparison spans two runs; keeping the programs as data
+/// spares the second run a rebuild of gaincert.
 #[test]
-fn lapack_providers_agree_on_the_objectives() {
+fn optimiser_programs_saved_for_the_provider_comparison() {
+    use clarabel::solver::{DefaultSolver, IPSolver, SolverJSONReadWrite, SolverStatus};
+    use gaincert::linalg::conic::solver;
     let (study, samples) = panda_samples(40);
-    let h0 = study.h0.proposed_m_per_n;
-    let mut results = Vec::new();
+    let w0 = study.gains.compliance();
+    let (w_lo, w_hi) = (vec![1.0 / 2000.0; w0.len()], vec![1.0 / 50.0; w0.len()]);
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("lapack_programs");
+    std::fs::create_dir_all(&dir).unwrap();
+    let opts = gaincert::optimize::SolverOptions::default();
+    let mut programs = Vec::new();
     for (name, task, structure) in [
         (
             "panda_translation_diagonal",
@@ -792,55 +797,66 @@ fn lapack_providers_agree_on_the_objectives() {
             Structure::Full,
         ),
     ] {
-        let mut r = Request::stiffest(h0, 0.1, 50.0, 2000.0, study.gains.compliance());
-        r.structure = structure;
-        let m = max_certifiable_h0(&study.chain, &task, &samples, &r).unwrap();
-        r.h0_req_m_per_n = 0.5 * m.h0_max_m_per_n;
-        let s = solved(optimize(&study.chain, &task, &samples, &r));
-        results.push((name.to_string(), s.objective_value));
-        results.push((format!("{name}_max_sigma"), m.sigma_min_m_per_n));
-    }
-    let system = LAPACK_PROVIDER.starts_with("system");
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));
-    let file = |sys: bool| {
-        dir.join(if sys {
-            "optimize_objectives_system.json"
-        } else {
-            "optimize_objectives_faer.json"
-        })
-    };
-    let mine = serde_json::json!({ "provider": LAPACK_PROVIDER, "results": results });
-    std::fs::write(file(system), serde_json::to_string_pretty(&mine).unwrap()).unwrap();
-    println!("{LAPACK_PROVIDER}: {results:?}");
-    let required = std::env::var(REQUIRE_OTHER_PROVIDER).is_ok_and(|v| v == "1");
-    match std::fs::read_to_string(file(!system)) {
-        Ok(text) => {
-            let other: serde_json::Value = serde_json::from_str(&text).unwrap();
-            let provider = other["provider"].as_str().unwrap_or("");
-            assert_ne!(
-                provider,
-                LAPACK_PROVIDER,
-                "{}: written by this provider",
-                file(!system).display()
-            );
-            let theirs: Vec<(String, f64)> = serde_json::from_value(other["results"].clone()).unwrap();
-            assert_eq!(theirs.len(), results.len(), "the same problems");
-            for ((na, a), (nb, b)) in results.iter().zip(&theirs) {
-                assert_eq!(na, nb);
-                println!(
-                    "{na}: {a:.12e} ({LAPACK_PROVIDER}) vs {b:.12e} ({provider}), relative difference {:.2e}",
-                    rel(*a, *b)
-                );
-                assert!(rel(*a, *b) <= 1e-6, "{na}: providers disagree: {a} vs {b}");
+        let cols = SampleColumns::from_configurations(&study.chain, &task, &samples).unwrap();
+        let mut spec = GainProblem {
+            goal: Goal::MaxCertifiable,
+            structure,
+            sigma_req_m_per_n: 0.0,
+            w_lo: &w_lo,
+            w_hi: &w_hi,
+            w0: &w0,
+            lmi2_as_soc: true,
+        };
+        let mut solve_and_save = |file: String, spec: &GainProblem| -> f64 {
+            let prob = build(&cols, spec);
+            // As the optimiser does (`solve::run`): clarabel's default step, then 95 % of the
+            // distance to the cone boundary when it stops short of full accuracy (the saved file
+            // is then the second attempt's, with its settings). Reduced accuracy still locates
+            // the objective to about 1e-7 relative, inside the comparison's 1e-6.
+            let attempt = |fraction: f64| {
+                let mut s = solver(&prob.program(), &opts.clarabel(fraction)).unwrap();
+                s.save_to_file(&mut std::fs::File::create(dir.join(&file)).unwrap())
+                    .unwrap();
+                s.solve();
+                s
+            };
+            let mut solved = attempt(0.99);
+            if solved.solution.status != SolverStatus::Solved {
+                solved = attempt(0.95);
             }
-        }
-        Err(e) => {
             assert!(
-                !required,
-                "{REQUIRE_OTHER_PROVIDER}=1 but {} cannot be read ({e}): run the other provider's tests first",
-                file(!system).display()
+                matches!(
+                    solved.solution.status,
+                    SolverStatus::Solved | SolverStatus::AlmostSolved
+                ),
+                "{file}: {:?}",
+                solved.solution.status
             );
-            println!("no results of the other provider yet: run `cargo test --features system-lapack` too");
-        }
+            // The reference is the saved file solved again: saving undoes clarabel's scaling, so
+            // the data read back differ from the built ones by rounding, which moves the optimum
+            // of a flat program by more than the providers do. Both runs then solve the same
+            // f64s and differ by the provider alone.
+            let mut again =
+                DefaultSolver::<f64>::load_from_file(&mut std::fs::File::open(dir.join(&file)).unwrap(), None).unwrap();
+            again.solve();
+            programs.push(serde_json::json!({
+                "file": file,
+                "objective": again.solution.obj_val,
+                "status": format!("{:?}", again.solution.status),
+            }));
+            prob.layout.objective(solved.solution.obj_val)
+        };
+        let max_sigma = solve_and_save(format!("{name}_max_sigma.json"), &spec);
+        assert!(max_sigma > 0.0, "{name}: largest certifiable σmin {max_sigma}");
+        spec.goal = Goal::Stiffest;
+        spec.sigma_req_m_per_n = 0.5 * max_sigma;
+        solve_and_save(format!("{name}.json"), &spec);
     }
+    let manifest = serde_json::json!({ "provider": LAPACK_PROVIDER, "programs": programs });
+    std::fs::write(
+        dir.join("manifest.json"),
+        serde_json::to_string_pretty(&manifest).unwrap(),
+    )
+    .unwrap();
+    println!("{LAPACK_PROVIDER}: {manifest}");
 }

@@ -119,13 +119,17 @@ pub fn centre_data(task: &TaskSpace, w: &[f64], jac: &Jacobian) -> CentreData {
     crate::with_task_dim!(task, M => centre_data_m::<M>(task, w, jac))
 }
 
-fn centre_data_m<const M: usize>(task: &TaskSpace, w: &[f64], jac: &Jacobian) -> CentreData {
+/// ∂S/∂θ_k at the configuration of `jac` (S = J W Jᵀ, eq. 14 of Part II, differentiated with
+/// the closed-form column partials), with the sum of the magnitudes of its terms (for rounding
+/// allowances) and ‖∂J_task/∂θ_k‖²_F.
+struct Partials<const M: usize> {
+    ds: [SMatrix<f64, M, M>; MAX_JOINTS],
+    magnitude: [f64; MAX_JOINTS],
+    dj2: [f64; MAX_JOINTS],
+}
+
+fn partials<const M: usize>(task: &TaskSpace, w: &[f64], jac: &Jacobian) -> Partials<M> {
     let n = jac.n;
-    let mut out = CentreData {
-        joint_to_tip_m: joint_to_tip_m(jac),
-        ds: [0.0; MAX_JOINTS],
-        dj: [0.0; MAX_JOINTS],
-    };
     let cols: [SVector<f64, M>; MAX_JOINTS] = std::array::from_fn(|i| {
         if i < n {
             task.column::<M>(&jac.lin[i], &jac.ang[i])
@@ -133,25 +137,140 @@ fn centre_data_m<const M: usize>(task: &TaskSpace, w: &[f64], jac: &Jacobian) ->
             SVector::zeros()
         }
     });
+    let mut out = Partials {
+        ds: [SMatrix::zeros(); MAX_JOINTS],
+        magnitude: [0.0; MAX_JOINTS],
+        dj2: [0.0; MAX_JOINTS],
+    };
     for k in 0..n {
         // ∂S/∂θ_k = Σ_i w_i (∂t_i t_iᵀ + t_i ∂t_iᵀ), ∂t_i from the closed forms.
-        let mut ds = SMatrix::<f64, M, M>::zeros();
-        let mut magnitude = 0.0;
-        let mut dj2 = 0.0;
         for i in 0..n {
             let (dl, da) = column_partial(jac, i, k);
             let dt = task.column::<M>(&dl, &da);
             let outer = dt * cols[i].transpose();
-            ds += (outer + outer.transpose()) * w[i];
-            magnitude += 2.0 * w[i] * dt.norm() * cols[i].norm();
-            dj2 += dt.norm_squared();
+            out.ds[k] += (outer + outer.transpose()) * w[i];
+            out.magnitude[k] += 2.0 * w[i] * dt.norm() * cols[i].norm();
+            out.dj2[k] += dt.norm_squared();
         }
-        let (lo, hi) = sym_extremes(&ds);
-        // Rounding of the sums and of the closed-form eigenvalues, relative to their terms.
-        out.ds[k] = lo.abs().max(hi.abs()) + 64.0 * f64::EPSILON * magnitude;
-        out.dj[k] = dj2.sqrt() * (1.0 + 16.0 * f64::EPSILON);
     }
     out
+}
+
+fn centre_data_m<const M: usize>(task: &TaskSpace, w: &[f64], jac: &Jacobian) -> CentreData {
+    let p = partials::<M>(task, w, jac);
+    let mut out = CentreData {
+        joint_to_tip_m: joint_to_tip_m(jac),
+        ds: [0.0; MAX_JOINTS],
+        dj: [0.0; MAX_JOINTS],
+    };
+    for k in 0..jac.n {
+        let (lo, hi) = sym_extremes(&p.ds[k]);
+        // Rounding of the sums and of the closed-form eigenvalues, relative to their terms.
+        out.ds[k] = lo.abs().max(hi.abs()) + 64.0 * f64::EPSILON * p.magnitude[k];
+        out.dj[k] = p.dj2[k].sqrt() * (1.0 + 16.0 * f64::EPSILON);
+    }
+    out
+}
+
+/// A second-order lower bound of σmin(S(θ)) over the joint box |θ_k − θ_c,k| ≤ h_k, θ_c the
+/// configuration of `jac`.
+///
+/// Taylor's theorem with the integral remainder gives S(θ) = S(θ_c) + Σ_k ∂_kS(θ_c) Δ_k + R
+/// with ‖R‖₂ ≤ ½ Σ_kl M_kl h_k h_l, M_kl ≥ sup over the box of ‖∂²S/∂θ_k∂θ_l‖₂; and
+/// λmin(S(θ_c) + Σ_k ∂_kS Δ_k) is concave in Δ (a minimum of linear functions), so its
+/// minimum over the box is at one of the 2ⁿ vertices, visited in Gray-code order (one rank-M
+/// update each). With ∂²S/∂θ_k∂θ_l = Σ_i w_i (∂²_kl t_i t_iᵀ + ∂_k t_i ∂_l t_iᵀ + transposes),
+/// M_kl = 2 Σ_i w_i (‖t_i‖ g_ikl + ‖∂_k t_i‖ ‖∂_l t_i‖) with the box's column bounds and the
+/// second-partial bounds g_ikl of [`lipschitz_over_box`]. The gap to the true minimum is
+/// O(h²), where the first-order bound's is O(h): boxes close with far fewer splits.
+pub fn sigma_min_s_second_order(chain: &Chain, task: &TaskSpace, w: &[f64], jac: &Jacobian, h: &[f64]) -> SecondOrder {
+    crate::with_task_dim!(task, M => second_order_m::<M>(chain, task, w, jac, h))
+}
+
+/// What [`sigma_min_s_second_order`] gives over a box.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SecondOrder {
+    /// The guaranteed lower bound of σmin(S) over the box (m/N).
+    pub lower_bound: f64,
+    /// The vertex where the affine model is smallest, as signs ±1 of the half-widths: where
+    /// to look for the box's minimum.
+    pub vertex: [f64; MAX_JOINTS],
+    /// The joint whose half-width contributes most to the remainder (h_k Σ_l M_kl h_l): the
+    /// split that tightens the bound most.
+    pub split: usize,
+}
+
+fn second_order_m<const M: usize>(
+    chain: &Chain,
+    task: &TaskSpace,
+    w: &[f64],
+    jac: &Jacobian,
+    h: &[f64],
+) -> SecondOrder {
+    let n = jac.n;
+    let p = partials::<M>(task, w, jac);
+    let centre = crate::analysis::metrics::sensitivity::<M>(task, w, jac);
+    // Vertex minimum of the affine model, from the all-minus vertex.
+    let mut a = centre;
+    let mut spread = 0.0;
+    for k in 0..n {
+        a -= p.ds[k] * h[k];
+        spread += 2.0 * h[k] * p.magnitude[k];
+    }
+    let mut plus = [false; MAX_JOINTS];
+    let mut min = sym_extremes(&a).0;
+    let mut argmin = plus;
+    for g in 1u32..(1u32 << n) {
+        let k = g.trailing_zeros() as usize;
+        let step = p.ds[k] * (2.0 * h[k]);
+        if plus[k] {
+            a -= step;
+        } else {
+            a += step;
+        }
+        plus[k] = !plus[k];
+        let value = sym_extremes(&a).0;
+        if value < min {
+            min = value;
+            argmin = plus;
+        }
+    }
+    let b = ColumnBounds::new(chain, task, local_reach_bounds(chain, &joint_to_tip_m(jac), h));
+    let rev_before = |l: usize, k: usize| if l < k && b.revolute[l] { 1.0 } else { 0.0 };
+    let mut remainder = 0.0;
+    let (mut split, mut largest) = (0, f64::NEG_INFINITY);
+    for k in 0..n {
+        let mut share = 0.0;
+        for l in 0..n {
+            let mut m_kl = 0.0;
+            for i in 0..n {
+                let lin = if k <= i && b.revolute[k] {
+                    b.lin[i] * rev_before(l, k) + b.first_lin(i, l)
+                } else if k > i && b.revolute[i] {
+                    b.lin[k] * rev_before(l, i) + b.first_lin(k, l)
+                } else {
+                    0.0
+                };
+                let g = lin + b.l * b.first_ang(i, k) * (rev_before(l, k) + rev_before(l, i));
+                let first_k = b.with_ang(b.first_lin(i, k), b.first_ang(i, k));
+                let first_l = b.with_ang(b.first_lin(i, l), b.first_ang(i, l));
+                m_kl += 2.0 * w[i] * (b.col(i) * g + first_k * first_l);
+            }
+            share += m_kl * h[k] * h[l];
+        }
+        remainder += 0.5 * share;
+        if share > largest {
+            (split, largest) = (k, share);
+        }
+    }
+    // Rounding: the closed-form eigenvalues and 2ⁿ accumulated updates, relative to the terms.
+    let (_, top) = sym_extremes(&centre);
+    let magnitude = top.abs() + spread;
+    SecondOrder {
+        lower_bound: min - remainder - (64.0 + 4.0 * (1u64 << n) as f64) * f64::EPSILON * magnitude,
+        vertex: std::array::from_fn(|k| if argmin[k] { 1.0 } else { -1.0 }),
+        split,
+    }
 }
 
 /// Lipschitz constants valid over the joint box |θ_k − θ_c,k| ≤ h_k, from the exact data at

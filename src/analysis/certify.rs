@@ -22,6 +22,7 @@
 
 use super::bounds::{CentreData, Lipschitz, centre_data, lipschitz, lipschitz_over_box};
 use super::metrics::{PointMetrics, SensitivityProblem, evaluate_each};
+use crate::kinematics::{Jacobian, jacobian};
 use crate::model::{Chain, MAX_JOINTS};
 use crate::trajectory::BoundedPath;
 use rayon::prelude::*;
@@ -55,9 +56,11 @@ pub struct Sample {
     pub t_s: f64,
     /// Metrics at θ(t).
     pub m: PointMetrics,
-    /// Exact data at θ(t) for the Lipschitz constants over boxes around it.
+    /// Exact data at θ(t) for the Lipschitz constants over boxes around it, where they were
+    /// needed ([`centre_of`] computes it otherwise): the ends of segments that use the local
+    /// constants.
     #[serde(skip)]
-    pub centre: CentreData,
+    pub centre: Option<CentreData>,
 }
 
 /// Certified bounds over one segment between consecutive samples.
@@ -73,6 +76,9 @@ pub struct SegmentBounds {
     pub ub_structured: f64,
     /// Lower bound of σmin(J) on the segment (m/rad).
     pub lb_sigma_min_j: f64,
+    /// Half-widths v_k (t_b − t_a) of the joint boxes around either end that contain the
+    /// segment (rad, or m for prismatic joints).
+    pub swept_h: [f64; MAX_JOINTS],
 }
 
 /// What the refinement reached.
@@ -161,10 +167,12 @@ impl PathCertificate {
     ///
     /// On segment a–b with certified lower bound L and velocity bounds v, the tube of radius ρ
     /// lies in the box of half-widths v_k (t_b − t_a) + ρ around either end, where the quantity
-    /// drops by at most C(ρ)·ρ, C the ℓ∞ Lipschitz constant over that box; the segment's radius
-    /// is the largest ρ with C(ρ)·ρ ≤ L, found by bisection ([`radius_around`]). The tube's
-    /// radius is the smallest over the segments; bounds on each segment's radius from above and
-    /// below spare the bisection of segments that cannot hold the minimum.
+    /// drops by at most C(ρ)·ρ, C the ℓ∞ Lipschitz constant over that box; ρ is valid for the
+    /// segment when C(ρ)·ρ ≤ L ([`Tube`]). The tube's radius is the smallest segment radius.
+    /// Segments are visited from the smallest L up; a segment is skipped when the radius found
+    /// so far is already valid for it (L / C_global bounds its radius from below for free, one
+    /// constant at the current radius decides the rest), so most segments cost at most one
+    /// constant.
     pub fn radius_rad(
         &self,
         chain: &Chain,
@@ -176,53 +184,33 @@ impl PathCertificate {
         if self.segments.is_empty() {
             return 0.0;
         }
-        let swept = |i: usize| swept_half_widths(path, &self.samples[i], &self.samples[i + 1]);
-        let (a, b) = (&self.samples[..self.segments.len()], &self.samples[1..]);
-        let global = protected.constant(&self.lipschitz);
         let lower = |i: usize| protected.lower(&self.segments[i]);
-        if (0..self.segments.len()).any(|i| lower(i) <= 0.0) {
+        let mut order: Vec<usize> = (0..self.segments.len()).collect();
+        order.sort_by(|&x, &y| lower(x).total_cmp(&lower(y)).then(x.cmp(&y)));
+        if lower(order[0]) <= 0.0 || lower(order[0]).is_nan() {
             return 0.0;
         }
-        // Any valid constant over a box is at least the exact derivative norm at its centre (less
-        // its rounding allowance), so U = min_i L_i / min(Σ_k ‖∂_k‖ at either end) bounds the
-        // tube's radius from above, and L_i / C_global bounds segment i's from below: only
-        // segments with L_i / C_global < U can hold the minimum.
-        let at_least = |i: usize| {
-            let c = protected
-                .centre_norm(&a[i].centre, n)
-                .min(protected.centre_norm(&b[i].centre, n));
-            c * (1.0 - 1e-12)
-        };
-        let upper = (0..self.segments.len())
-            .map(|i| lower(i) / at_least(i))
-            .fold(f64::INFINITY, f64::min);
-        // Candidates with a valid radius each (the lower end of the bracket), smallest first;
-        // bisect them in that order until the next one's valid radius is no smaller than the
-        // smallest bisected radius.
-        let mut candidates: Vec<(f64, usize, [f64; MAX_JOINTS])> = (0..self.segments.len())
-            .filter(|&i| lower(i) / global < upper)
-            .map(|i| {
-                let h = swept(i);
-                let ends = [&a[i].centre, &b[i].centre];
-                (radius_around(chain, prob, &ends, &h[..n], lower(i), protected, 0), i, h)
-            })
-            .collect();
-        candidates.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+        let global = protected.constant(&self.lipschitz);
+        let mut centres: Vec<Option<CentreData>> = self.samples.iter().map(|s| s.centre).collect();
+        let mut centre = |i: usize| *centres[i].get_or_insert_with(|| centre_of(chain, prob, path, &self.samples[i]));
         let mut best = f64::INFINITY;
-        for (valid, i, h) in candidates {
-            if valid >= best {
+        for i in order {
+            // Valid radius of segment i from the global constant; L only grows from here on.
+            if lower(i) >= best * global {
                 break;
             }
-            let ends = [&a[i].centre, &b[i].centre];
-            best = best.min(radius_around(
+            let ends = [centre(i), centre(i + 1)];
+            let tube = Tube {
                 chain,
                 prob,
-                &ends,
-                &h[..n],
-                lower(i),
+                centres: [&ends[0], &ends[1]],
+                swept_h: &self.segments[i].swept_h[..n],
+                lower: lower(i),
                 protected,
-                RADIUS_BISECTIONS,
-            ));
+            };
+            if !(best.is_finite() && tube.holds(best)) {
+                best = best.min(tube.radius());
+            }
         }
         best
     }
@@ -238,59 +226,104 @@ impl PathCertificate {
     }
 }
 
-/// Bisection steps of [`radius_around`]: the radius to 2⁻¹² of its bracket.
-const RADIUS_BISECTIONS: usize = 12;
+/// Relative width of the bracket at which [`Tube::radius`] stops.
+const RADIUS_RELATIVE_TOLERANCE: f64 = 1e-3;
 
-/// The largest ρ (rad, ℓ∞) with C(ρ)·ρ ≤ `lower`, C(ρ) the ℓ∞ Lipschitz constant of the
-/// protected quantity over the box of half-widths `swept_h` + ρ around the configurations of
-/// `centres` (the smallest of their constants: each box covers the tube). `lower` is a
-/// certified lower bound of the protected margin on the swept set, so within ρ of it the margin
-/// stays ≥ 0.
-///
-/// C is nondecreasing in ρ, so ρ lies in [L/C(L/C(0)), L/C(0)]; the lower end of the bracket
-/// after `bisections` steps is returned (always a valid radius). ∞ when the quantity cannot
-/// change (all constants zero); 0 when `lower` ≤ 0 or a constant is NaN.
-pub fn radius_around(
-    chain: &Chain,
-    prob: &SensitivityProblem,
-    centres: &[&CentreData],
-    swept_h: &[f64],
-    lower: f64,
-    protected: Protected,
-    bisections: usize,
-) -> f64 {
-    if lower <= 0.0 {
-        return 0.0;
-    }
-    let n = swept_h.len();
-    let constant = |rho: f64| -> f64 {
-        let mut h = [0.0; MAX_JOINTS];
-        for k in 0..n {
-            h[k] = swept_h[k] + rho;
-        }
-        centres
-            .iter()
-            .map(|d| protected.constant(&lipschitz_over_box(chain, &prob.task, &prob.compliance, d, &h[..n])))
+/// Most constants [`Tube::radius`] evaluates.
+const RADIUS_MAX_ITERATIONS: usize = 16;
+
+/// The boxes of half-widths `swept_h` + ρ around the configurations of `centres` (each covers
+/// the set whose protected margin has the certified lower bound `lower`), as functions of ρ.
+pub struct Tube<'a> {
+    /// The chain.
+    pub chain: &'a Chain,
+    /// The sensitivity problem (task and compliances).
+    pub prob: &'a SensitivityProblem,
+    /// Exact data at the box centres.
+    pub centres: [&'a CentreData; 2],
+    /// Half-widths of the boxes at ρ = 0 (rad, or m for prismatic joints).
+    pub swept_h: &'a [f64],
+    /// Certified lower bound of the protected margin on the swept set.
+    pub lower: f64,
+    /// The protected quantity.
+    pub protected: Protected,
+}
+
+impl Tube<'_> {
+    /// C(ρ): the ℓ∞ Lipschitz constant of the protected quantity over either box widened by ρ
+    /// (the smaller: each box covers the tube); nondecreasing in ρ.
+    fn constant(&self, rho: f64) -> f64 {
+        self.ends()
+            .map(|d| self.constant_around(d, rho))
             .fold(f64::INFINITY, f64::min)
-    };
-    let at_zero = constant(0.0);
-    if at_zero.is_nan() {
-        return 0.0; // no information: claim nothing
     }
-    if at_zero <= 0.0 {
-        return f64::INFINITY;
+
+    /// The distinct box centres.
+    fn ends(&self) -> impl Iterator<Item = &CentreData> {
+        let same = std::ptr::eq(self.centres[0], self.centres[1]);
+        self.centres.iter().copied().take(if same { 1 } else { 2 })
     }
-    let mut hi = lower / at_zero;
-    let mut lo = lower / constant(hi);
-    for _ in 0..bisections {
-        let mid = 0.5 * (lo + hi);
-        if constant(mid) * mid <= lower {
-            lo = mid;
-        } else {
-            hi = mid;
+
+    /// The constant over the box around one centre, widened by ρ.
+    fn constant_around(&self, centre: &CentreData, rho: f64) -> f64 {
+        let mut h = [0.0; MAX_JOINTS];
+        let n = self.swept_h.len();
+        for k in 0..n {
+            h[k] = self.swept_h[k] + rho;
         }
+        let l = lipschitz_over_box(self.chain, &self.prob.task, &self.prob.compliance, centre, &h[..n]);
+        self.protected.constant(&l)
     }
-    lo
+
+    /// Whether ρ is a valid radius: C(ρ)·ρ ≤ L, so within ρ of the swept set the margin stays
+    /// ≥ 0 (and so does every smaller ρ, C being nondecreasing). One box whose constant
+    /// suffices decides it.
+    pub fn holds(&self, rho: f64) -> bool {
+        self.lower > 0.0 && self.ends().any(|d| self.constant_around(d, rho) * rho <= self.lower)
+    }
+
+    /// The largest valid radius, to [`RADIUS_RELATIVE_TOLERANCE`] from below.
+    ///
+    /// The alternating fixed-point iteration u₀ = L/C(0), l_m = L/C(u_{m−1}), u_m = L/C(l_m)
+    /// brackets it: each l_m is valid (l_m ≤ u_{m−1}, so C(l_m)·l_m ≤ C(u_{m−1})·l_m = L), no
+    /// ρ > u_m is (C(ρ) ≥ C(l_m)), the l_m increase and the u_m decrease. It converges
+    /// geometrically with ratio ρC′(ρ)/C(ρ) at the fixed point, in a few constants where C
+    /// grows slowly. ∞ when the quantity cannot change (all constants zero); 0 when `lower` ≤ 0
+    /// or a constant is NaN (no information: claim nothing).
+    pub fn radius(&self) -> f64 {
+        if self.lower.is_nan() || self.lower <= 0.0 {
+            return 0.0;
+        }
+        let at_zero = self.constant(0.0);
+        if at_zero.is_nan() {
+            return 0.0;
+        }
+        if at_zero <= 0.0 {
+            return f64::INFINITY;
+        }
+        let mut hi = self.lower / at_zero;
+        let mut lo = 0.0_f64;
+        for _ in 0..RADIUS_MAX_ITERATIONS {
+            let c = self.constant(hi);
+            if c.is_nan() {
+                break;
+            }
+            // Less an ulp's rounding of the quotient, so that C(lo)·lo ≤ L holds in floating point.
+            lo = lo.max(self.lower / c * (1.0 - 4.0 * f64::EPSILON));
+            if hi - lo <= RADIUS_RELATIVE_TOLERANCE * lo {
+                break;
+            }
+            let c = self.constant(lo);
+            if c.is_nan() {
+                break;
+            }
+            hi = hi.min(self.lower / c);
+            if hi - lo <= RADIUS_RELATIVE_TOLERANCE * lo {
+                break;
+            }
+        }
+        lo
+    }
 }
 
 /// The quantity a joint-space radius keeps positive ([`PathCertificate::radius_rad`]).
@@ -305,22 +338,30 @@ pub enum Protected {
     },
 }
 
-/// The local joint-space radius around one sample: [`radius_around`] its configuration alone.
-pub fn sample_radius_rad(chain: &Chain, prob: &SensitivityProblem, s: &Sample, protected: Protected) -> f64 {
+/// The local joint-space radius around one sample of `path`: the [`Tube`] of its configuration
+/// alone.
+pub fn sample_radius_rad(
+    chain: &Chain,
+    prob: &SensitivityProblem,
+    path: &dyn BoundedPath,
+    s: &Sample,
+    protected: Protected,
+) -> f64 {
     let lower = match protected {
         Protected::SigmaMinJ => s.m.sigma_min_j,
         Protected::SigmaMinS { h0_m_per_n } => s.m.sigma_min_s - h0_m_per_n - rounding(s.m.sigma_max_s),
     };
     let h = [0.0; MAX_JOINTS];
-    radius_around(
+    let centre = centre_of(chain, prob, path, s);
+    Tube {
         chain,
         prob,
-        &[&s.centre],
-        &h[..chain.dof()],
+        centres: [&centre, &centre],
+        swept_h: &h[..chain.dof()],
         lower,
         protected,
-        RADIUS_BISECTIONS,
-    )
+    }
+    .radius()
 }
 
 impl Protected {
@@ -329,15 +370,6 @@ impl Protected {
         match self {
             Protected::SigmaMinJ => s.lb_sigma_min_j,
             Protected::SigmaMinS { h0_m_per_n } => s.lb_sigma_min_s - h0_m_per_n,
-        }
-    }
-
-    /// Σ_k of the exact derivative norms at a configuration: a lower bound of any ℓ∞
-    /// Lipschitz constant over a box containing it.
-    fn centre_norm(&self, c: &CentreData, n: usize) -> f64 {
-        match self {
-            Protected::SigmaMinJ => c.dj[..n].iter().sum(),
-            Protected::SigmaMinS { .. } => c.ds[..n].iter().sum(),
         }
     }
 
@@ -395,7 +427,10 @@ pub fn segment_bounds(
 ) -> SegmentBounds {
     let n = path.dof();
     let h = swept_half_widths(path, a, b);
-    let over_box = |s: &Sample| lipschitz_over_box(chain, &prob.task, &prob.compliance, &s.centre, &h[..n]);
+    let over_box = |s: &Sample| {
+        let c = centre_of(chain, prob, path, s);
+        lipschitz_over_box(chain, &prob.task, &prob.compliance, &c, &h[..n])
+    };
     let (la, lb) = if local {
         (over_box(a), over_box(b))
     } else {
@@ -431,28 +466,76 @@ pub fn segment_bounds(
         ub_sigma_max_s: ub,
         ub_structured: g,
         lb_sigma_min_j: lbj,
+        swept_h: h,
     }
 }
 
-/// Evaluates the metrics at times `ts` in parallel (order preserved; deterministic).
-pub fn sample_path(chain: &Chain, prob: &SensitivityProblem, path: &dyn BoundedPath, ts: &[f64]) -> Vec<Sample> {
-    samples_at(chain, prob, ts, |k, q| path.position(ts[k], q))
+/// Evaluates the metrics at times `ts` in parallel (order preserved; deterministic), with the
+/// centre data when `centres`.
+pub fn sample_path(
+    chain: &Chain,
+    prob: &SensitivityProblem,
+    path: &dyn BoundedPath,
+    ts: &[f64],
+    centres: bool,
+) -> Vec<Sample> {
+    evaluate_each(
+        chain,
+        prob,
+        ts.len(),
+        |k, q| path.position(ts[k], q),
+        |jac, m| (m, centres.then(|| centre_data(&prob.task, &prob.compliance, jac))),
+    )
+    .into_iter()
+    .zip(ts)
+    .map(|((m, centre), &t_s)| Sample { t_s, m, centre })
+    .collect()
 }
 
-/// Samples at times `ts`, configuration `k` written into `q` by `config(k, q)` (parallel, in order).
+/// Samples at times `ts`, configuration `k` written into `q` by `config(k, q)` (parallel, in
+/// order), without centre data.
 pub fn samples_at(
     chain: &Chain,
     prob: &SensitivityProblem,
     ts: &[f64],
     config: impl Fn(usize, &mut [f64]) + Sync,
 ) -> Vec<Sample> {
-    evaluate_each(chain, prob, ts.len(), config, |jac, m| {
-        (m, centre_data(&prob.task, &prob.compliance, jac))
+    evaluate_each(chain, prob, ts.len(), config, |_, m| m)
+        .into_iter()
+        .zip(ts)
+        .map(|(m, &t_s)| Sample { t_s, m, centre: None })
+        .collect()
+}
+
+/// The centre data of sample `s` of `path`: stored, or computed at θ(t_s).
+pub fn centre_of(chain: &Chain, prob: &SensitivityProblem, path: &dyn BoundedPath, s: &Sample) -> CentreData {
+    s.centre.unwrap_or_else(|| {
+        let mut q = [0.0; MAX_JOINTS];
+        let n = chain.dof();
+        path.position(s.t_s, &mut q[..n]);
+        let mut jac = Jacobian::default();
+        jacobian(chain, &q[..n], &mut jac);
+        centre_data(&prob.task, &prob.compliance, &jac)
     })
-    .into_iter()
-    .zip(ts)
-    .map(|((m, centre), &t_s)| Sample { t_s, m, centre })
-    .collect()
+}
+
+/// Stores the centre data of the samples `idx` (in parallel) where it is missing.
+fn fill_centres(
+    chain: &Chain,
+    prob: &SensitivityProblem,
+    path: &dyn BoundedPath,
+    samples: &mut [Sample],
+    idx: impl Iterator<Item = usize>,
+) {
+    let mut missing: Vec<usize> = idx.filter(|&i| samples[i].centre.is_none()).collect();
+    missing.dedup();
+    let data: Vec<CentreData> = missing
+        .par_iter()
+        .map(|&i| centre_of(chain, prob, path, &samples[i]))
+        .collect();
+    for (i, c) in missing.into_iter().zip(data) {
+        samples[i].centre = Some(c);
+    }
 }
 
 /// Runs the adaptive certificate over a path. `structured` enables refinement for the
@@ -470,7 +553,8 @@ pub fn certify_path(
     ts.extend((0..=n0).map(|i| t0 + (t1 - t0) * (i as f64) / (n0 as f64)));
     ts.sort_by(f64::total_cmp);
     ts.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * (t1 - t0).abs().max(1e-300));
-    let mut samples = sample_path(chain, prob, path, &ts);
+    // Centre data only where a segment gets the local constants (see `fill_centres`).
+    let mut samples = sample_path(chain, prob, path, &ts, false);
     let mut segments: Vec<SegmentBounds> = samples
         .par_windows(2)
         .map(|w| segment_bounds(chain, prob, path, &lip, false, &w[0], &w[1]))
@@ -494,6 +578,13 @@ pub fn certify_path(
             .filter(|&i| !segments[i].local && need(&segments[i]))
             .collect();
         if !tighten.is_empty() {
+            fill_centres(
+                chain,
+                prob,
+                path,
+                &mut samples,
+                tighten.iter().flat_map(|&i| [i, i + 1]),
+            );
             let tightened: Vec<SegmentBounds> = tighten
                 .par_iter()
                 .map(|&i| segment_bounds(chain, prob, path, &lip, true, &samples[i], &samples[i + 1]))
@@ -517,7 +608,7 @@ pub fn certify_path(
             .iter()
             .map(|&i| 0.5 * (samples[i].t_s + samples[i + 1].t_s))
             .collect();
-        let new = sample_path(chain, prob, path, &mids);
+        let new = sample_path(chain, prob, path, &mids, true);
         // Merge: sample i, then (if split) its midpoint.
         let mut merged = Vec::with_capacity(samples.len() + new.len());
         let mut is_new = Vec::with_capacity(samples.len() + new.len());
@@ -533,7 +624,16 @@ pub fn certify_path(
                 it.next();
             }
         }
-        // Recompute bounds of segments touching a new sample; keep the others.
+        // Recompute bounds of segments touching a new sample (local constants, so their old
+        // ends need centre data too); keep the others.
+        let touches_new = |i: usize| (i > 0 && is_new[i - 1]) || is_new.get(i + 1).copied().unwrap_or(false);
+        fill_centres(
+            chain,
+            prob,
+            path,
+            &mut merged,
+            (0..is_new.len()).filter(|&i| touches_new(i)),
+        );
         let mut old = segments.into_iter();
         let mut jobs: Vec<Option<SegmentBounds>> = Vec::with_capacity(merged.len() - 1);
         for i in 0..merged.len() - 1 {

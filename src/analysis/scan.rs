@@ -1,7 +1,7 @@
 //! Metrics over configuration sets (`gaincert scan`): given configurations, a grid or seeded
 //! random samples of a joint-space box, and a branch-and-bound lower bound of σmin(S) over a box.
 
-use super::bounds::{centre_data, lipschitz_over_box};
+use super::bounds::{centre_data, lipschitz_over_box, sigma_min_s_second_order};
 use super::metrics::{PointMetrics, SensitivityProblem, evaluate};
 use crate::kinematics::Jacobian;
 use crate::model::{Chain, MAX_JOINTS};
@@ -197,7 +197,8 @@ impl Default for ScanSummary {
 pub struct BoxBound {
     /// Certified lower bound of σmin(S) over the whole box (m/N), ≥ 0.
     pub lower_bound: f64,
-    /// Best (smallest) σmin(S) found at a box centre (m/N): an upper bound of the infimum.
+    /// Best (smallest) σmin(S) sampled (m/N): at a box centre or at the vertex where the box's
+    /// second-order model is smallest; an upper bound of the infimum.
     pub best_sample: f64,
     /// Where the best sample is.
     pub best_q: Vec<f64>,
@@ -210,7 +211,10 @@ pub struct BoxBound {
 #[derive(Debug, Clone)]
 struct Cell {
     lb: f64,
-    centre_value: f64,
+    /// The smaller σmin(S) of the box's centre and of the vertex the second-order model points
+    /// to, and where.
+    sample_value: f64,
+    sample_q: [f64; MAX_JOINTS],
     lo: [f64; MAX_JOINTS],
     hi: [f64; MAX_JOINTS],
     id: u64,
@@ -240,7 +244,8 @@ impl Ord for Cell {
 ///
 /// A box with centre θ_c and half-widths h_k satisfies σmin(S(θ)) ≥ σmin(S(θ_c)) − Σ_k c_k h_k
 /// (Weyl, [`super::bounds`]), with c_k valid over that box ([`lipschitz_over_box`]), so the
-/// constants shrink with the boxes. Best first: the lowest-bound boxes are split in halves along
+/// constants shrink with the boxes; each box keeps the larger of that bound and the
+/// second-order one ([`sigma_min_s_second_order`]), whose gap shrinks with the square of the box. Best first: the lowest-bound boxes are split in halves along
 /// the joint with the largest c_k h_k, a batch at a time, evaluated in parallel. The result says
 /// through `converged` whether the gap closed within the budget.
 pub fn branch_and_bound(
@@ -263,16 +268,30 @@ pub fn branch_and_bound(
             let m = evaluate::<M>(chain, prob, &proj, &c[..n], jac);
             let lip = lipschitz_over_box(chain, &prob.task, &prob.compliance, &centre_data(&prob.task, &prob.compliance, jac), &h[..n]);
             let rad: f64 = (0..n).map(|k| lip.s[k] * h[k]).sum();
-            let split = (0..n).max_by(|&a, &b| (lip.s[a] * h[a]).total_cmp(&(lip.s[b] * h[b]))).unwrap_or(0);
             let eps = 64.0 * f64::EPSILON * m.sigma_max_s;
-            Cell { lb: m.sigma_min_s - rad - eps, centre_value: m.sigma_min_s, lo: *lo, hi: *hi, id, split }
+            let first = m.sigma_min_s - rad - eps;
+            let second = sigma_min_s_second_order(chain, &prob.task, &prob.compliance, jac, &h[..n]);
+            // Split where the active bound loses most: c_k h_k (first order) or the remainder's share.
+            let (lb, split) = if second.lower_bound > first {
+                (second.lower_bound, second.split)
+            } else {
+                (first, (0..n).max_by(|&a, &b| (lip.s[a] * h[a]).total_cmp(&(lip.s[b] * h[b]))).unwrap_or(0))
+            };
+            // The box's minimum is near the vertex where the affine model is smallest: sample it too.
+            let mut v = c;
+            for k in 0..n {
+                v[k] += second.vertex[k] * h[k];
+            }
+            let at_vertex = evaluate::<M>(chain, prob, &proj, &v[..n], jac).sigma_min_s;
+            let (value, at) = if at_vertex < m.sigma_min_s { (at_vertex, v) } else { (m.sigma_min_s, c) };
+            Cell { lb, sample_value: value, sample_q: at, lo: *lo, hi: *hi, id, split }
         };
         let mut lo0 = [0.0; MAX_JOINTS];
         let mut hi0 = [0.0; MAX_JOINTS];
         lo0[..n].copy_from_slice(&bx.lower);
         hi0[..n].copy_from_slice(&bx.upper);
         let root = eval(&lo0, &hi0, 0, &mut Jacobian::default());
-        let mut best = (root.centre_value, root);
+        let mut best = (root.sample_value, root);
         let mut heap = BinaryHeap::new();
         heap.push(best.1.clone());
         let mut next_id = 1u64;
@@ -281,10 +300,10 @@ pub fn branch_and_bound(
         loop {
             let lb = heap.peek().map(|c| c.lb).unwrap_or(best.0);
             if best.0 - lb <= tolerance * best.0.abs() || best.0 <= 0.0 {
-                return BoxBound { lower_bound: lb.max(0.0), best_sample: best.0, best_q: best.1.centre(n), boxes, converged: true };
+                return BoxBound { lower_bound: lb.max(0.0), best_sample: best.0, best_q: best.1.sample_q[..n].to_vec(), boxes, converged: true };
             }
             if boxes + 2 * BATCH > max_boxes {
-                return BoxBound { lower_bound: lb.max(0.0), best_sample: best.0, best_q: best.1.centre(n), boxes, converged: false };
+                return BoxBound { lower_bound: lb.max(0.0), best_sample: best.0, best_q: best.1.sample_q[..n].to_vec(), boxes, converged: false };
             }
             let mut jobs = Vec::with_capacity(2 * BATCH);
             for _ in 0..BATCH {
@@ -308,17 +327,11 @@ pub fn branch_and_bound(
             let cells: Vec<Cell> = jobs.par_iter().map_init(Jacobian::default, |jac, (lo, hi, id)| eval(lo, hi, *id, jac)).collect();
             boxes += cells.len();
             for c in cells {
-                if c.centre_value < best.0 {
-                    best = (c.centre_value, c.clone());
+                if c.sample_value < best.0 {
+                    best = (c.sample_value, c.clone());
                 }
                 heap.push(c);
             }
         }
     })
-}
-
-impl Cell {
-    fn centre(&self, n: usize) -> Vec<f64> {
-        (0..n).map(|k| 0.5 * (self.lo[k] + self.hi[k])).collect()
-    }
 }

@@ -245,8 +245,10 @@ impl RawSolve {
     }
 }
 
-/// Runs clarabel once; `Err` carries clarabel's reason for rejecting the data.
-pub fn solve(prog: &ConicProgram, s: &ClarabelSettings) -> Result<RawSolve, String> {
+/// clarabel's solver for `prog` with gaincert's settings, before solving; `Err` carries
+/// clarabel's reason for rejecting the data. Public so that the same program can be saved
+/// (`SolverJSONReadWrite`) and solved again against another LAPACK provider.
+pub fn solver(prog: &ConicProgram, s: &ClarabelSettings) -> Result<DefaultSolver<f64>, String> {
     let settings = DefaultSettings::<f64> {
         verbose: s.verbose,
         max_iter: s.max_iter,
@@ -257,8 +259,13 @@ pub fn solve(prog: &ConicProgram, s: &ClarabelSettings) -> Result<RawSolve, Stri
         max_step_fraction: s.max_step_fraction,
         ..DefaultSettings::default()
     };
-    let mut solver = DefaultSolver::new(prog.p, prog.q, prog.a, prog.b, prog.cones, settings)
-        .map_err(|e| format!("clarabel rejected the problem: {e}"))?;
+    DefaultSolver::new(prog.p, prog.q, prog.a, prog.b, prog.cones, settings)
+        .map_err(|e| format!("clarabel rejected the problem: {e}"))
+}
+
+/// Runs clarabel once; `Err` carries clarabel's reason for rejecting the data.
+pub fn solve(prog: &ConicProgram, s: &ClarabelSettings) -> Result<RawSolve, String> {
+    let mut solver = solver(prog, s)?;
     solver.solve();
     let r = &solver.solution;
     Ok(RawSolve {

@@ -10,7 +10,7 @@
 
 use super::{OptimizeError, Structure};
 use crate::kinematics::{Jacobian, TaskSpace, jacobian};
-use crate::linalg::conic::{ConicBuilder, Row, svec_positions, svec_weight};
+use crate::linalg::conic::{ConicBuilder, ConicProgram, Row, svec_positions, svec_weight};
 use crate::model::{Chain, MAX_JOINTS};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::SupportedConeT;
@@ -288,6 +288,19 @@ pub struct ConicProblem {
     pub cones: Vec<SupportedConeT<f64>>,
     /// Variable map.
     pub layout: Layout,
+}
+
+impl ConicProblem {
+    /// The data in the form the solver takes.
+    pub fn program(&self) -> ConicProgram<'_> {
+        ConicProgram {
+            p: &self.p,
+            q: &self.q,
+            a: &self.a,
+            b: &self.b,
+            cones: &self.cones,
+        }
+    }
 }
 
 /// Joints that cannot or need not be variables: a zero task column at every sample (the gain

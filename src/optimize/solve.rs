@@ -3,7 +3,7 @@
 
 use super::OptimizeError;
 use super::formulation::ConicProblem;
-use crate::linalg::conic::{self, ClarabelSettings, ConicProgram};
+use crate::linalg::conic::{self, ClarabelSettings};
 
 /// Solver settings.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -37,6 +37,20 @@ impl Default for SolverOptions {
             verbose: false,
             tolerance: 1e-10,
             working_set: true,
+        }
+    }
+}
+
+impl SolverOptions {
+    /// clarabel's settings for these options, with the interior-point step kept to
+    /// `max_step_fraction` of the distance to the cone boundary (see [`run`]).
+    pub fn clarabel(&self, max_step_fraction: f64) -> ClarabelSettings {
+        ClarabelSettings {
+            max_iter: self.max_iter,
+            time_limit_s: self.time_limit_s,
+            tolerance: self.tolerance,
+            max_step_fraction,
+            verbose: self.verbose,
         }
     }
 }
@@ -97,21 +111,7 @@ fn run_once(prob: &ConicProblem, opts: &SolverOptions, max_step_fraction: f64) -
             message: "nothing to optimise: every joint is fixed (zero task column or Kp_min = Kp_max)".into(),
         });
     }
-    let settings = ClarabelSettings {
-        max_iter: opts.max_iter,
-        time_limit_s: opts.time_limit_s,
-        tolerance: opts.tolerance,
-        max_step_fraction,
-        verbose: opts.verbose,
-    };
-    let prog = ConicProgram {
-        p: &prob.p,
-        q: &prob.q,
-        a: &prob.a,
-        b: &prob.b,
-        cones: &prob.cones,
-    };
-    conic::solve(&prog, &settings).map_err(|message| OptimizeError::Solver {
+    conic::solve(&prob.program(), &opts.clarabel(max_step_fraction)).map_err(|message| OptimizeError::Solver {
         status: SolveStatus::Unsolved,
         message,
     })

@@ -413,7 +413,8 @@ fn margin_figure(cx: &Ctx) -> Result<FigureDoc, ReportError> {
     let pc = cx.input.path;
     let l_inf = pc.lipschitz.s_inf_norm();
     let (chain, prob) = (cx.input.scenario.chain(), cx.input.scenario.problem());
-    let radius = |s: &Sample| sample_radius_rad(chain, &prob, s, Protected::SigmaMinS { h0_m_per_n: proposed });
+    let traj = &cx.input.scenario.study().trajectory.trajectory;
+    let radius = |s: &Sample| sample_radius_rad(chain, &prob, traj, s, Protected::SigmaMinS { h0_m_per_n: proposed });
     let plot = MarginPlot {
         h0: proposed,
         margin: pc.samples.iter().map(|s| (s.t_s, s.m.sigma_min_s - proposed)).collect(),
