@@ -811,8 +811,7 @@ fn optimiser_programs_saved_for_the_provider_comparison() {
             let prob = build(&cols, spec);
             // As the optimiser does (`solve::run`): clarabel's default step, then 95 % of the
             // distance to the cone boundary when it stops short of full accuracy (the saved file
-            // is then the second attempt's, with its settings). Reduced accuracy still locates
-            // the objective to about 1e-7 relative, inside the comparison's 1e-6.
+            // is then the second attempt's, with its settings).
             let attempt = |fraction: f64| {
                 let mut s = solver(&prob.program(), &opts.clarabel(fraction)).unwrap();
                 s.save_to_file(&mut std::fs::File::create(dir.join(&file)).unwrap())
@@ -842,6 +841,7 @@ fn optimiser_programs_saved_for_the_provider_comparison() {
             programs.push(serde_json::json!({
                 "file": file,
                 "objective": again.solution.obj_val,
+                "dual_objective": again.solution.obj_val_dual,
                 "status": format!("{:?}", again.solution.status),
             }));
             prob.layout.objective(solved.solution.obj_val)

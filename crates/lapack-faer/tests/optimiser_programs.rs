@@ -45,21 +45,32 @@ fn optimiser_objectives_agree_with_the_other_provider() {
     for p in programs {
         let file = p["file"].as_str().expect("a file name");
         let expected = p["objective"].as_f64().expect("an objective");
+        let expected_dual = p["dual_objective"].as_f64().expect("a dual objective");
         let mut f = std::fs::File::open(dir.join(file)).expect("the saved program");
         let mut s = DefaultSolver::<f64>::load_from_file(&mut f, None).expect("clarabel's JSON");
         s.solve();
-        // Reduced accuracy locates the objective to about 1e-7 relative (gaincert accepts it).
         assert!(
             matches!(s.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved),
             "{file}: {:?}",
             s.solution.status
         );
         let got = s.solution.obj_val;
+        // Each run's objective lies within its own duality gap of the optimum (weak duality, to
+        // the feasibility residuals); a run stopped at reduced accuracy has a wider gap, and the
+        // allowance widens with it.
+        let gaps = (got - s.solution.obj_val_dual).abs() + (expected - expected_dual).abs();
+        let allowed = 1e-6 * expected.abs() + gaps;
         let rel = (got - expected).abs() / expected.abs().max(1e-300);
         println!(
-            "{file}: {got:.12e} ({}) vs {expected:.12e} ({theirs}), relative difference {rel:.2e}",
-            lapack_faer::PROVIDER
+            "{file}: {got:.12e} ({}, {:?}) vs {expected:.12e} ({theirs}, {}), relative difference {rel:.2e}, \
+             duality gaps {gaps:.2e}",
+            lapack_faer::PROVIDER,
+            s.solution.status,
+            p["status"].as_str().unwrap_or("?")
         );
-        assert!(rel <= 1e-6, "{file}: providers disagree: {got} vs {expected}");
+        assert!(
+            (got - expected).abs() <= allowed,
+            "{file}: providers disagree: {got} vs {expected} (allowed {allowed:.3e})"
+        );
     }
 }
