@@ -94,24 +94,25 @@ pub struct MergeArgs {
     pub worst: usize,
 }
 
-/// Writes the histogram and prints the summary; the outcome: error if any input was bad (exit
-/// 2), fail if any trajectory failed (exit 1), else pass.
-fn report(
+/// Summarises the rows and writes the histogram to `svg`.
+fn summarize(
     rows: &[audit::Row],
     h0: f64,
     criterion: &str,
     title: &str,
     svg: &Path,
     worst: usize,
-    out: &Path,
-) -> anyhow::Result<(Summary, Outcome)> {
+) -> Result<Summary, InputError> {
     let s = summary::summarize(rows, h0, criterion, worst);
     let doc = summary::histogram_svg(rows, h0, title)
         .map_err(|e| InputError::new(svg, None, format!("cannot draw the histogram: {e}")))?;
     atomic_write(svg, doc.as_bytes()).map_err(|e| InputError::new(svg, None, format!("cannot write: {e}")))?;
-    print!("{}", s.text());
-    eprint!("{}", s.errors_text());
-    println!("wrote {} and {}", out.display(), svg.display());
+    Ok(s)
+}
+
+/// The outcome of a summary: error if any input was bad (exit 2), fail if any trajectory
+/// failed (exit 1), else pass.
+fn outcome(s: &Summary, out: &Path) -> Result<Outcome, InputError> {
     if s.error > 0 {
         return Err(InputError::new(
             out,
@@ -120,11 +121,17 @@ fn report(
                 "{} of {} inputs are bad (listed on stderr, and in their rows' `error` column)",
                 s.error, s.rows
             ),
-        )
-        .into());
+        ));
     }
-    let outcome = if s.fail > 0 { Outcome::Fail } else { Outcome::Pass };
-    Ok((s, outcome))
+    Ok(if s.fail > 0 { Outcome::Fail } else { Outcome::Pass })
+}
+
+/// Prints the summary (the bad inputs on stderr); the outcome as [`outcome`].
+fn report(s: &Summary, svg: &Path, out: &Path) -> anyhow::Result<Outcome> {
+    print!("{}", s.text());
+    eprint!("{}", s.errors_text());
+    println!("wrote {} and {}", out.display(), svg.display());
+    Ok(outcome(s, out)?)
 }
 
 /// The audit-file size limit of `--max-input-mb` (at least 1 MiB, at most 1 TiB).
@@ -211,7 +218,30 @@ fn print_progress(r: &audit::AuditReport, shard: Shard) {
     }
 }
 
-pub(super) fn run(a: AuditArgs) -> anyhow::Result<Outcome> {
+/// An audit as the command runs it: the rows file and the histogram written.
+#[derive(Debug)]
+pub struct Audited {
+    /// The run: metadata, rows, timing.
+    pub report: audit::AuditReport,
+    /// Counts and extremes of the rows.
+    pub summary: Summary,
+    /// The rows file.
+    pub out: PathBuf,
+    /// The histogram.
+    pub histogram: PathBuf,
+    /// The shard audited.
+    pub shard: Shard,
+}
+
+impl Audited {
+    /// The outcome: error if any input was bad, fail if any trajectory failed, else pass.
+    pub fn outcome(&self) -> Result<Outcome, InputError> {
+        outcome(&self.summary, &self.out)
+    }
+}
+
+/// Runs the audit as the command does (rows file and histogram written), without printing.
+pub fn audited(a: AuditArgs) -> anyhow::Result<Audited> {
     let study = a.load.load(&a.study)?;
     let h0 = crate::input::checks::h0_m_per_n("--h0", a.h0.unwrap_or(study.h0.proposed_m_per_n))
         .map_err(|e| InputError::new("--h0", None, e.message))?;
@@ -221,11 +251,23 @@ pub(super) fn run(a: AuditArgs) -> anyhow::Result<Outcome> {
         .unwrap_or_else(|| PathBuf::from("out").join(&study.name).join("audit.csv"));
     let criterion = a.criterion.unwrap_or_else(|| Criterion::default_for(&study.scenario()));
     let cfg = config(&a, h0, criterion, out.clone())?;
-    let r = audit::run(&study, &cfg)?;
-    print_progress(&r, cfg.shard);
-    let svg = a.histogram.unwrap_or_else(|| audit::histogram_path(&out));
-    let title = format!("{}: certified H0 of {} trajectories", study.name, r.rows.len());
-    Ok(report(&r.rows, h0, criterion.name(), &title, &svg, a.worst, &out)?.1)
+    let report = audit::run(&study, &cfg)?;
+    let histogram = a.histogram.unwrap_or_else(|| audit::histogram_path(&out));
+    let title = format!("{}: certified H0 of {} trajectories", study.name, report.rows.len());
+    let summary = summarize(&report.rows, h0, criterion.name(), &title, &histogram, a.worst)?;
+    Ok(Audited {
+        report,
+        summary,
+        out,
+        histogram,
+        shard: cfg.shard,
+    })
+}
+
+pub(super) fn run(a: AuditArgs) -> anyhow::Result<Outcome> {
+    let done = audited(a)?;
+    print_progress(&done.report, done.shard);
+    report(&done.summary, &done.histogram, &done.out)
 }
 
 pub(super) fn merge(a: MergeArgs) -> anyhow::Result<Outcome> {
@@ -233,14 +275,6 @@ pub(super) fn merge(a: MergeArgs) -> anyhow::Result<Outcome> {
     println!("merged {} files: {} rows", a.files.len(), m.rows.len());
     let svg = a.histogram.unwrap_or_else(|| audit::histogram_path(&a.out));
     let title = format!("{}: certified H0 of {} trajectories", m.meta.study, m.rows.len());
-    Ok(report(
-        &m.rows,
-        m.meta.h0_m_per_n,
-        &m.meta.criterion,
-        &title,
-        &svg,
-        a.worst,
-        &a.out,
-    )?
-    .1)
+    let s = summarize(&m.rows, m.meta.h0_m_per_n, &m.meta.criterion, &title, &svg, a.worst)?;
+    report(&s, &svg, &a.out)
 }

@@ -78,6 +78,14 @@ pub(super) fn run(a: CheckArgs) -> anyhow::Result<Outcome> {
 }
 
 fn check(a: CheckArgs) -> Result<(String, bool), InputError> {
+    let f = a.format;
+    let r = report(a)?;
+    Ok((format::render(&r, f), r.passed))
+}
+
+/// The check's report, computed as the command computes it but not printed (for programs
+/// embedding gaincert).
+pub fn report(a: CheckArgs) -> Result<gate::CheckReport, InputError> {
     let opts = CheckOptions {
         h0_m_per_n: a.h0,
         margin_relative: a.margin,
@@ -92,6 +100,5 @@ fn check(a: CheckArgs) -> Result<(String, bool), InputError> {
     let study = a.load.load(&a.study)?;
     let gf = gainfile::load(&a.gains, &study.chain, a.controller.as_deref())?;
     let baseline = a.baseline.as_deref().map(baseline::load).transpose()?;
-    let report = gate::run(&study, &gf, &CheckOptions { baseline, ..opts })?;
-    Ok((format::render(&report, a.format), report.passed))
+    gate::run(&study, &gf, &CheckOptions { baseline, ..opts })
 }

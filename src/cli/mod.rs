@@ -2,16 +2,17 @@
 //! report an [`Outcome`]. `main.rs` maps it to the exit code: 0 pass, 1 certificate or check
 //! failed, 2 bad input or error.
 
-mod audit;
-mod certify;
-mod check;
+pub mod audit;
+pub mod certify;
+pub mod check;
 mod corpus;
-mod optimize;
+pub mod optimize;
 mod report;
 mod scan;
 mod simulate;
 mod sweep;
 
+use crate::input::InputError;
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -293,6 +294,62 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
         Command::Corpus(a) => corpus::run(a),
         Command::Sweep(a) => sweep::run(a),
     }
+}
+
+/// The JSON document and outcome of `check`, `optimize` or `audit` run from `args` (the words
+/// after `gaincert`), computed as the command computes them (its files written) but not
+/// printed: for programs that embed gaincert, such as the Python package. The document is what
+/// `--json` (`check`: `--format json`) prints; `audit`'s holds the summary, the rows and the
+/// files written. Bad arguments are an [`InputError`] naming the flag, as bad files are.
+pub fn document<I, T>(args: I) -> anyhow::Result<(serde_json::Value, Outcome)>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString>,
+{
+    let words = std::iter::once(std::ffi::OsString::from("gaincert")).chain(args.into_iter().map(Into::into));
+    let cli = Cli::try_parse_from(plain_negative_numbers(words)).map_err(argument_error)?;
+    match cli.command {
+        Command::Check(a) => {
+            let r = check::report(a)?;
+            let outcome = if r.passed { Outcome::Pass } else { Outcome::Fail };
+            Ok((serde_json::to_value(&r)?, outcome))
+        }
+        Command::Optimize(a) => {
+            let done = optimize::optimized(&a)?;
+            Ok((done.json()?, done.outcome()))
+        }
+        Command::Audit(a) => {
+            let done = audit::audited(a)?;
+            let outcome = done.outcome()?;
+            let doc = serde_json::json!({
+                "summary": done.summary,
+                "rows": done.report.rows,
+                "out": done.out,
+                "histogram": done.histogram,
+                "audited": done.report.audited,
+                "resumed": done.report.resumed,
+            });
+            Ok((doc, outcome))
+        }
+        _ => Err(InputError::new("arguments", None, "expected the command `check`, `optimize` or `audit`").into()),
+    }
+}
+
+/// A command-line parse error as bad input naming the argument at fault.
+fn argument_error(e: clap::Error) -> InputError {
+    use clap::error::{ContextKind, ContextValue};
+    let arg = match e.get(ContextKind::InvalidArg) {
+        Some(ContextValue::String(s)) => s.split_whitespace().next().unwrap_or("arguments").to_owned(),
+        _ => "arguments".to_owned(),
+    };
+    let text = e.render().to_string();
+    let first = text
+        .lines()
+        .next()
+        .unwrap_or("")
+        .trim_start_matches("error: ")
+        .to_owned();
+    InputError::new(arg, None, first)
 }
 
 /// Whether an error is bad input (exit 2 either way; kept for messages).

@@ -252,66 +252,93 @@ fn write_gains(a: &OptimizeArgs, report: &OptimizeReport, name: &str) -> anyhow:
     Ok(written)
 }
 
-/// Prints the report: JSON with the files written, or the summary.
-fn print_report(report: &OptimizeReport, written: &[PathBuf], json: bool) -> anyhow::Result<()> {
-    if json {
-        let mut v = serde_json::to_value(report)?;
-        v["written"] = serde_json::json!(written);
-        output::print_json(&v)?;
-        return Ok(());
+/// What `optimize` gave: the report and the gain files written, or why there is no report.
+#[derive(Debug)]
+pub enum Optimized {
+    /// The synthesised gains, re-certified or not, and the files written.
+    Report(Box<OptimizeReport>, Vec<PathBuf>),
+    /// No gains in the bounds certify the requested H0.
+    Infeasible(Box<pipeline::Infeasible>),
+    /// The solver or a later stage failed.
+    Failed(String),
+}
+
+impl Optimized {
+    /// The document `--json` prints.
+    pub fn json(&self) -> anyhow::Result<serde_json::Value> {
+        Ok(match self {
+            Optimized::Report(report, written) => {
+                let mut v = serde_json::to_value(report)?;
+                v["written"] = serde_json::json!(written);
+                v
+            }
+            Optimized::Infeasible(inf) => serde_json::json!({
+                "schema": pipeline::SCHEMA,
+                "tool_version": env!("CARGO_PKG_VERSION"),
+                "status": "infeasible",
+                "message": inf.to_string(),
+                "infeasible": inf,
+            }),
+            Optimized::Failed(why) => serde_json::json!({
+                "schema": pipeline::SCHEMA,
+                "tool_version": env!("CARGO_PKG_VERSION"),
+                "status": "failed",
+                "message": why,
+            }),
+        })
     }
-    output::print_text(&pipeline::summary_text(report));
-    if written.is_empty() {
-        if report.structure == Structure::Diagonal {
-            println!("no gains file written: the gains are not re-certified");
+
+    /// Pass only for re-certified gains that passed every check.
+    pub fn outcome(&self) -> Outcome {
+        match self {
+            Optimized::Report(r, _) if r.passed => Outcome::Pass,
+            _ => Outcome::Fail,
         }
-    } else {
-        let list: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
-        println!("wrote {}", list.join(", "));
     }
-    Ok(())
 }
 
-/// Prints why no gains certify the request.
-fn print_infeasible(inf: &pipeline::Infeasible, json: bool) -> anyhow::Result<()> {
-    if json {
-        output::print_json(&serde_json::json!({
-            "schema": pipeline::SCHEMA,
-            "tool_version": env!("CARGO_PKG_VERSION"),
-            "status": "infeasible",
-            "message": inf.to_string(),
-            "infeasible": inf,
-        }))?;
-    } else {
-        println!("{inf}");
-    }
-    Ok(())
-}
-
-pub(super) fn run(a: OptimizeArgs) -> anyhow::Result<Outcome> {
-    let checked = objective_and_structure(&a)?;
+/// Runs the optimisation as the command does (gain files written), without printing.
+pub fn optimized(a: &OptimizeArgs) -> anyhow::Result<Optimized> {
+    let checked = objective_and_structure(a)?;
     let kp = (
         joint_values("--kp-min", &a.kp_min)?,
         joint_values("--kp-max", &a.kp_max)?,
     );
     let study = a.load.load(&a.study)?;
-    let opts = pipeline_options(&a, &study, checked, kp)?;
-    let name = study.name.clone();
-    let report = match pipeline::run(&study, &opts) {
-        Ok(r) => r,
-        Err(PipelineError::Infeasible(inf)) => {
-            print_infeasible(&inf, a.json)?;
-            return Ok(Outcome::Fail);
+    let opts = pipeline_options(a, &study, checked, kp)?;
+    match pipeline::run(&study, &opts) {
+        Ok(r) => {
+            let written = write_gains(a, &r, &study.name)?;
+            Ok(Optimized::Report(Box::new(r), written))
         }
-        Err(e) if e.is_input_error() => {
-            return Err(anyhow::Error::new(e).context("invalid optimisation request (--certify-h0, --margin, --kp-min/--kp-max, --objective, --target-compliance)"));
+        Err(PipelineError::Infeasible(inf)) => Ok(Optimized::Infeasible(inf)),
+        Err(e) if e.is_input_error() => Err(anyhow::Error::new(e).context(
+            "invalid optimisation request (--certify-h0, --margin, --kp-min/--kp-max, --objective, --target-compliance)",
+        )),
+        Err(e) => Ok(Optimized::Failed(e.to_string())),
+    }
+}
+
+pub(super) fn run(a: OptimizeArgs) -> anyhow::Result<Outcome> {
+    let done = optimized(&a)?;
+    if a.json {
+        output::print_json(&done.json()?)?;
+        return Ok(done.outcome());
+    }
+    match &done {
+        Optimized::Report(report, written) => {
+            output::print_text(&pipeline::summary_text(report));
+            if written.is_empty() {
+                if report.structure == Structure::Diagonal {
+                    println!("no gains file written: the gains are not re-certified");
+                }
+            } else {
+                let list: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
+                println!("wrote {}", list.join(", "));
+            }
         }
-        Err(e) => {
-            println!("optimisation failed: {e}");
-            return Ok(Outcome::Fail);
-        }
-    };
-    let written = write_gains(&a, &report, &name)?;
-    print_report(&report, &written, a.json)?;
-    Ok(if report.passed { Outcome::Pass } else { Outcome::Fail })
+        Optimized::Infeasible(inf) => println!("{inf}"),
+        Optimized::Failed(why) => println!("optimisation failed: {why}"),
+    }
+    Ok(done.outcome())
 }
