@@ -220,6 +220,7 @@ impl Study {
     /// as numpy arrays.
     #[pyo3(signature = (h0, start = "impact"))]
     fn simulate_raw<'py>(&self, py: Python<'py>, h0: f64, start: &str) -> PyResult<(String, Bound<'py, PyDict>)> {
+        gaincert::input::checks::h0_m_per_n("h0", h0).map_err(|e| argument_error(py, "h0", None, e.message))?;
         let scenario = self.inner.scenario();
         let setup = sim_setup(&scenario).map_err(|e| input_error(py, &e))?;
         let start = match start {

@@ -88,3 +88,10 @@ def test_bad_options_name_the_option(tmp_path):
     with pytest.raises(gaincert.InputError) as e:
         study.simulate(0.0, start="sideways")
     assert e.value.file == "start"
+    for bad in (-1e-4, float("nan"), float("inf")):
+        with pytest.raises(gaincert.InputError) as e:
+            study.simulate(bad)
+        assert e.value.file == "h0"
+        with pytest.raises(gaincert.InputError) as e:
+            study.certify(h0=[0.0003, bad])
+        assert e.value.file == "--h0" and "value 2" in e.value.message

@@ -157,7 +157,11 @@ fn partials<const M: usize>(task: &TaskSpace, w: &[f64], jac: &Jacobian) -> Part
 }
 
 fn centre_data_m<const M: usize>(task: &TaskSpace, w: &[f64], jac: &Jacobian) -> CentreData {
-    let p = partials::<M>(task, w, jac);
+    centre_data_of(&partials::<M>(task, w, jac), jac)
+}
+
+/// The [`CentreData`] from the partials at the configuration of `jac`.
+fn centre_data_of<const M: usize>(p: &Partials<M>, jac: &Jacobian) -> CentreData {
     let mut out = CentreData {
         joint_to_tip_m: joint_to_tip_m(jac),
         ds: [0.0; MAX_JOINTS],
@@ -207,8 +211,20 @@ fn second_order_m<const M: usize>(
     jac: &Jacobian,
     h: &[f64],
 ) -> SecondOrder {
+    let b = ColumnBounds::new(chain, task, local_reach_bounds(chain, &joint_to_tip_m(jac), h));
+    second_order_with(&b, &partials::<M>(task, w, jac), task, w, jac, h)
+}
+
+/// The second-order bound from the partials at the centre and the box's column bounds.
+fn second_order_with<const M: usize>(
+    b: &ColumnBounds,
+    p: &Partials<M>,
+    task: &TaskSpace,
+    w: &[f64],
+    jac: &Jacobian,
+    h: &[f64],
+) -> SecondOrder {
     let n = jac.n;
-    let p = partials::<M>(task, w, jac);
     let centre = crate::analysis::metrics::sensitivity::<M>(task, w, jac);
     // Vertex minimum of the affine model, from the all-minus vertex.
     let mut a = centre;
@@ -235,7 +251,6 @@ fn second_order_m<const M: usize>(
             argmin = plus;
         }
     }
-    let b = ColumnBounds::new(chain, task, local_reach_bounds(chain, &joint_to_tip_m(jac), h));
     let rev_before = |l: usize, k: usize| if l < k && b.revolute[l] { 1.0 } else { 0.0 };
     let mut remainder = 0.0;
     let (mut split, mut largest) = (0, f64::NEG_INFINITY);
@@ -289,8 +304,25 @@ fn second_order_m<const M: usize>(
 /// L([l < k] + [l < i]). Summed over l with weights h_l, [l < k] becomes the prefix sum P_k of
 /// the revolute h_l, which keeps the whole computation O(n²).
 pub fn lipschitz_over_box(chain: &Chain, task: &TaskSpace, w: &[f64], centre: &CentreData, h: &[f64]) -> Lipschitz {
-    let n = chain.dof();
     let b = ColumnBounds::new(chain, task, local_reach_bounds(chain, &centre.joint_to_tip_m, h));
+    lipschitz_with(&b, w, centre, h)
+}
+
+/// Both bounds a branch-and-bound box needs, from the exact data at its centre (the
+/// configuration of `jac`): the constants of [`lipschitz_over_box`] and the bound of
+/// [`sigma_min_s_second_order`], with the partials and the box's column bounds computed once.
+pub fn box_bounds(chain: &Chain, task: &TaskSpace, w: &[f64], jac: &Jacobian, h: &[f64]) -> (Lipschitz, SecondOrder) {
+    crate::with_task_dim!(task, M => {
+        let p = partials::<M>(task, w, jac);
+        let centre = centre_data_of(&p, jac);
+        let b = ColumnBounds::new(chain, task, local_reach_bounds(chain, &centre.joint_to_tip_m, h));
+        (lipschitz_with(&b, w, &centre, h), second_order_with(&b, &p, task, w, jac, h))
+    })
+}
+
+/// [`lipschitz_over_box`] with the box's column bounds.
+fn lipschitz_with(b: &ColumnBounds, w: &[f64], centre: &CentreData, h: &[f64]) -> Lipschitz {
+    let n = b.n;
     let mut out = b.lipschitz(w);
     // P_k = Σ_{l<k, revolute} h_l; F_i = Σ_l ‖∂t_i/∂θ_l‖ h_l; FL_i likewise for lin_i.
     let mut prefix = [0.0; MAX_JOINTS];

@@ -1,7 +1,7 @@
 //! Metrics over configuration sets (`gaincert scan`): given configurations, a grid or seeded
 //! random samples of a joint-space box, and a branch-and-bound lower bound of σmin(S) over a box.
 
-use super::bounds::{centre_data, lipschitz_over_box, sigma_min_s_second_order};
+use super::bounds::box_bounds;
 use super::metrics::{PointMetrics, SensitivityProblem, evaluate};
 use crate::kinematics::Jacobian;
 use crate::model::{Chain, MAX_JOINTS};
@@ -243,11 +243,13 @@ impl Ord for Cell {
 /// Branch and bound for a guaranteed lower bound of σmin(S) over a joint box.
 ///
 /// A box with centre θ_c and half-widths h_k satisfies σmin(S(θ)) ≥ σmin(S(θ_c)) − Σ_k c_k h_k
-/// (Weyl, [`super::bounds`]), with c_k valid over that box ([`lipschitz_over_box`]), so the
-/// constants shrink with the boxes; each box keeps the larger of that bound and the
-/// second-order one ([`sigma_min_s_second_order`]), whose gap shrinks with the square of the box. Best first: the lowest-bound boxes are split in halves along
-/// the joint with the largest c_k h_k, a batch at a time, evaluated in parallel. The result says
-/// through `converged` whether the gap closed within the budget.
+/// (Weyl, [`super::bounds`]), with c_k valid over that box
+/// ([`super::bounds::lipschitz_over_box`]), so the constants shrink with the boxes; each box keeps
+/// the larger of that bound and the second-order one
+/// ([`super::bounds::sigma_min_s_second_order`]), whose gap shrinks with the square of the box;
+/// both come from one [`box_bounds`] call. Best first: the lowest-bound boxes are split in halves
+/// along the joint where the active bound loses most, a batch at a time, evaluated in parallel.
+/// The result says through `converged` whether the gap closed within the budget.
 pub fn branch_and_bound(
     chain: &Chain,
     prob: &SensitivityProblem,
@@ -266,11 +268,10 @@ pub fn branch_and_bound(
                 h[k] = 0.5 * (hi[k] - lo[k]);
             }
             let m = evaluate::<M>(chain, prob, &proj, &c[..n], jac);
-            let lip = lipschitz_over_box(chain, &prob.task, &prob.compliance, &centre_data(&prob.task, &prob.compliance, jac), &h[..n]);
+            let (lip, second) = box_bounds(chain, &prob.task, &prob.compliance, jac, &h[..n]);
             let rad: f64 = (0..n).map(|k| lip.s[k] * h[k]).sum();
             let eps = 64.0 * f64::EPSILON * m.sigma_max_s;
             let first = m.sigma_min_s - rad - eps;
-            let second = sigma_min_s_second_order(chain, &prob.task, &prob.compliance, jac, &h[..n]);
             // Split where the active bound loses most: c_k h_k (first order) or the remainder's share.
             let (lb, split) = if second.lower_bound > first {
                 (second.lower_bound, second.split)
