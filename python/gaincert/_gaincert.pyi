@@ -21,6 +21,8 @@ class InputError(ValueError):
     """1-based column, when the format reports it."""
     message: str
     """What is wrong and what is expected."""
+    context: Optional[str]
+    """What was being done, when the library says (e.g. the optimisation request), or None."""
 
 class GaincertError(RuntimeError):
     """A failure that is not bad input."""

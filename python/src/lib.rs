@@ -12,6 +12,7 @@ use gaincert::cli::{self, Outcome};
 use gaincert::input::{Folder, InputError as LibInputError, InputLog};
 use gaincert::kinematics::{Jacobian, TaskSpace, jacobian};
 use gaincert::model::Chain;
+use gaincert::optimize::pipeline::PipelineError;
 use gaincert::sim::Start;
 use gaincert::study::dto::RobotRefDto;
 use gaincert::study::{LoadOptions, Override, Study as LibStudy, load_robot};
@@ -34,7 +35,7 @@ create_exception!(
     PyValueError,
     "Bad input: a file, field or argument gaincert refuses. Attributes: `file` (the file, or the \
      argument such as `kp` or `--margin`), `field` (dotted path, or None), `line` and `column` \
-     (1-based, or None), `message`."
+     (1-based, or None), `message`, `context` (what was being done, or None)."
 );
 create_exception!(
     _gaincert,
@@ -59,6 +60,7 @@ fn input_error(py: Python<'_>, e: &LibInputError) -> PyErr {
         value.setattr("line", line)?;
         value.setattr("column", column)?;
         value.setattr("message", e.message.clone())?;
+        value.setattr("context", None::<String>)?;
         Ok(())
     };
     match set() {
@@ -67,12 +69,23 @@ fn input_error(py: Python<'_>, e: &LibInputError) -> PyErr {
     }
 }
 
-/// Bad input from anyhow's chain (the CLI layer's errors) or any other failure.
+/// Bad input from anyhow's chain (the CLI layer's errors: an input error, or an optimisation
+/// request the optimiser refuses as bad input) or any other failure.
 fn any_error(py: Python<'_>, e: &anyhow::Error) -> PyErr {
-    match e.chain().find_map(|c| c.downcast_ref::<LibInputError>()) {
+    let input = e
+        .chain()
+        .find_map(|c| c.downcast_ref::<LibInputError>())
+        .cloned()
+        .or_else(|| {
+            e.chain()
+                .find_map(|c| c.downcast_ref::<PipelineError>())
+                .filter(|p| p.is_input_error())
+                .map(|p| LibInputError::new("optimize", None, p.to_string()))
+        });
+    match input {
         Some(ie) => {
-            let err = input_error(py, ie);
-            // The context (what was being done) leads the message, as the CLI prints it.
+            let err = input_error(py, &ie);
+            // What was being done (the CLI prints it before the message) is kept as `context`.
             if e.downcast_ref::<LibInputError>().is_none() {
                 let _ = err.value(py).setattr("context", e.to_string());
             }

@@ -95,3 +95,14 @@ def test_bad_options_name_the_option(tmp_path):
         with pytest.raises(gaincert.InputError) as e:
             study.certify(h0=[0.0003, bad])
         assert e.value.file == "--h0" and "value 2" in e.value.message
+
+
+def test_a_refused_optimisation_request_is_bad_input():
+    study = gaincert.Study.load(UMN)
+    with pytest.raises(gaincert.InputError) as e:
+        study.optimize(certify_h0=2e-4, kp_min=900, kp_max=100, no_validate=True)
+    assert e.value.file == "optimize" and "crossed" in e.value.message
+    assert "invalid optimisation request" in e.value.context
+    with pytest.raises(gaincert.InputError) as e:
+        study.optimize(certify_h0=-1, kp_min=50, kp_max=100)
+    assert e.value.file == "--certify-h0" and e.value.context is None
