@@ -149,6 +149,16 @@ impl Case {
     }
 }
 
+/// Rounding allowance of σmin(J) = √λmin(J Jᵀ): λmin carries an error of a few ε λmax, which
+/// the square root turns into √(64 ε) ‖J‖ where λmin is near 0 (always, when the chain has
+/// fewer joints than task rows).
+fn sigma_j_rounding(jac: &Jacobian) -> f64 {
+    let norm2: f64 = (0..jac.n)
+        .map(|i| jac.lin[i].norm_squared() + jac.ang[i].norm_squared())
+        .sum();
+    1e-9 + (64.0 * f64::EPSILON * norm2).sqrt()
+}
+
 fn sigmas(chain: &Chain, prob: &SensitivityProblem, q: &[f64], jac: &mut Jacobian) -> (f64, f64) {
     gaincert::with_task_dim!(prob.task, M => {
         let m = evaluate::<M>(chain, prob, &prob.projector::<M>(), q, jac);
@@ -181,13 +191,15 @@ proptest! {
             }
         }
         let (s1, j1) = sigmas(&chain, &prob, &q1, &mut jac);
+        let round_j1 = sigma_j_rounding(&jac);
         let (s2, j2) = sigmas(&chain, &prob, &q2, &mut jac);
+        let round_j = round_j1 + sigma_j_rounding(&jac);
         let bound_s: f64 = (0..n).map(|k| local.s[k] * (q1[k] - q2[k]).abs()).sum();
         let bound_j: f64 = (0..n).map(|k| local.j[k] * (q1[k] - q2[k]).abs()).sum();
         // Rounding of the closed-form eigenvalues: a few ε of the largest eigenvalue.
         let round_s = 1e-12 * global.s_inf_norm().max(1e-3);
         prop_assert!((s1 - s2).abs() <= bound_s + round_s, "σmin(S): {} > {bound_s}", (s1 - s2).abs());
-        prop_assert!((j1 - j2).abs() <= bound_j + 1e-9, "σmin(J): {} > {bound_j}", (j1 - j2).abs());
+        prop_assert!((j1 - j2).abs() <= bound_j + round_j, "σmin(J): {} > {bound_j}", (j1 - j2).abs());
     }
 
     /// The dense version of the same statement along a straight line through the box: the
@@ -198,6 +210,7 @@ proptest! {
         let n = chain.dof();
         let mut jac = Jacobian::default();
         let (s0, j0) = sigmas(&chain, &prob, &centre, &mut jac);
+        let round_j0 = sigma_j_rounding(&jac);
         for i in 0..=64 {
             let u = -1.0 + 2.0 * i as f64 / 64.0;
             let q: Vec<f64> = (0..n).map(|k| centre[k] + u * c.u1[k] * h[k]).collect();
@@ -205,7 +218,7 @@ proptest! {
             let bs: f64 = (0..n).map(|k| local.s[k] * (q[k] - centre[k]).abs()).sum();
             let bj: f64 = (0..n).map(|k| local.j[k] * (q[k] - centre[k]).abs()).sum();
             prop_assert!((s - s0).abs() <= bs + 1e-12 * local.s_inf_norm().max(1e-3));
-            prop_assert!((j - j0).abs() <= bj + 1e-9);
+            prop_assert!((j - j0).abs() <= bj + round_j0 + sigma_j_rounding(&jac));
         }
     }
 
