@@ -1,5 +1,5 @@
 //! Cost of a batch audit on the Panda study (specs/panda/study.json): generating a trajectory
-//! (FK + IK + spline), certifying it (audit defaults: 1 % tolerance, 256 initial samples), and
+//! (FK + IK + spline), certifying it (the audit defaults of `gaincert::settings`), and
 //! the whole `audit::run` over 1000 generated trajectories with row appends and the final
 //! sorted rewrite. Prints the generator's kind mix and retry counts once.
 

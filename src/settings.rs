@@ -23,8 +23,10 @@ pub const SINGULAR_DISTANCE_RAD: f64 = 0.01;
 /// Relative tolerance of an audit's certificates (coarser than `certify`'s: audits run many
 /// trajectories).
 pub const AUDIT_TOLERANCE: f64 = 0.01;
-/// Uniform samples each audited trajectory starts from.
-pub const AUDIT_INITIAL_SAMPLES: usize = 256;
+/// Uniform samples each audited trajectory starts from (besides its knots). Coarse: the
+/// second-order segment bound closes most segments of a generated trajectory at this spacing,
+/// and refinement adds samples only where a gap stays open.
+pub const AUDIT_INITIAL_SAMPLES: usize = 64;
 /// Sample budget of each audited trajectory.
 pub const AUDIT_MAX_SAMPLES: usize = 16_384;
 

@@ -2,7 +2,7 @@
 //! closes to the requested tolerance; the Lipschitz constants really bound σmin(S).
 
 use gaincert::analysis::bounds::lipschitz;
-use gaincert::analysis::certify::{CertifySettings, certify_path};
+use gaincert::analysis::certify::{CertifySettings, certify_path, sample_path, segment_bounds};
 use gaincert::analysis::metrics::{SensitivityProblem, evaluate};
 use gaincert::kinematics::{Jacobian, TaskSpace};
 use gaincert::model::{Chain, robot_json, urdf};
@@ -28,7 +28,8 @@ fn panda() -> Chain {
 }
 
 /// q(t) = a + b t + c t² per joint on [0, 1]: |q̇| on [ta, tb] is at most max(|q̇(ta)|, |q̇(tb)|)
-/// because q̇ is linear — an exact velocity bound, independent of the code under test.
+/// because q̇ is linear — an exact velocity bound, and |q̈| = |2c| — independent of the code
+/// under test.
 struct Quadratic {
     a: Vec<f64>,
     b: Vec<f64>,
@@ -68,6 +69,11 @@ impl BoundedPath for Quadratic {
         for k in 0..out.len() {
             let v = |t: f64| (self.b[k] + 2.0 * self.c[k] * t).abs();
             out[k] = v(ta).max(v(tb));
+        }
+    }
+    fn acceleration_bound(&self, _ta: f64, _tb: f64, out: &mut [f64]) {
+        for k in 0..out.len() {
+            out[k] = (2.0 * self.c[k]).abs();
         }
     }
 }
@@ -219,6 +225,65 @@ fn panda_translation_bound_below_dense_minimum() {
     assert!(pc.converged);
     assert!(lb <= truth && lb >= truth * (1.0 - 2e-3), "bound {lb} vs dense {truth}");
     assert!(pc.upper_bound_sigma_max_s() >= pc.argmax_sigma_max_s().1);
+}
+
+/// Dense minimum of σmin(S) and maximum of ‖S⁻¹N‖ over [ta, tb].
+fn dense_on(chain: &Chain, prob: &SensitivityProblem, path: &dyn BoundedPath, ta: f64, tb: f64) -> (f64, f64) {
+    let mut jac = Jacobian::default();
+    let mut q = vec![0.0; path.dof()];
+    let (mut lo, mut g) = (f64::INFINITY, 0.0f64);
+    gaincert::with_task_dim!(prob.task, M => {
+        let proj = prob.projector::<M>();
+        for i in 0..=2000 {
+            path.position(ta + (tb - ta) * i as f64 / 2000.0, &mut q);
+            let m = evaluate::<M>(chain, prob, &proj, &q, &mut jac);
+            lo = lo.min(m.sigma_min_s);
+            g = g.max(m.structured_gain_n_per_m);
+        }
+    });
+    (lo, g)
+}
+
+#[test]
+fn segment_bounds_hold_and_close_to_second_order() {
+    // One segment of a smooth Panda path, shrunk 4×: the bounds stay valid, and their gaps to
+    // the ends' values shrink by at least 8× (second order: 16×, up to a factor 2 from which
+    // end's value is smaller; a first-order bound's gap would shrink 4×).
+    let chain = panda();
+    let path = Quadratic {
+        a: vec![0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8],
+        b: vec![0.8, 0.9, -0.5, 1.6, 0.7, -0.6, 0.3],
+        c: vec![-0.3, 0.2, 0.4, -0.5, 0.1, 0.3, -0.2],
+        knots: vec![0.0, 1.0],
+    };
+    let prob = problem(
+        &chain,
+        TaskSpace::Translation,
+        &[600.0, 600.0, 500.0, 450.0, 120.0, 100.0, 50.0],
+    );
+    let gaps = |dt: f64| {
+        let ta = 0.37;
+        let s = sample_path(&chain, &prob, &path, &[ta, ta + dt], true);
+        let seg = segment_bounds(&chain, &prob, &path, true, &s[0], &s[1]);
+        let (lo, g) = dense_on(&chain, &prob, &path, ta, ta + dt);
+        assert!(
+            seg.lb_sigma_min_s <= lo,
+            "dt {dt}: bound {} above the dense minimum {lo}",
+            seg.lb_sigma_min_s
+        );
+        assert!(
+            seg.ub_structured >= g,
+            "dt {dt}: bound {} below the dense maximum {g}",
+            seg.ub_structured
+        );
+        let ends_lo = s[0].m.sigma_min_s.min(s[1].m.sigma_min_s);
+        let ends_g = s[0].m.structured_gain_n_per_m.max(s[1].m.structured_gain_n_per_m);
+        (ends_lo - seg.lb_sigma_min_s, seg.ub_structured - ends_g)
+    };
+    let (wide, narrow) = (gaps(0.02), gaps(0.005));
+    assert!(wide.0 > 0.0 && narrow.0 > 0.0 && wide.1 > 0.0 && narrow.1 > 0.0);
+    assert!(wide.0 >= 8.0 * narrow.0, "σmin gaps {wide:?} → {narrow:?}");
+    assert!(wide.1 >= 8.0 * narrow.1, "structured gaps {wide:?} → {narrow:?}");
 }
 
 #[test]

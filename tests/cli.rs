@@ -93,7 +93,11 @@ fn umn_default_certifies_the_papers_stable_gains_only() {
         "the paper's H0 = 0 and 0.0003 are certified by eq. 19"
     );
     assert!(!verdict(0.0005) && !verdict(0.0015), "0.0005 and 0.0015 are not");
-    assert!(cert["h0"]["max_certified_structured"].as_f64().unwrap() >= cert["h0"]["max_certified"].as_f64().unwrap());
+    // The structured bound is never more conservative than eq. (19) (up to the rounding of
+    // 1/(1/x)).
+    let structured = cert["h0"]["max_certified_structured"].as_f64().unwrap();
+    let eq19 = cert["h0"]["max_certified"].as_f64().unwrap();
+    assert!(structured >= eq19 * (1.0 - 4.0 * f64::EPSILON), "{structured} < {eq19}");
     // V = S⁻¹: sup σmax(V) is the reciprocal of inf σmin(S).
     let v = cert["v"]["sup_sigma_max_v"].as_f64().unwrap();
     assert!((v * smin - 1.0).abs() < 1e-12);

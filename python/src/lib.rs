@@ -361,9 +361,9 @@ impl Robot {
     /// World tip position (m): shape (3,) for q of shape (n,), (N, 3) for (N, n).
     fn fk<'py>(&self, py: Python<'py>, q: PyReadonlyArrayDyn<'py, f64>) -> PyResult<Bound<'py, PyAny>> {
         let c = configurations(py, &self.chain, &q)?;
-        let out: Vec<f64> = py.detach(|| {
-            each_jacobian(&self.chain, &c.flat, c.rows, |j| {
-                [j.world_tip_m.x, j.world_tip_m.y, j.world_tip_m.z].to_vec()
+        let out = py.detach(|| {
+            each_jacobian(&self.chain, &c.flat, c.rows, 3, |j, out| {
+                out.copy_from_slice(j.world_tip_m.as_slice())
             })
         });
         shaped(py, out, c.rows, c.batch, &[3])
@@ -384,28 +384,19 @@ impl Robot {
         let c = configurations(py, &self.chain, &q)?;
         let n = self.chain.dof();
         let m = task.dim();
-        let out: Vec<f64> = py.detach(|| {
-            each_jacobian(&self.chain, &c.flat, c.rows, |j| {
-                let mut block = vec![0.0; m * n];
-                for i in 0..n {
-                    let c = task_column(&task, j, i);
-                    for r in 0..m {
-                        block[r * n + i] = c[r];
+        let out = py.detach(|| {
+            each_jacobian(&self.chain, &c.flat, c.rows, m * n, |j, block| {
+                gaincert::with_task_dim!(task, M => {
+                    for i in 0..n {
+                        let col = task.column::<M>(&j.lin[i], &j.ang[i]);
+                        for r in 0..M {
+                            block[r * n + i] = col[r];
+                        }
                     }
-                }
-                block
+                })
             })
         });
         shaped(py, out, c.rows, c.batch, &[m, n])
-    }
-}
-
-/// Task column i of a computed Jacobian, as `m` values.
-fn task_column(task: &TaskSpace, j: &Jacobian, i: usize) -> Vec<f64> {
-    match task.dim() {
-        2 => task.column::<2>(&j.lin[i], &j.ang[i]).as_slice().to_vec(),
-        3 => task.column::<3>(&j.lin[i], &j.ang[i]).as_slice().to_vec(),
-        _ => task.column::<6>(&j.lin[i], &j.ang[i]).as_slice().to_vec(),
     }
 }
 
@@ -525,18 +516,25 @@ fn row_major<'a>(q: &'a PyReadonlyArrayDyn<'_, f64>) -> Cow<'a, [f64]> {
     }
 }
 
-/// `keep(jacobian)` at each of the `rows` configurations of `q`, in parallel and in order.
-fn each_jacobian(chain: &Chain, q: &[f64], rows: usize, keep: impl Fn(&Jacobian) -> Vec<f64> + Sync) -> Vec<f64> {
+/// `keep(jacobian, block)` for each of the `rows` configurations of `q` (row-major, `dof`
+/// values each), in parallel, into consecutive blocks of `width` values.
+fn each_jacobian(
+    chain: &Chain,
+    q: &[f64],
+    rows: usize,
+    width: usize,
+    keep: impl Fn(&Jacobian, &mut [f64]) + Sync,
+) -> Vec<f64> {
     use rayon::prelude::*;
     let n = chain.dof();
-    let blocks: Vec<Vec<f64>> = (0..rows)
-        .into_par_iter()
-        .map_init(Jacobian::default, |jac, k| {
-            jacobian(chain, &q[k * n..(k + 1) * n], jac);
-            keep(jac)
-        })
-        .collect();
-    blocks.concat()
+    let mut out = vec![0.0; rows * width];
+    out.par_chunks_mut(width.max(1))
+        .zip(q.par_chunks(n.max(1)))
+        .for_each_init(Jacobian::default, |jac, (block, q)| {
+            jacobian(chain, q, jac);
+            keep(jac, block);
+        });
+    out
 }
 
 /// `out` as an array of shape `inner` (one configuration) or (rows, *inner).

@@ -322,42 +322,111 @@ pub fn box_bounds(chain: &Chain, task: &TaskSpace, w: &[f64], jac: &Jacobian, h:
 
 /// [`lipschitz_over_box`] with the box's column bounds.
 fn lipschitz_with(b: &ColumnBounds, w: &[f64], centre: &CentreData, h: &[f64]) -> Lipschitz {
-    let n = b.n;
     let mut out = b.lipschitz(w);
-    // P_k = Σ_{l<k, revolute} h_l; F_i = Σ_l ‖∂t_i/∂θ_l‖ h_l; FL_i likewise for lin_i.
+    let (s, j) = second_partial_sums(b, w, h, &centre.ds);
+    for k in 0..b.n {
+        out.s[k] = out.s[k].min(s[k]);
+        out.j[k] = out.j[k].min(centre.dj[k] + j[k]);
+    }
+    out
+}
+
+/// For weights u ≥ 0 and each k: `base`_k + Σ_l M_kl u_l, with M_kl ≥ sup over the box of
+/// ‖∂²S/∂θ_k∂θ_l‖₂ (the box's column bounds `b`, see [`lipschitz_over_box`]), and
+/// √Σ_i G_ik², G_ik = Σ_l sup‖∂²t_i/∂θ_k∂θ_l‖ u_l, the same for ‖∂J/∂θ_k‖_F.
+fn second_partial_sums(
+    b: &ColumnBounds,
+    w: &[f64],
+    u: &[f64],
+    base: &[f64; MAX_JOINTS],
+) -> ([f64; MAX_JOINTS], [f64; MAX_JOINTS]) {
+    let n = b.n;
+    let rev = &b.revolute;
+    // ‖t_i‖; P_i = Σ_{l<i, revolute} u_l; T_i = Σ_{l>i} ‖lin_l‖ u_l.
+    let col: [f64; MAX_JOINTS] = std::array::from_fn(|i| if i < n { b.col(i) } else { 0.0 });
     let mut prefix = [0.0; MAX_JOINTS];
     for k in 1..n {
-        prefix[k] = prefix[k - 1] + if b.revolute[k - 1] { h[k - 1] } else { 0.0 };
+        prefix[k] = prefix[k - 1] + if rev[k - 1] { u[k - 1] } else { 0.0 };
     }
+    let mut tail = [0.0; MAX_JOINTS];
+    for i in (0..n.saturating_sub(1)).rev() {
+        tail[i] = tail[i + 1] + b.lin[i + 1] * u[i + 1];
+    }
+    // F_i = Σ_l ‖∂t_i/∂θ_l‖ u_l and FL_i likewise for lin_i, from the closed forms summed over l:
+    // revolute l < i gives ‖lin_i‖ (with the rotational row a_l × a_i when i is revolute),
+    // l = i gives ‖lin_i‖ and l > i gives ‖lin_l‖ (both only for revolute i).
     let mut f = [0.0; MAX_JOINTS];
     let mut f_lin = [0.0; MAX_JOINTS];
     for i in 0..n {
-        for l in 0..n {
-            let lin = b.first_lin(i, l);
-            f[i] += b.with_ang(lin, b.first_ang(i, l)) * h[l];
-            f_lin[i] += lin * h[l];
-        }
+        let own = if rev[i] { u[i] * b.lin[i] + tail[i] } else { 0.0 };
+        f_lin[i] = b.lin[i] * prefix[i] + own;
+        f[i] = if rev[i] { col[i] } else { b.lin[i] } * prefix[i] + own;
     }
+    let (mut s, mut j) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
     for k in 0..n {
-        let mut cs = centre.ds[k];
+        let mut cs = base[k];
         let mut g2 = 0.0;
         for i in 0..n {
-            let lin = if k <= i && b.revolute[k] {
-                b.lin[i] * prefix[k] + f_lin[i]
-            } else if k > i && b.revolute[i] {
-                b.lin[k] * prefix[i] + f_lin[k]
+            // ‖∂lin_i/∂θ_k‖ moves by `lin` over the box; the rotational row a_k × a_i exists
+            // for revolute k < i; `first` is ‖∂t_i/∂θ_k‖ (ColumnBounds::first_lin, first_ang).
+            let ang = k < i && rev[k] && rev[i];
+            let (lin, first) = if k <= i {
+                if rev[k] {
+                    (b.lin[i] * prefix[k] + f_lin[i], if ang { col[i] } else { b.lin[i] })
+                } else {
+                    (0.0, 0.0)
+                }
+            } else if rev[i] {
+                (b.lin[k] * prefix[i] + f_lin[k], b.lin[k])
             } else {
-                0.0
+                (0.0, 0.0)
             };
-            let g = lin + b.l * b.first_ang(i, k) * (prefix[k] + prefix[i]);
-            let first = b.with_ang(b.first_lin(i, k), b.first_ang(i, k));
-            cs += 2.0 * w[i] * (b.col(i) * g + first * f[i]);
+            let g = if ang { lin + b.l * (prefix[k] + prefix[i]) } else { lin };
+            cs += 2.0 * w[i] * (col[i] * g + first * f[i]);
             g2 += g * g;
         }
-        out.s[k] = out.s[k].min(cs);
-        out.j[k] = out.j[k].min(centre.dj[k] + g2.sqrt());
+        s[k] = cs;
+        j[k] = g2.sqrt();
     }
-    out
+    (s, j)
+}
+
+/// What the bounds between two samples of a trajectory need from the joint box around one end
+/// that contains the segment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentBox {
+    /// Lipschitz constants valid over the box.
+    pub lipschitz: Lipschitz,
+    /// An upper bound on ‖d²S(θ(t))/dt²‖₂ along the segment (m/N per s²).
+    pub curvature: f64,
+}
+
+/// The [`SegmentBox`] of the box |θ_k − θ_c,k| ≤ h_k around a sample θ_c (`d_centre` its
+/// [`joint_to_tip_m`]) for a segment along which |θ̇_k| ≤ v_k and |θ̈_k| ≤ a_k.
+///
+/// The constants are [`lipschitz_over_box`]'s with the exact data `centre`, or without it the
+/// first-order ones from the box's reach alone (cheaper; both at most the global constants).
+/// The curvature: d²S/dt² = Σ_kl ∂²S/∂θ_k∂θ_l θ̇_k θ̇_l + Σ_k ∂S/∂θ_k θ̈_k, so
+/// ‖S̈‖ ≤ Σ_k v_k Σ_l M_kl v_l + Σ_k c_k a_k with the box's second-partial bounds M_kl.
+#[allow(clippy::too_many_arguments)]
+pub fn segment_box(
+    chain: &Chain,
+    task: &TaskSpace,
+    w: &[f64],
+    d_centre: &[f64; MAX_JOINTS],
+    centre: Option<&CentreData>,
+    h: &[f64],
+    v: &[f64],
+    a: &[f64],
+) -> SegmentBox {
+    let b = ColumnBounds::new(chain, task, local_reach_bounds(chain, d_centre, h));
+    let lipschitz = match centre {
+        Some(c) => lipschitz_with(&b, w, c, h),
+        None => b.lipschitz(w),
+    };
+    let (rows, _) = second_partial_sums(&b, w, v, &[0.0; MAX_JOINTS]);
+    let curvature = (0..b.n).map(|k| v[k] * rows[k] + lipschitz.s[k] * a[k]).sum();
+    SegmentBox { lipschitz, curvature }
 }
 
 /// Bounds on the task columns and their first partials from reach bounds r ≥ ‖lin_i‖.

@@ -10,6 +10,10 @@
 //!
 //! σmin(S(t)) ≥ max(σ_a − D·u, σ_b − D·(1−u)) ≥ (σ_a + σ_b − D)/2   (u = (t−t_a)/(t_b−t_a)).
 //!
+//! A second-order bound from a rigorous bound on ‖d²S/dt²‖ (with the path's acceleration
+//! bounds) closes the gap as (t_b − t_a)² instead ([`segment_bounds`]); each segment takes the
+//! better of the two.
+//!
 //! Segments whose bound keeps the global bound more than the tolerance below the best sample
 //! are bisected until the gap closes or the sample budget is spent (then the bound still holds;
 //! only its tightness is reported as not reached). The same argument bounds sup σmax(S) from
@@ -20,7 +24,7 @@
 //! The same boxes, widened by ρ, give guaranteed joint-space radii around the path
 //! ([`PathCertificate::radius_rad`]): the singular margin and the eq. (19) radius.
 
-use super::bounds::{CentreData, Lipschitz, centre_data, lipschitz, lipschitz_over_box};
+use super::bounds::{CentreData, Lipschitz, centre_data, joint_to_tip_m, lipschitz, lipschitz_over_box, segment_box};
 use super::metrics::{PointMetrics, SensitivityProblem, evaluate_each};
 use crate::kinematics::{Jacobian, jacobian};
 use crate::model::{Chain, MAX_JOINTS};
@@ -61,12 +65,17 @@ pub struct Sample {
     /// constants.
     #[serde(skip)]
     pub centre: Option<CentreData>,
+    /// Distances from each joint origin to the tip point at θ(t) (m): the reach of the boxes
+    /// around it ([`super::bounds::local_reach_bounds`]).
+    #[serde(skip)]
+    pub joint_to_tip_m: [f64; MAX_JOINTS],
 }
 
 /// Certified bounds over one segment between consecutive samples.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SegmentBounds {
-    /// Whether the local constants of the segment's boxes were used (else the global ones).
+    /// Whether the centred constants of the segment's boxes were used (else the first-order
+    /// ones of the reach of the box around its first sample, which need no exact data).
     pub local: bool,
     /// Lower bound of σmin(S) on the segment (m/N; may be negative: no information).
     pub lb_sigma_min_s: f64,
@@ -402,60 +411,91 @@ pub fn structured_upper(g_a: f64, g_b: f64, d: f64, lb: f64) -> f64 {
     (g_a * (1.0 + x / lb)).max(g_a).max(g_b)
 }
 
-/// Half-widths v_k (t_b − t_a) of the joint boxes around either end that contain the segment
-/// between samples `a` and `b` (v_k the path's velocity bound over the segment).
-fn swept_half_widths(path: &dyn BoundedPath, a: &Sample, b: &Sample) -> [f64; MAX_JOINTS] {
-    let mut h = [0.0; MAX_JOINTS];
-    let n = path.dof();
-    path.velocity_bound(a.t_s, b.t_s, &mut h[..n]);
-    let dt = b.t_s - a.t_s;
-    h[..n].iter_mut().for_each(|hk| *hk *= dt);
-    h
-}
-
-/// Certified bounds on one segment between samples `a` and `b`, with the global Lipschitz
-/// constants `global`, or with `local` ones valid over the boxes the segment sweeps around
-/// either end (tighter, and dearer).
+/// Certified bounds on one segment between samples `a` and `b`, from the joint boxes of
+/// half-widths h_k = v_k (t_b − t_a) around either end (v_k, a_k the path's velocity and
+/// acceleration bounds over the segment), each of which contains the segment: with the
+/// first-order constants of the reach of the box around `a`, or `local`ly with the centred
+/// constants of both boxes (tighter, and dearer: they need the exact data at both ends).
+///
+/// Each bound is the better of two. First order: D = Σ_k c_k h_k bounds ‖ΔS‖ from either end
+/// (the module's argument). Second order: with M ≥ sup ‖S̈‖ on the segment
+/// ([`super::bounds::segment_box`]) and e = ½ M Δt², Taylor's theorem gives
+/// S(t_a + τ) = S_a + Ṡ_a τ + R, ‖R‖ ≤ ½ M τ² ≤ e; λmin of the affine part is concave in τ,
+/// so it is at least its value at τ = 0 (σ_a) or at τ = Δt, where the affine part is S_b − R(Δt)
+/// (≥ σ_b − e). Hence σmin(S) ≥ min(σ_a, σ_b − e) − e on the segment, and likewise from b.
+/// The same argument bounds σmax(S) (convex) from above, and ‖S⁻¹N‖ (convex along the affine
+/// part of X = S⁻¹N) with ‖Ẍ‖ ≤ g (M + 2 C²/σ)/σ, from X'' = −S⁻¹(S̈X + 2ṠX'),
+/// C = Σ_k c_k v_k ≥ ‖Ṡ‖, g and σ the first-order bounds. The gap is O(Δt²) where the first
+/// order's is O(Δt).
 pub fn segment_bounds(
     chain: &Chain,
     prob: &SensitivityProblem,
     path: &dyn BoundedPath,
-    global: &Lipschitz,
     local: bool,
     a: &Sample,
     b: &Sample,
 ) -> SegmentBounds {
     let n = path.dof();
-    let h = swept_half_widths(path, a, b);
-    let over_box = |s: &Sample| {
-        let c = centre_of(chain, prob, path, s);
-        lipschitz_over_box(chain, &prob.task, &prob.compliance, &c, &h[..n])
-    };
-    let (la, lb) = if local {
-        (over_box(a), over_box(b))
-    } else {
-        (*global, *global)
-    };
-    let mut ds = 0.0;
-    let mut dj = 0.0;
+    let dt = b.t_s - a.t_s;
+    let (mut v, mut acc, mut h) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+    path.velocity_bound(a.t_s, b.t_s, &mut v[..n]);
+    path.acceleration_bound(a.t_s, b.t_s, &mut acc[..n]);
     for k in 0..n {
-        ds += la.s[k].min(lb.s[k]) * h[k];
+        h[k] = v[k] * dt;
+    }
+    let over_box = |s: &Sample| {
+        let centre = local.then(|| centre_of(chain, prob, path, s));
+        let (task, w) = (&prob.task, &prob.compliance);
+        segment_box(
+            chain,
+            task,
+            w,
+            &s.joint_to_tip_m,
+            centre.as_ref(),
+            &h[..n],
+            &v[..n],
+            &acc[..n],
+        )
+    };
+    // Without the exact data, the box around a alone: the segment's first, cheap bound.
+    let box_a = over_box(a);
+    let box_b = if local { over_box(b) } else { box_a };
+    let (la, lb) = (&box_a.lipschitz, &box_b.lipschitz);
+    let (mut ds, mut dj, mut ds_dt) = (0.0, 0.0, 0.0);
+    for k in 0..n {
+        let c = la.s[k].min(lb.s[k]);
+        ds += c * h[k];
+        ds_dt += c * v[k];
         dj += la.j[k].min(lb.j[k]) * h[k];
     }
+    let curvature = box_a.curvature.min(box_b.curvature);
+    // The remainder ½ M Δt², with an allowance for the rounding of M.
+    let e = 0.5 * curvature * dt * dt * (1.0 + 64.0 * f64::EPSILON);
     let (ma, mb) = (&a.m, &b.m);
     let eps = rounding(ma.sigma_max_s.max(mb.sigma_max_s));
-    let lb = (0.5 * (ma.sigma_min_s + mb.sigma_min_s - ds))
+    let first_lb = (0.5 * (ma.sigma_min_s + mb.sigma_min_s - ds))
         .min(ma.sigma_min_s)
-        .min(mb.sigma_min_s)
-        - eps;
-    let ub = (0.5 * (ma.sigma_max_s + mb.sigma_max_s + ds))
+        .min(mb.sigma_min_s);
+    let lb = first_lb.max(second_order_lower(ma.sigma_min_s, mb.sigma_min_s, e)) - eps;
+    let first_ub = (0.5 * (ma.sigma_max_s + mb.sigma_max_s + ds))
         .max(ma.sigma_max_s)
-        .max(mb.sigma_max_s)
-        + eps;
-    let mut g = structured_upper(ma.structured_gain_n_per_m, mb.structured_gain_n_per_m, ds, lb);
+        .max(mb.sigma_max_s);
+    let ub = first_ub.min(-second_order_lower(-ma.sigma_max_s, -mb.sigma_max_s, e)) + eps;
+    let (ga, gb) = (ma.structured_gain_n_per_m, mb.structured_gain_n_per_m);
+    let mut g = structured_upper(ga, gb, ds, lb);
+    if lb > 0.0 && ga.is_finite() && gb.is_finite() {
+        let sup_x = g.min(1.0 / lb);
+        let e_x = 0.5 * sup_x * (curvature + 2.0 * ds_dt * ds_dt / lb) / lb * dt * dt * (1.0 + 64.0 * f64::EPSILON);
+        g = g.min(-second_order_lower(-ga, -gb, e_x));
+    }
     if g.is_finite() {
         // Cholesky-solve rounding, relative κ ε with κ ≤ ub/lb.
         g *= 1.0 + 64.0 * f64::EPSILON * (ub / lb);
+    }
+    if lb > 0.0 {
+        // ‖S⁻¹N‖ ≤ ‖S⁻¹‖ ≤ 1/lb: never above eq. (19)'s bound (the division's rounding is
+        // within lb's own allowance, 64 ε σmax ≥ 64 ε lb).
+        g = g.min(1.0 / lb);
     }
     let lbj = (0.5 * (ma.sigma_min_j + mb.sigma_min_j - dj))
         .min(ma.sigma_min_j)
@@ -468,6 +508,13 @@ pub fn segment_bounds(
         lb_sigma_min_j: lbj,
         swept_h: h,
     }
+}
+
+/// The second-order lower bound max(min(x_a, x_b − e), min(x_b, x_a − e)) − e of a concave
+/// function's values along a segment (see [`segment_bounds`]); an upper bound of a convex one
+/// is −second_order_lower(−x_a, −x_b, e).
+fn second_order_lower(x_a: f64, x_b: f64, e: f64) -> f64 {
+    x_a.min(x_b - e).max(x_b.min(x_a - e)) - e
 }
 
 /// Evaluates the metrics at times `ts` in parallel (order preserved; deterministic), with the
@@ -484,11 +531,19 @@ pub fn sample_path(
         prob,
         ts.len(),
         |k, q| path.position(ts[k], q),
-        |jac, m| (m, centres.then(|| centre_data(&prob.task, &prob.compliance, jac))),
+        |jac, m| {
+            let centre = centres.then(|| centre_data(&prob.task, &prob.compliance, jac));
+            (m, centre, joint_to_tip_m(jac))
+        },
     )
     .into_iter()
     .zip(ts)
-    .map(|((m, centre), &t_s)| Sample { t_s, m, centre })
+    .map(|((m, centre, joint_to_tip_m), &t_s)| Sample {
+        t_s,
+        m,
+        centre,
+        joint_to_tip_m,
+    })
     .collect()
 }
 
@@ -500,10 +555,15 @@ pub fn samples_at(
     ts: &[f64],
     config: impl Fn(usize, &mut [f64]) + Sync,
 ) -> Vec<Sample> {
-    evaluate_each(chain, prob, ts.len(), config, |_, m| m)
+    evaluate_each(chain, prob, ts.len(), config, |jac, m| (m, joint_to_tip_m(jac)))
         .into_iter()
         .zip(ts)
-        .map(|(m, &t_s)| Sample { t_s, m, centre: None })
+        .map(|((m, joint_to_tip_m), &t_s)| Sample {
+            t_s,
+            m,
+            centre: None,
+            joint_to_tip_m,
+        })
         .collect()
 }
 
@@ -557,7 +617,7 @@ pub fn certify_path(
     let mut samples = sample_path(chain, prob, path, &ts, false);
     let mut segments: Vec<SegmentBounds> = samples
         .par_windows(2)
-        .map(|w| segment_bounds(chain, prob, path, &lip, false, &w[0], &w[1]))
+        .map(|w| segment_bounds(chain, prob, path, false, &w[0], &w[1]))
         .collect();
     let structured = !prob.directions.is_empty();
     let tol = settings.tolerance;
@@ -587,7 +647,7 @@ pub fn certify_path(
             );
             let tightened: Vec<SegmentBounds> = tighten
                 .par_iter()
-                .map(|&i| segment_bounds(chain, prob, path, &lip, true, &samples[i], &samples[i + 1]))
+                .map(|&i| segment_bounds(chain, prob, path, true, &samples[i], &samples[i + 1]))
                 .collect();
             for (i, s) in tighten.into_iter().zip(tightened) {
                 segments[i] = s;
@@ -649,9 +709,7 @@ pub fn certify_path(
         segments = jobs
             .into_par_iter()
             .enumerate()
-            .map(|(i, s)| {
-                s.unwrap_or_else(|| segment_bounds(chain, prob, path, &lip, true, &merged[i], &merged[i + 1]))
-            })
+            .map(|(i, s)| s.unwrap_or_else(|| segment_bounds(chain, prob, path, true, &merged[i], &merged[i + 1])))
             .collect();
         samples = merged;
     };

@@ -22,7 +22,7 @@ pub trait CommandedPath: Sync {
 }
 
 /// A commanded path with what a guaranteed bound between samples needs: the knots and rigorous
-/// velocity bounds.
+/// velocity and acceleration bounds.
 pub trait BoundedPath: CommandedPath {
     /// Times where the path's pieces join (s), including both ends; the certificate always
     /// samples them.
@@ -31,6 +31,8 @@ pub trait BoundedPath: CommandedPath {
     fn position(&self, t: f64, q: &mut [f64]);
     /// Rigorous upper bounds on sup |θ̇_d,k| over [ta, tb], per joint.
     fn velocity_bound(&self, ta: f64, tb: f64, out: &mut [f64]);
+    /// Rigorous upper bounds on sup |θ̈_d,k| over [ta, tb], per joint.
+    fn acceleration_bound(&self, ta: f64, tb: f64, out: &mut [f64]);
 }
 
 impl CommandedPath for JointTrajectory {
@@ -57,5 +59,8 @@ impl BoundedPath for JointTrajectory {
     }
     fn velocity_bound(&self, ta: f64, tb: f64, out: &mut [f64]) {
         JointTrajectory::velocity_bound(self, ta, tb, out)
+    }
+    fn acceleration_bound(&self, ta: f64, tb: f64, out: &mut [f64]) {
+        JointTrajectory::acceleration_bound(self, ta, tb, out)
     }
 }

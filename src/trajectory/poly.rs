@@ -189,18 +189,41 @@ enum CubicEnd<'a> {
     Clamped(&'a [f64], &'a [f64]),
 }
 
-/// Binomial coefficient C(n, k) for n ≤ 5.
-fn binom(n: usize, k: usize) -> f64 {
-    const T: [[f64; 6]; 6] = [
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [1.0, 1.0, 0.0, 0.0, 0.0, 0.0],
-        [1.0, 2.0, 1.0, 0.0, 0.0, 0.0],
-        [1.0, 3.0, 3.0, 1.0, 0.0, 0.0],
-        [1.0, 4.0, 6.0, 4.0, 1.0, 0.0],
-        [1.0, 5.0, 10.0, 10.0, 5.0, 1.0],
-    ];
-    T[n][k]
-}
+/// Binomial coefficients C(n, k) for n ≤ 5.
+const BINOM: [[f64; NC]; NC] = [
+    [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [1.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+    [1.0, 2.0, 1.0, 0.0, 0.0, 0.0],
+    [1.0, 3.0, 3.0, 1.0, 0.0, 0.0],
+    [1.0, 4.0, 6.0, 4.0, 1.0, 0.0],
+    [1.0, 5.0, 10.0, 10.0, 5.0, 1.0],
+];
+
+/// (j+1)⋯(j+r) at [r][j] (r ≤ 2): the factor of c_{j+r} in the r-th derivative's coefficient j.
+const FALLING: [[f64; NC]; 3] = [
+    [1.0; NC],
+    [1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+    [2.0, 6.0, 12.0, 20.0, 30.0, 42.0],
+];
+
+/// C(i, k)/C(m, k) at [m][i][k] (k ≤ i ≤ m ≤ 5): the power-to-Bernstein factors of degree m.
+const POWER_TO_BERNSTEIN: [[[f64; NC]; NC]; NC] = {
+    let mut t = [[[0.0; NC]; NC]; NC];
+    let mut m = 0;
+    while m < NC {
+        let mut i = 0;
+        while i <= m {
+            let mut k = 0;
+            while k <= i {
+                t[m][i][k] = BINOM[i][k] / BINOM[m][k];
+                k += 1;
+            }
+            i += 1;
+        }
+        m += 1;
+    }
+    t
+};
 
 impl JointTrajectory {
     fn from_segments(names: Vec<String>, knots_s: Vec<f64>, coeffs: Vec<[f64; NC]>, scheme: String) -> Self {
@@ -487,8 +510,8 @@ impl JointTrajectory {
     ///
     /// The interval is clamped to [t_start, t_end] (as [`eval`](Self::eval) clamps t). On each
     /// polynomial piece touching [ta, tb], the derivative (degree ≤ 4) is re-expressed on the
-    /// sub-interval in the degree-4 Bernstein basis; by the convex-hull property its values lie
-    /// between the smallest and largest Bernstein coefficient, so max |b_i| bounds |q̇|.
+    /// sub-interval in the Bernstein basis; by the convex-hull property its values lie between
+    /// the smallest and largest Bernstein coefficient, so max |b_i| bounds |q̇|.
     ///
     /// Floating point: the sub-interval is widened by a few ulps of t (the rounding of the local
     /// time τ = t − t_k in `eval`), and 64 ε times the same computation done in absolute values
@@ -497,6 +520,17 @@ impl JointTrajectory {
     /// `eval` returns. Pieces that only touch [ta, tb] at a knot are included (q̇ may jump there
     /// for C⁰ trajectories). Allocation-free.
     pub fn velocity_bound(&self, ta: f64, tb: f64, out: &mut [f64]) {
+        self.derivative_bound::<1>(ta, tb, out);
+    }
+
+    /// Rigorous upper bound on sup_{t ∈ [ta, tb]} |q̈_k(t)| for each joint k, into `out[k]`: as
+    /// [`velocity_bound`](Self::velocity_bound), with the second derivative (degree ≤ 3).
+    pub fn acceleration_bound(&self, ta: f64, tb: f64, out: &mut [f64]) {
+        self.derivative_bound::<2>(ta, tb, out);
+    }
+
+    /// The bound of the derivative of order `ORDER` (1 or 2) over [ta, tb].
+    fn derivative_bound<const ORDER: usize>(&self, ta: f64, tb: f64, out: &mut [f64]) {
         let dof = self.dof();
         let (ta, tb) = if ta <= tb { (ta, tb) } else { (tb, ta) };
         let (ta, tb) = (self.clamp(ta), self.clamp(tb));
@@ -514,7 +548,7 @@ impl JointTrajectory {
             let hi = tb.min(self.knots_s[seg + 1]) - t0 + pad;
             let w = (hi - lo).max(0.0);
             for (j, c) in self.coeffs[seg * dof..(seg + 1) * dof].iter().enumerate() {
-                let b = bernstein_abs_max_of_derivative(c, lo, w);
+                let b = bernstein_abs_max_of_derivative::<ORDER>(c, lo, w);
                 if b > out[j] {
                     out[j] = b;
                 }
@@ -524,41 +558,43 @@ impl JointTrajectory {
     }
 }
 
-/// Upper bound on |p'| over τ ∈ [lo, lo + w] for p = Σ c_j τ^j: max_i |b_i| + 64 ε B_4, where
-/// b_i are the degree-4 Bernstein coefficients of p' on the interval and B_i the same computed
-/// from absolute values (B_i is non-decreasing in i, and B_4 = Σ_j |d_j| (|lo| + w)^j bounds
-/// the absolute sums of every rounding error involved).
+/// Upper bound on |p⁽ʳ⁾| over τ ∈ [lo, lo + w] for p = Σ c_j τ^j and r = `ORDER`:
+/// max_i |b_i| + 64 ε B_m, where b_i are the degree-m (m = 5 − r) Bernstein coefficients of
+/// p⁽ʳ⁾ on the interval and B_i the same computed from absolute values (B_i is non-decreasing
+/// in i, and B_m = Σ_j |d_j| (|lo| + w)^j bounds the absolute sums of every rounding error
+/// involved).
 #[inline]
-fn bernstein_abs_max_of_derivative(c: &[f64; NC], lo: f64, w: f64) -> f64 {
-    // Derivative coefficients d_j = (j+1) c_{j+1}, degree 4; and their absolute values.
-    let mut d = [0.0; 5];
-    let mut da = [0.0; 5];
-    for j in 0..5 {
-        d[j] = (j + 1) as f64 * c[j + 1];
+fn bernstein_abs_max_of_derivative<const ORDER: usize>(c: &[f64; NC], lo: f64, w: f64) -> f64 {
+    // Derivative coefficients d_j = (j+1)⋯(j+r) c_{j+r}, degree m; and their absolute values.
+    let m = NC - 1 - ORDER;
+    let mut d = [0.0; NC];
+    let mut da = [0.0; NC];
+    for j in 0..=m {
+        d[j] = FALLING[ORDER][j] * c[j + ORDER];
         da[j] = d[j].abs();
     }
-    // Taylor shift to lo (repeated synthetic division): coefficients of p'(lo + s).
+    // Taylor shift to lo (repeated synthetic division): coefficients of p⁽ʳ⁾(lo + s).
     let lo_abs = lo.abs();
-    for i in 0..4 {
-        for k in (i..4).rev() {
+    for i in 0..m {
+        for k in (i..m).rev() {
             d[k] += lo * d[k + 1];
             da[k] += lo_abs * da[k + 1];
         }
     }
     // Scale s = w·u: coefficients in u ∈ [0, 1].
     let mut wp = 1.0;
-    for k in 0..5 {
+    for k in 0..=m {
         d[k] *= wp;
         da[k] *= wp;
         wp *= w;
     }
-    // Power → Bernstein (degree 4): b_i = Σ_{k≤i} C(i,k)/C(4,k) a_k.
+    // Power → Bernstein (degree m): b_i = Σ_{k≤i} C(i,k)/C(m,k) a_k.
     let mut best: f64 = 0.0;
     let mut abs_sum: f64 = 0.0;
-    for i in 0..5 {
+    for i in 0..=m {
         let (mut b, mut ba) = (0.0, 0.0);
         for k in 0..=i {
-            let f = binom(i, k) / binom(4, k);
+            let f = POWER_TO_BERNSTEIN[m][i][k];
             b += f * d[k];
             ba += f * da[k];
         }
@@ -640,8 +676,17 @@ mod tests {
     #[test]
     fn bernstein_bound_of_a_constant_derivative_is_exact_up_to_the_rounding_margin() {
         let c = [1.0, -2.0, 0.0, 0.0, 0.0, 0.0];
-        let b = bernstein_abs_max_of_derivative(&c, 0.3, 0.2);
+        let b = bernstein_abs_max_of_derivative::<1>(&c, 0.3, 0.2);
         assert!((2.0..2.0 * (1.0 + 1e-13)).contains(&b), "{b}");
+    }
+
+    #[test]
+    fn bernstein_bound_of_the_second_derivative_of_a_quintic_is_exact_at_the_endpoint_maximum() {
+        // p = τ⁵: p'' = 20 τ³ is increasing, so on [0.3, 0.5] its maximum is 20·0.5³ = 2.5, the
+        // last Bernstein coefficient.
+        let c = [0.0, 0.0, 0.0, 0.0, 0.0, 1.0];
+        let b = bernstein_abs_max_of_derivative::<2>(&c, 0.3, 0.2);
+        assert!((2.5..2.5 * (1.0 + 1e-12)).contains(&b), "{b}");
     }
 
     #[test]
