@@ -91,21 +91,7 @@ fn problem(chain: &Chain, task: TaskSpace, kp: &[f64]) -> SensitivityProblem {
 }
 
 fn dense_min(chain: &Chain, prob: &SensitivityProblem, path: &dyn BoundedPath, n: usize) -> (f64, f64) {
-    let mut jac = Jacobian::default();
-    let mut q = vec![0.0; path.dof()];
-    let mut lo = f64::INFINITY;
-    let mut g = 0.0f64;
-    gaincert::with_task_dim!(prob.task, M => {
-        let proj = prob.projector::<M>();
-        for i in 0..=n {
-            let t = i as f64 / n as f64;
-            path.position(t, &mut q);
-            let m = evaluate::<M>(chain, prob, &proj, &q, &mut jac);
-            lo = lo.min(m.sigma_min_s);
-            g = g.max(m.structured_gain_n_per_m);
-        }
-    });
-    (lo, g)
+    dense_on(chain, prob, path, 0.0, 1.0, n)
 }
 
 #[test]
@@ -227,15 +213,22 @@ fn panda_translation_bound_below_dense_minimum() {
     assert!(pc.upper_bound_sigma_max_s() >= pc.argmax_sigma_max_s().1);
 }
 
-/// Dense minimum of σmin(S) and maximum of ‖S⁻¹N‖ over [ta, tb].
-fn dense_on(chain: &Chain, prob: &SensitivityProblem, path: &dyn BoundedPath, ta: f64, tb: f64) -> (f64, f64) {
+/// Minimum of σmin(S) and maximum of ‖S⁻¹N‖ over n + 1 evenly spaced times of [ta, tb].
+fn dense_on(
+    chain: &Chain,
+    prob: &SensitivityProblem,
+    path: &dyn BoundedPath,
+    ta: f64,
+    tb: f64,
+    n: usize,
+) -> (f64, f64) {
     let mut jac = Jacobian::default();
     let mut q = vec![0.0; path.dof()];
     let (mut lo, mut g) = (f64::INFINITY, 0.0f64);
     gaincert::with_task_dim!(prob.task, M => {
         let proj = prob.projector::<M>();
-        for i in 0..=2000 {
-            path.position(ta + (tb - ta) * i as f64 / 2000.0, &mut q);
+        for i in 0..=n {
+            path.position(ta + (tb - ta) * i as f64 / n as f64, &mut q);
             let m = evaluate::<M>(chain, prob, &proj, &q, &mut jac);
             lo = lo.min(m.sigma_min_s);
             g = g.max(m.structured_gain_n_per_m);
@@ -265,7 +258,7 @@ fn segment_bounds_hold_and_close_to_second_order() {
         let ta = 0.37;
         let s = sample_path(&chain, &prob, &path, &[ta, ta + dt], true);
         let seg = segment_bounds(&chain, &prob, &path, true, &s[0], &s[1]);
-        let (lo, g) = dense_on(&chain, &prob, &path, ta, ta + dt);
+        let (lo, g) = dense_on(&chain, &prob, &path, ta, ta + dt, 2000);
         assert!(
             seg.lb_sigma_min_s <= lo,
             "dt {dt}: bound {} above the dense minimum {lo}",
