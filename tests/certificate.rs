@@ -191,20 +191,27 @@ fn near_singularity_not_sampled_exactly_still_bounded() {
     assert!(!pc.converged || smin == 0.0);
 }
 
+/// Example Panda gains (N·m/rad) for the paths of [`panda_path`].
+const PANDA_KP: [f64; 7] = [600.0, 600.0, 500.0, 450.0, 120.0, 100.0, 50.0];
+
+/// The c of a curved [`panda_path`].
+const PANDA_CURVATURE: [f64; 7] = [-0.3, 0.2, 0.4, -0.5, 0.1, 0.3, -0.2];
+
+/// A Panda path through a mid-workspace configuration: q = a + b t + c t².
+fn panda_path(c: Vec<f64>, knots: Vec<f64>) -> Quadratic {
+    Quadratic {
+        a: vec![0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8],
+        b: vec![0.8, 0.9, -0.5, 1.6, 0.7, -0.6, 0.3],
+        c,
+        knots,
+    }
+}
+
 #[test]
 fn panda_translation_bound_below_dense_minimum() {
     let chain = panda();
-    let path = Quadratic {
-        a: vec![0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8],
-        b: vec![0.8, 0.9, -0.5, 1.6, 0.7, -0.6, 0.3],
-        c: vec![-0.3, 0.2, 0.4, -0.5, 0.1, 0.3, -0.2],
-        knots: vec![0.0, 0.5, 1.0],
-    };
-    let prob = problem(
-        &chain,
-        TaskSpace::Translation,
-        &[600.0, 600.0, 500.0, 450.0, 120.0, 100.0, 50.0],
-    );
+    let path = panda_path(PANDA_CURVATURE.to_vec(), vec![0.0, 0.5, 1.0]);
+    let prob = problem(&chain, TaskSpace::Translation, &PANDA_KP);
     let pc = certify_path(&chain, &prob, &path, &CertifySettings::default());
     let (truth, _) = dense_min(&chain, &prob, &path, 400_000);
     let lb = pc.lower_bound_sigma_min_s();
@@ -243,17 +250,8 @@ fn segment_bounds_hold_and_close_to_second_order() {
     // the ends' values shrink by at least 8× (second order: 16×, up to a factor 2 from which
     // end's value is smaller; a first-order bound's gap would shrink 4×).
     let chain = panda();
-    let path = Quadratic {
-        a: vec![0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8],
-        b: vec![0.8, 0.9, -0.5, 1.6, 0.7, -0.6, 0.3],
-        c: vec![-0.3, 0.2, 0.4, -0.5, 0.1, 0.3, -0.2],
-        knots: vec![0.0, 1.0],
-    };
-    let prob = problem(
-        &chain,
-        TaskSpace::Translation,
-        &[600.0, 600.0, 500.0, 450.0, 120.0, 100.0, 50.0],
-    );
+    let path = panda_path(PANDA_CURVATURE.to_vec(), vec![0.0, 1.0]);
+    let prob = problem(&chain, TaskSpace::Translation, &PANDA_KP);
     let gaps = |dt: f64| {
         let ta = 0.37;
         let s = sample_path(&chain, &prob, &path, &[ta, ta + dt], true);
@@ -282,17 +280,8 @@ fn segment_bounds_hold_and_close_to_second_order() {
 #[test]
 fn certificate_is_identical_across_thread_counts() {
     let chain = panda();
-    let path = Quadratic {
-        a: vec![0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8],
-        b: vec![0.8, 0.9, -0.5, 1.6, 0.7, -0.6, 0.3],
-        c: vec![0.0; 7],
-        knots: vec![0.0, 1.0],
-    };
-    let prob = problem(
-        &chain,
-        TaskSpace::Translation,
-        &[600.0, 600.0, 500.0, 450.0, 120.0, 100.0, 50.0],
-    );
+    let path = panda_path(vec![0.0; 7], vec![0.0, 1.0]);
+    let prob = problem(&chain, TaskSpace::Translation, &PANDA_KP);
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| certify_path(&chain, &prob, &path, &CertifySettings::default()))
@@ -328,7 +317,7 @@ proptest! {
         dq in proptest::collection::vec(-0.5f64..0.5, 7),
     ) {
         let chain = panda();
-        let prob = problem(&chain, TaskSpace::Translation, &[600.0, 600.0, 500.0, 450.0, 120.0, 100.0, 50.0]);
+        let prob = problem(&chain, TaskSpace::Translation, &PANDA_KP);
         let lip = lipschitz(&chain, &prob.task, &prob.compliance);
         let q2: Vec<f64> = q1.iter().zip(&dq).map(|(a, b)| a + b).collect();
         let (s1, j1) = sigma_at::<3>(&chain, &prob, &q1);
@@ -346,7 +335,7 @@ proptest! {
         l in 0.05f64..1.0,
     ) {
         let chain = panda();
-        let prob = problem(&chain, TaskSpace::Full { characteristic_length_m: l }, &[600.0, 600.0, 500.0, 450.0, 120.0, 100.0, 50.0]);
+        let prob = problem(&chain, TaskSpace::Full { characteristic_length_m: l }, &PANDA_KP);
         let lip = lipschitz(&chain, &prob.task, &prob.compliance);
         let q2: Vec<f64> = q1.iter().zip(&dq).map(|(a, b)| a + b).collect();
         let (s1, _) = sigma_at::<6>(&chain, &prob, &q1);

@@ -246,11 +246,6 @@ fn random_trajectory() -> impl Strategy<Value = JointTrajectory> {
     })
 }
 
-/// max |q̇_j| on a grid of `n` points over [ta, tb].
-fn grid_max(tr: &JointTrajectory, ta: f64, tb: f64, n: usize) -> [f64; 2] {
-    grid_max_of(tr, 1, ta, tb, n)
-}
-
 /// max |q_j⁽ᵈ⁾| (d = 1: velocity, 2: acceleration) on a grid of `n` points over [ta, tb].
 fn grid_max_of(tr: &JointTrajectory, d: usize, ta: f64, tb: f64, n: usize) -> [f64; 2] {
     let mut m = [0.0f64; 2];
@@ -263,63 +258,81 @@ fn grid_max_of(tr: &JointTrajectory, d: usize, ta: f64, tb: f64, n: usize) -> [f
     m
 }
 
+/// The bound of the derivative of order `d` (1: velocity, 2: acceleration) over [ta, tb].
+fn bound_of(tr: &JointTrajectory, d: usize, ta: f64, tb: f64) -> [f64; 2] {
+    let mut bound = [0.0; 2];
+    match d {
+        1 => tr.velocity_bound(ta, tb, &mut bound),
+        _ => tr.acceleration_bound(ta, tb, &mut bound),
+    }
+    bound
+}
+
+/// The bound of order `d` over the interval of fractions `a`, `b` of the span dominates the
+/// derivative on a dense grid.
+fn check_dominates(tr: &JointTrajectory, d: usize, a: f64, b: f64) -> Result<(), TestCaseError> {
+    let span = tr.t_end_s() - tr.t_start_s();
+    let ta = tr.t_start_s() + span * a.min(b);
+    let tb = tr.t_start_s() + span * a.max(b);
+    let bound = bound_of(tr, d, ta, tb);
+    let m = grid_max_of(tr, d, ta, tb, 1000);
+    for j in 0..2 {
+        prop_assert!(
+            bound[j] >= m[j],
+            "joint {}: bound {} < grid max {} on [{}, {}]",
+            j,
+            bound[j],
+            m[j],
+            ta,
+            tb
+        );
+    }
+    Ok(())
+}
+
+/// On an interval of width 1e-10 s at fraction `a` the bound of order `d` is tight: the
+/// Bernstein coefficients differ from the derivative by about w·|next derivative| ≲ 1e-6. (At a
+/// knot the neighbouring piece counts too; the random trajectories are C², so the bound stays
+/// tight there as well.)
+fn check_tight(tr: &JointTrajectory, d: usize, a: f64) -> Result<(), TestCaseError> {
+    let ta = tr.t_start_s() + (tr.t_end_s() - tr.t_start_s() - 1e-10) * a;
+    let tb = ta + 1e-10;
+    let bound = bound_of(tr, d, ta, tb);
+    let m = grid_max_of(tr, d, ta, tb, 1000);
+    for j in 0..2 {
+        prop_assert!(bound[j] >= m[j]);
+        prop_assert!(
+            bound[j] - m[j] <= 1e-6 * m[j].max(1.0),
+            "joint {}: bound {} vs max {}",
+            j,
+            bound[j],
+            m[j]
+        );
+    }
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
     #[test]
     fn velocity_bound_dominates_the_velocity_on_a_dense_grid(tr in random_trajectory(), a in 0.0f64..1.0, b in 0.0f64..1.0) {
-        let span = tr.t_end_s() - tr.t_start_s();
-        let ta = tr.t_start_s() + span * a.min(b);
-        let tb = tr.t_start_s() + span * a.max(b);
-        let mut bound = [0.0; 2];
-        tr.velocity_bound(ta, tb, &mut bound);
-        let m = grid_max(&tr, ta, tb, 1000);
-        for j in 0..2 {
-            prop_assert!(bound[j] >= m[j], "joint {}: bound {} < grid max {} on [{}, {}]", j, bound[j], m[j], ta, tb);
-        }
+        check_dominates(&tr, 1, a, b)?;
     }
 
     #[test]
     fn velocity_bound_is_tight_on_small_intervals(tr in random_trajectory(), a in 0.0f64..1.0) {
-        // Width 1e-10 s: the Bernstein coefficients differ from q̇ by about w·|q̈| ≲ 1e-6.
-        let ta = tr.t_start_s() + (tr.t_end_s() - tr.t_start_s() - 1e-10) * a;
-        let tb = ta + 1e-10;
-        let mut bound = [0.0; 2];
-        tr.velocity_bound(ta, tb, &mut bound);
-        let m = grid_max(&tr, ta, tb, 1000);
-        for j in 0..2 {
-            prop_assert!(bound[j] >= m[j]);
-            prop_assert!(bound[j] - m[j] <= 1e-6 * m[j].max(1.0), "joint {}: bound {} vs max {}", j, bound[j], m[j]);
-        }
+        check_tight(&tr, 1, a)?;
     }
 
     #[test]
     fn acceleration_bound_dominates_the_acceleration_on_a_dense_grid(tr in random_trajectory(), a in 0.0f64..1.0, b in 0.0f64..1.0) {
-        let span = tr.t_end_s() - tr.t_start_s();
-        let ta = tr.t_start_s() + span * a.min(b);
-        let tb = tr.t_start_s() + span * a.max(b);
-        let mut bound = [0.0; 2];
-        tr.acceleration_bound(ta, tb, &mut bound);
-        let m = grid_max_of(&tr, 2, ta, tb, 1000);
-        for j in 0..2 {
-            prop_assert!(bound[j] >= m[j], "joint {}: bound {} < grid max {} on [{}, {}]", j, bound[j], m[j], ta, tb);
-        }
+        check_dominates(&tr, 2, a, b)?;
     }
 
     #[test]
     fn acceleration_bound_is_tight_on_small_intervals(tr in random_trajectory(), a in 0.0f64..1.0) {
-        // Width 1e-10 s inside one piece: the Bernstein coefficients differ from q̈ by about
-        // w·|q⃛| ≲ 1e-6. (At a knot the neighbouring piece counts too; q̈ of a natural cubic
-        // or quintic Hermite is continuous, so the bound stays tight there as well.)
-        let ta = tr.t_start_s() + (tr.t_end_s() - tr.t_start_s() - 1e-10) * a;
-        let tb = ta + 1e-10;
-        let mut bound = [0.0; 2];
-        tr.acceleration_bound(ta, tb, &mut bound);
-        let m = grid_max_of(&tr, 2, ta, tb, 1000);
-        for j in 0..2 {
-            prop_assert!(bound[j] >= m[j]);
-            prop_assert!(bound[j] - m[j] <= 1e-6 * m[j].max(1.0), "joint {}: bound {} vs max {}", j, bound[j], m[j]);
-        }
+        check_tight(&tr, 2, a)?;
     }
 }
 
